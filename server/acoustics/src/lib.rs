@@ -1,0 +1,1 @@
+//! crona-acoustics: being built (see its issue).

@@ -1,0 +1,1 @@
+//! crona-lang: being built (see its issue).
