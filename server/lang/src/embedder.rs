@@ -10,7 +10,7 @@ use crate::table::{Embedding, EmbeddingTable};
 
 /// Embeds any text: a benchmark instruction comes from [`EmbeddingTable::benchmark`] (no model
 /// needed); any other text needs the `encoder` feature, and the model is loaded on the first such
-/// text (from [`crate::model_dir::locate`], unless one was given with [`Embedder::with_encoder`]).
+/// text (from [`crate::model_dir::locate`], unless one was given with `Embedder::with_encoder`).
 /// Without the feature, or when the model cannot be loaded, such a text is a
 /// [`LangError::NotInTable`] whose message says why.
 #[derive(Debug)]
