@@ -1,0 +1,110 @@
+//! Binaural conventions: interaural time and level differences follow the source's side, and
+//! turning the listener moves the source to the expected ear.
+
+use crona_acoustics::{
+    AcousticGeometry, AcousticScene, BinauralIr, BinauralRenderer, Materials, PropagationParams,
+    RenderParams, propagate,
+};
+
+const SAMPLE_PERIOD_MS: f32 = 1000.0 / 16000.0;
+
+fn free_field_ir(source: [f32; 3], heading_rad: f32) -> BinauralIr {
+    let scene =
+        AcousticScene::new(&AcousticGeometry::default(), Materials::builtin()).expect("free field");
+    let response = propagate(
+        &scene,
+        source,
+        [0.0, 0.0, 1.5],
+        &PropagationParams::default(),
+    )
+    .expect("propagates");
+    let renderer = BinauralRenderer::new(RenderParams::default()).expect("renderer");
+    renderer.render(&response, heading_rad).expect("renders")
+}
+
+/// Lag of the right ear behind the left, ms (cross-correlation peak, parabolic refinement).
+fn right_lag_ms(ir: &BinauralIr) -> f32 {
+    let corr = |lag: i32| -> f32 {
+        (0..ir.len() as i32)
+            .filter_map(|n| {
+                let m = n + lag;
+                (m >= 0 && (m as usize) < ir.len())
+                    .then(|| ir.left[n as usize] * ir.right[m as usize])
+            })
+            .sum()
+    };
+    let lags: Vec<(i32, f32)> = (-24..=24).map(|l| (l, corr(l))).collect();
+    let (i, &(best, c0)) = lags
+        .iter()
+        .enumerate()
+        .max_by(|a, b| a.1.1.total_cmp(&b.1.1))
+        .expect("lags");
+    let (cm, cp) = (
+        lags.get(i.wrapping_sub(1)).map_or(c0, |p| p.1),
+        lags.get(i + 1).map_or(c0, |p| p.1),
+    );
+    let denom = cm - 2.0 * c0 + cp;
+    let frac = if denom.abs() > 0.0 {
+        0.5 * (cm - cp) / denom
+    } else {
+        0.0
+    };
+    (best as f32 + frac) * SAMPLE_PERIOD_MS
+}
+
+fn energy(x: &[f32]) -> f32 {
+    x.iter().map(|v| v * v).sum()
+}
+
+#[test]
+fn a_source_on_the_left_makes_the_right_ear_lag_and_quieter() {
+    // Heading 0 looks along +x, so +y is on the left.
+    let left = free_field_ir([0.0, 2.0, 1.5], 0.0);
+    let lag = right_lag_ms(&left);
+    println!(
+        "source at +90°: right ear lags {lag:.3} ms, ILD {:.1} dB",
+        10.0 * (energy(&left.left) / energy(&left.right)).log10()
+    );
+    assert!((0.6..=0.75).contains(&lag), "ITD {lag} ms");
+    assert!(energy(&left.left) > 2.0 * energy(&left.right));
+
+    let right = free_field_ir([0.0, -2.0, 1.5], 0.0);
+    let lag = right_lag_ms(&right);
+    assert!((-0.75..=-0.6).contains(&lag), "ITD {lag} ms");
+    assert!(energy(&right.right) > 2.0 * energy(&right.left));
+}
+
+#[test]
+fn turning_the_listener_moves_the_source_between_ears() {
+    let source = [2.0, 0.0, 1.5];
+    // Facing the source: no interaural lag.
+    let front = free_field_ir(source, 0.0);
+    assert!(right_lag_ms(&front).abs() < 0.1);
+    // Turned left (+90°, facing +y): the source at +x is now on the right.
+    let turned_left = free_field_ir(source, std::f32::consts::FRAC_PI_2);
+    assert!(right_lag_ms(&turned_left) < -0.6);
+    assert!(energy(&turned_left.right) > 2.0 * energy(&turned_left.left));
+    // Turned right (−90°, facing −y): the source is on the left.
+    let turned_right = free_field_ir(source, -std::f32::consts::FRAC_PI_2);
+    assert!(right_lag_ms(&turned_right) > 0.6);
+    assert!(energy(&turned_right.left) > 2.0 * energy(&turned_right.right));
+}
+
+#[test]
+fn rendered_level_falls_6_db_per_doubling_in_free_field() {
+    let energies: Vec<f32> = [1.0f32, 2.0, 4.0, 8.0]
+        .iter()
+        .map(|&d| {
+            let ir = free_field_ir([d * 0.6, d * 0.8, 1.5], 0.0);
+            energy(&ir.left) + energy(&ir.right)
+        })
+        .collect();
+    for pair in energies.windows(2) {
+        let ratio = pair[0] / pair[1];
+        println!(
+            "rendered energy ratio per doubling {ratio:.3} ({:.2} dB)",
+            10.0 * ratio.log10()
+        );
+        assert!((ratio / 4.0 - 1.0).abs() < 0.15, "ratio {ratio}");
+    }
+}
