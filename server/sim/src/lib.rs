@@ -1,0 +1,16 @@
+//! crona-sim: the simulator of crona's cross-modal multi-agent navigation task.
+//!
+//! One responsibility: turn scenes into vectorized, deterministic environments. It owns the
+//! scene format and generator ([`scene`]), geometry as a parry3d compound ([`geometry`]), the
+//! 1 m navigation grid ([`grid`]), sensors ([`sensors`]), episodes, rewards and metrics
+//! ([`task`]) and the [`env::VecEnv`] trait with its in-process implementation. It is a pure
+//! library: no network, no Python, no async.
+
+pub mod footprint;
+pub mod geometry;
+pub mod grid;
+pub mod render;
+pub mod scene;
+pub mod world;
+
+pub use world::World;

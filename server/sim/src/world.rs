@@ -1,0 +1,170 @@
+//! A loaded scene ready to simulate: geometry, navigation grid, and per target object the
+//! nodes from which it counts as found and the geodesic distance field to them.
+
+use crate::footprint::Footprint;
+use crate::geometry::SceneGeometry;
+use crate::grid::{NavGrid, UNREACHABLE};
+use crate::scene::{Category, Scene, SceneError};
+
+/// An agent that calls STOP within this distance of a target object finds it, metres.
+pub const SUCCESS_DISTANCE_M: f32 = 1.0;
+/// Height at which "is a wall between" is tested for success, metres.
+const VISIBILITY_Z_M: f32 = 1.0;
+
+/// A scene object of a sounding target category.
+#[derive(Clone, Debug)]
+pub struct TargetObject {
+    /// Index into the scene's `objects`.
+    pub object: usize,
+    pub category: Category,
+    /// Nodes within [`SUCCESS_DISTANCE_M`] of the object's footprint, with no wall between.
+    pub goal_nodes: Vec<u32>,
+    /// Geodesic hop count from every node to the nearest goal node ([`UNREACHABLE`] if none).
+    pub distance: Vec<u16>,
+}
+
+impl TargetObject {
+    /// Geodesic distance from a node to this object's goal nodes, metres (None: unreachable).
+    pub fn distance_m(&self, node: u32) -> Option<f32> {
+        let d = self.distance[node as usize];
+        (d != UNREACHABLE).then_some(d as f32)
+    }
+
+    /// Whether an agent at `node` is close enough to find this object.
+    pub fn is_goal(&self, node: u32) -> bool {
+        self.distance[node as usize] == 0
+    }
+}
+
+/// A validated scene with everything derived from it.
+pub struct World {
+    scene: Scene,
+    geometry: SceneGeometry,
+    grid: NavGrid,
+    targets: Vec<TargetObject>,
+}
+
+impl World {
+    /// Builds geometry, grid and target fields; fails when no point is navigable or a target
+    /// category has no object reachable from the largest component.
+    pub fn build(scene: Scene) -> Result<World, SceneError> {
+        let file = scene.file();
+        let geometry = SceneGeometry::build(file);
+        let grid = NavGrid::build(file, &geometry);
+        if grid.is_empty() {
+            return Err(SceneError::NoNavigablePoint);
+        }
+        let mut targets = Vec::new();
+        for (i, object) in file.objects.iter().enumerate() {
+            if object.category.target_index().is_none() {
+                continue;
+            }
+            let footprint = Footprint::of(object);
+            let goal_nodes: Vec<u32> = (0..grid.len() as u32)
+                .filter(|&n| {
+                    let p = grid.position_m(n);
+                    let q = footprint.closest_point(p);
+                    footprint.distance_m(p) <= SUCCESS_DISTANCE_M + 1e-4
+                        && !geometry.wall_between(p, shorten(p, q, 0.02), VISIBILITY_Z_M)
+                })
+                .collect();
+            let distance = grid.distance_field(&goal_nodes);
+            targets.push(TargetObject {
+                object: i,
+                category: object.category,
+                goal_nodes,
+                distance,
+            });
+        }
+        let world = World {
+            scene,
+            geometry,
+            grid,
+            targets,
+        };
+        for &category in &world.scene.file().targets {
+            if world.reachable_targets(category).next().is_none() {
+                return Err(SceneError::TargetUnreachable { category });
+            }
+        }
+        Ok(world)
+    }
+
+    /// The scene.
+    pub fn scene(&self) -> &Scene {
+        &self.scene
+    }
+
+    /// The geometry.
+    pub fn geometry(&self) -> &SceneGeometry {
+        &self.geometry
+    }
+
+    /// The navigation grid.
+    pub fn grid(&self) -> &NavGrid {
+        &self.grid
+    }
+
+    /// Every object of a sounding category, with its goal nodes and distance field.
+    pub fn target_objects(&self) -> &[TargetObject] {
+        &self.targets
+    }
+
+    /// Objects of `category` with a goal node in the largest component.
+    pub fn reachable_targets(&self, category: Category) -> impl Iterator<Item = &TargetObject> {
+        self.targets.iter().filter(move |t| {
+            t.category == category && t.goal_nodes.iter().any(|&n| self.grid.component(n) == 0)
+        })
+    }
+
+    /// The target object record of scene object `object`, if it is of a sounding category.
+    pub fn target_object(&self, object: usize) -> Option<&TargetObject> {
+        self.targets.iter().find(|t| t.object == object)
+    }
+
+    /// Free floor area, m²: room floor not covered by an obstacle footprint (objects that
+    /// block the agent and walls), sampled on a 0.1 m raster.
+    pub fn free_area_m2(&self) -> f32 {
+        let file = self.scene.file();
+        let blockers: Vec<Footprint> = file
+            .objects
+            .iter()
+            .filter(|o| o.center_m[2] - o.size_m[2] / 2.0 < crate::grid::AGENT_HEIGHT_M)
+            .filter(|o| o.center_m[2] + o.size_m[2] / 2.0 > crate::grid::STEP_HEIGHT_M)
+            .map(Footprint::of)
+            .collect();
+        let step = 0.1;
+        let mut free = 0usize;
+        for room in &file.rooms {
+            let nx = ((room.max_m[0] - room.min_m[0]) / step).round() as usize;
+            let ny = ((room.max_m[1] - room.min_m[1]) / step).round() as usize;
+            for j in 0..ny {
+                for i in 0..nx {
+                    let p = [
+                        room.min_m[0] + (i as f32 + 0.5) * step,
+                        room.min_m[1] + (j as f32 + 0.5) * step,
+                    ];
+                    let in_wall = p[0] - room.min_m[0] < 0.05
+                        || room.max_m[0] - p[0] < 0.05
+                        || p[1] - room.min_m[1] < 0.05
+                        || room.max_m[1] - p[1] < 0.05;
+                    if !in_wall && blockers.iter().all(|b| b.distance_m(p) > 0.0) {
+                        free += 1;
+                    }
+                }
+            }
+        }
+        free as f32 * step * step
+    }
+}
+
+/// The point `margin_m` short of `q` on the segment from `p`.
+fn shorten(p: [f32; 2], q: [f32; 2], margin_m: f32) -> [f32; 2] {
+    let (dx, dy) = (q[0] - p[0], q[1] - p[1]);
+    let len = (dx * dx + dy * dy).sqrt();
+    if len <= margin_m {
+        return p;
+    }
+    let k = (len - margin_m) / len;
+    [p[0] + dx * k, p[1] + dy * k]
+}
