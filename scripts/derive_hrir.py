@@ -17,9 +17,15 @@ Table layout (all little-endian):
 Each table direction takes the measured direction nearest on the sphere (KEMAR's azimuth grid is
 coarser than 5 deg away from the horizontal plane). HRIRs are resampled 44.1 kHz -> 16 kHz with a
 polyphase FIR (scipy.signal.resample_poly, linear phase: both ears keep their relative delay),
-truncated to N taps with a short raised-cosine fade-out, and scaled so that the mean over all table
-directions of the per-ear energy is 1 (a unit-energy impulse arriving from a random direction keeps
-unit energy at the ears on average).
+diffuse-field equalised, truncated to N taps with a short raised-cosine fade-out, and scaled so that
+the mean over all table directions of the per-ear energy is 1 (a unit-energy impulse arriving from a
+random direction keeps unit energy at the ears on average).
+
+Diffuse-field equalisation: the raw MIT measurements carry the loudspeaker's and the ear canal's
+response (weak bass, a strong 2-3 kHz resonance), which would colour every rendered sound. The power
+spectrum averaged over all 710 directions and both ears is smoothed to 1/3 octave, inverted (the boost
+capped at +20 dB), made minimum-phase (real cepstrum) and applied to every HRIR alike, so interaural
+and directional cues are untouched and only the common colouration goes.
 
 Usage: python3 scripts/derive_hrir.py [--sofa PATH] [--out PATH]
 Needs numpy, scipy and h5py (the SOFA file is netCDF-4 / HDF5), e.g. in a throwaway venv.
@@ -39,12 +45,33 @@ AZIMUTH_STEP_DEG = 5
 TAPS = 128
 FADE_TAPS = 16
 RATE_OUT = 16000
+EQ_FFT = 1024
+EQ_MAX_BOOST_DB = 20.0
 
 
 def unit_vectors(az_deg, el_deg):
     az = np.radians(az_deg)
     el = np.radians(el_deg)
     return np.stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)], axis=-1)
+
+
+def diffuse_field_equaliser(hrirs):
+    """Minimum-phase spectrum (EQ_FFT // 2 + 1 bins) inverting the smoothed diffuse-field average."""
+    power = np.mean(np.abs(np.fft.rfft(hrirs, EQ_FFT, axis=-1)) ** 2, axis=(0, 1))
+    freqs = np.fft.rfftfreq(EQ_FFT, 1.0 / RATE_OUT)
+    smoothed = np.empty_like(power)
+    for k, f in enumerate(freqs):
+        lo, hi = f * 2 ** (-1 / 6), f * 2 ** (1 / 6)
+        band = (freqs >= lo) & (freqs <= hi) if f > 0 else freqs <= freqs[1]
+        smoothed[k] = power[band].mean()
+    gain = 1.0 / np.sqrt(smoothed)
+    gain = np.minimum(gain, gain.min() * 10 ** (EQ_MAX_BOOST_DB / 20))
+    cepstrum = np.fft.irfft(np.log(gain), EQ_FFT)
+    fold = np.zeros(EQ_FFT)
+    fold[0] = cepstrum[0]
+    fold[1:EQ_FFT // 2] = 2 * cepstrum[1:EQ_FFT // 2]
+    fold[EQ_FFT // 2] = cepstrum[EQ_FFT // 2]
+    return np.exp(np.fft.rfft(fold))
 
 
 def main():
@@ -66,6 +93,8 @@ def main():
     if not receivers[0, 1, 0] > 0.0 > receivers[1, 1, 0]:
         raise SystemExit("unexpected receiver order: receiver 0 is not the left ear")
 
+    resampled_all = resample_poly(irs, RATE_OUT, rate_in, axis=-1)
+    equaliser = diffuse_field_equaliser(resampled_all)
     measured = unit_vectors(source[:, 0], source[:, 1])
     azimuths = np.arange(0, 360, AZIMUTH_STEP_DEG, dtype=np.float64)
     table = np.zeros((len(ELEVATIONS_DEG), len(azimuths), 2, TAPS))
@@ -74,8 +103,8 @@ def main():
         for a, azimuth in enumerate(azimuths):
             target = unit_vectors(azimuth, elevation)
             nearest = int(np.argmax(measured @ target))
-            resampled = resample_poly(irs[nearest], RATE_OUT, rate_in, axis=-1)
-            hrir = resampled[:, :TAPS].copy()
+            equalised = np.fft.irfft(np.fft.rfft(resampled_all[nearest], EQ_FFT, axis=-1) * equaliser, EQ_FFT, axis=-1)
+            hrir = equalised[:, :TAPS].copy()
             hrir[:, TAPS - FADE_TAPS:] *= fade
             table[e, a] = hrir
     table /= np.sqrt(np.mean(np.sum(table**2, axis=-1)))

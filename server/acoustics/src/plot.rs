@@ -6,7 +6,7 @@ use std::path::Path;
 use crate::error::{AcousticsError, Result, io_error};
 use crate::spectrogram::{SPECTROGRAM_LEN, SPECTROGRAM_SHAPE};
 
-/// Writes a spectrogram (layout `[2][65][26]`, see [`crate::spectrogram`]) as a grayscale PNG.
+/// Writes a spectrogram (layout `[2][65][26]`, see [the spectrogram module](mod@crate::spectrogram)) as a grayscale PNG.
 pub fn write_spectrogram_png(
     path: impl AsRef<Path>,
     spectrogram: &[f32],

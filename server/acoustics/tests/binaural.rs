@@ -108,3 +108,124 @@ fn rendered_level_falls_6_db_per_doubling_in_free_field() {
         assert!((ratio / 4.0 - 1.0).abs() < 0.15, "ratio {ratio}");
     }
 }
+
+/// The rendered late tail keeps the traced decay: per band, T30 of the rendered IR (both ears,
+/// band-split by FFT masks) matches T20 of the response's energy envelope (within 10 %, 15 % in
+/// the two lowest bands), and its band energy matches the response's within the HRTF's
+/// colouration (0.4–1.6).
+#[test]
+fn the_rendered_tail_keeps_the_traced_reverberation_time() {
+    use crona_acoustics::propagate::decay::schroeder_rt60_s;
+    use crona_acoustics::{AcousticBox, BAND_CENTRES_HZ, BAND_COUNT};
+    use realfft::RealFftPlanner;
+
+    let m = Materials::builtin();
+    let mut geometry = AcousticGeometry::default();
+    geometry.push_shoebox(
+        [0.0, 0.0, 0.0],
+        [6.0, 5.0, 3.0],
+        0.2,
+        m.by_name("default").expect("known"),
+    );
+    geometry.boxes.push(AcousticBox::new(
+        [2.0, 3.0, 0.5],
+        [0.5, 0.5, 0.5],
+        0.2,
+        m.by_name("default").expect("known"),
+    ));
+    let scene = AcousticScene::new(&geometry, m).expect("valid");
+    let params = PropagationParams {
+        rays: 3000,
+        ..PropagationParams::default()
+    };
+    let response =
+        propagate(&scene, [1.2, 1.0, 1.2], [4.5, 3.9, 1.5], &params).expect("propagates");
+    let renderer = BinauralRenderer::new(RenderParams::default()).expect("renderer");
+    let ir = renderer.render(&response, 0.3).expect("renders");
+
+    let n = ir.len().next_power_of_two() * 2;
+    let mut planner = RealFftPlanner::<f32>::new();
+    let (fwd, inv) = (planner.plan_fft_forward(n), planner.plan_fft_inverse(n));
+    let bin = (params.late_bin_s * 16000.0) as usize;
+    let mut envelopes = vec![vec![0.0f32; ir.len().div_ceil(bin)]; BAND_COUNT];
+    for channel in ir.channels() {
+        let mut x = fwd.make_input_vec();
+        x[..channel.len()].copy_from_slice(channel);
+        let mut spec = fwd.make_output_vec();
+        fwd.process(&mut x, &mut spec).expect("fft");
+        for (band, env) in envelopes.iter_mut().enumerate() {
+            let lo = if band == 0 {
+                0.0
+            } else {
+                (BAND_CENTRES_HZ[band - 1] * BAND_CENTRES_HZ[band]).sqrt()
+            };
+            let hi = if band + 1 == BAND_COUNT {
+                8001.0
+            } else {
+                (BAND_CENTRES_HZ[band] * BAND_CENTRES_HZ[band + 1]).sqrt()
+            };
+            let mut masked: Vec<_> = spec
+                .iter()
+                .enumerate()
+                .map(|(k, &c)| {
+                    let f = k as f32 * 16000.0 / n as f32;
+                    if f >= lo && f < hi {
+                        c
+                    } else {
+                        realfft::num_complex::Complex32::ZERO
+                    }
+                })
+                .collect();
+            masked[0].im = 0.0;
+            if let Some(last) = masked.last_mut() {
+                last.im = 0.0;
+            }
+            let mut y = inv.make_output_vec();
+            inv.process(&mut masked, &mut y).expect("ifft");
+            for (i, v) in y.iter().take(ir.len()).enumerate() {
+                env[i / bin] += (v / n as f32).powi(2);
+            }
+        }
+    }
+    let traced_total = response.total_energy_per_band();
+    for band in 0..BAND_COUNT {
+        let traced = schroeder_rt60_s(
+            &response.energy_envelope(band),
+            params.late_bin_s,
+            -5.0,
+            -25.0,
+        )
+        .expect("decays");
+        let rendered =
+            schroeder_rt60_s(&envelopes[band], params.late_bin_s, -5.0, -25.0).expect("decays");
+        // Rendered energy per ear, averaged over the two ears (HRIRs have unit mean energy).
+        let rendered_energy = envelopes[band].iter().sum::<f32>() / 2.0;
+        println!(
+            "band {band}: T20 traced {traced:.3} s, rendered {rendered:.3} s; energy traced {:.4}, rendered {rendered_energy:.4}",
+            traced_total[band]
+        );
+        let lo = if band == 0 {
+            0.0
+        } else {
+            (BAND_CENTRES_HZ[band - 1] * BAND_CENTRES_HZ[band]).sqrt()
+        };
+        let hi = if band + 1 == BAND_COUNT {
+            8000.0
+        } else {
+            (BAND_CENTRES_HZ[band] * BAND_CENTRES_HZ[band + 1]).sqrt()
+        };
+        // A white (flat-gain) band carries its bandwidth's share of the energy.
+        let ratio = rendered_energy / (traced_total[band] * (hi - lo) / 8000.0);
+        println!("  rendered / traced band energy {ratio:.3}");
+        // The two lowest bands hold few noise degrees of freedom: their T20 scatters more.
+        let tolerance = if band < 2 { 0.15 } else { 0.10 };
+        assert!(
+            (rendered / traced - 1.0).abs() < tolerance,
+            "band {band}: T20 {rendered} vs {traced}"
+        );
+        assert!(
+            (0.4..1.6).contains(&ratio),
+            "band {band}: energy ratio {ratio}"
+        );
+    }
+}

@@ -66,6 +66,11 @@ pub struct PropagationParams {
     pub max_bounces: u32,
     /// Image-source candidate probes: specular rays on a Fibonacci sphere. Default 2000.
     pub image_probe_rays: u32,
+    /// Diffuse-rain Russian roulette: a bounce point `d` metres from the receiver casts its
+    /// shadow ray with probability `min(1, (rain_full_distance_m / d)²)` and, if it does, counts
+    /// with weight 1 / that probability (unbiased; far, mostly occluded bounces in large scenes
+    /// cost less). 0 disables it. Default 6.
+    pub rain_full_distance_m: f32,
 }
 
 impl Default for PropagationParams {
@@ -81,6 +86,7 @@ impl Default for PropagationParams {
             energy_floor_db: -60.0,
             max_bounces: 1000,
             image_probe_rays: 2000,
+            rain_full_distance_m: 6.0,
         }
     }
 }
@@ -134,6 +140,13 @@ impl PropagationParams {
                 "max_bounces / image_probe_rays",
                 f64::from(self.max_bounces),
                 "max_bounces ≥ 1, probes ≤ 10 000 000",
+            );
+        }
+        if !(self.rain_full_distance_m >= 0.0 && self.rain_full_distance_m <= 1e6) {
+            return bad(
+                "rain_full_distance_m",
+                f64::from(self.rain_full_distance_m),
+                "[0, 1e6] m (0 = off)",
             );
         }
         Ok(())

@@ -134,7 +134,12 @@ pub(crate) fn rain(
     let inv_bin = 1.0 / late.bin_s;
     let min_d2 = MIN_RAIN_DISTANCE_M * MIN_RAIN_DISTANCE_M;
     let air_on = air.iter().any(|&m| m > 0.0);
-    for bp in bounces {
+    let full2 = params.rain_full_distance_m * params.rain_full_distance_m;
+    let receiver_hash = receiver
+        .to_array()
+        .iter()
+        .fold(params.seed, |h, v| splitmix64(h ^ u64::from(v.to_bits())));
+    for (index, bp) in bounces.iter().enumerate() {
         let q = receiver - bp.point;
         let d2 = q.length_squared();
         let cos_theta = bp.normal.dot(q);
@@ -147,10 +152,19 @@ pub(crate) fn rain(
         if bin >= bins {
             continue;
         }
+        let mut roulette = 1.0;
+        if full2 > 0.0 && d2 > full2 {
+            let p = full2 / d2;
+            let u = (splitmix64(receiver_hash ^ index as u64) >> 40) as f32 / (1u64 << 24) as f32;
+            if u >= p {
+                continue;
+            }
+            roulette = 1.0 / p;
+        }
         if !scene.visible(bp.point + bp.normal * SURFACE_OFFSET_M, receiver) {
             continue;
         }
-        let weight = (cos_theta / d) / d2.max(min_d2);
+        let weight = roulette * (cos_theta / d) / d2.max(min_d2);
         let sector = late_azimuth_bin((-q.y).atan2(-q.x));
         let cell =
             &mut late.energy[(bin * LATE_AZIMUTH_BINS + sector) * BAND_COUNT..][..BAND_COUNT];
@@ -165,4 +179,11 @@ pub(crate) fn rain(
             }
         }
     }
+}
+
+fn splitmix64(mut z: u64) -> u64 {
+    z = z.wrapping_add(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
 }

@@ -1,5 +1,5 @@
 //! The procedural synthesisers. Each draws from ChaCha8(seed, stream = sound index), writes a
-//! whole-seconds clip, leaves silence at both ends (so loops are seamless) and is normalised to
+//! whole-seconds clip, starts from silence and fades out its last 50 ms (so loops are seamless) and is normalised to
 //! an RMS of 0.1 (peaks at most 0.95).
 
 use rand::{Rng, SeedableRng};
@@ -119,6 +119,12 @@ impl Synth {
     }
 
     fn finish(mut self) -> Vec<f32> {
+        // Whatever still rings at the end fades out over 50 ms, so the loop point is seamless.
+        let fade = Synth::index(0.05).min(self.out.len());
+        let n = self.out.len();
+        for (i, v) in self.out[n - fade..].iter_mut().enumerate() {
+            *v *= 0.5 + 0.5 * (std::f32::consts::PI * (i + 1) as f32 / fade as f32).cos();
+        }
         let rms =
             (self.out.iter().map(|v| v * v).sum::<f32>() / self.out.len().max(1) as f32).sqrt();
         let peak = self.out.iter().fold(0.0f32, |m, v| m.max(v.abs()));
@@ -171,7 +177,7 @@ fn dragging_chair(s: &mut Synth) {
 fn silverware(s: &mut Synth) {
     let clusters = 2 + (s.range(0.0, 2.0) as usize);
     for _ in 0..clusters {
-        let t0 = s.range(0.05, 2.2);
+        let t0 = s.range(0.05, 1.6);
         let impacts = 3 + (s.range(0.0, 4.0) as usize);
         for j in 0..impacts {
             let t = t0 + s.range(0.0, 0.25);
@@ -194,7 +200,7 @@ fn camera_shutter(s: &mut Synth) {
         let gap = s.range(0.06, 0.11);
         for (dt, amp) in [(0.0, 1.0), (gap, 0.8)] {
             s.burst(t + dt, 0.0015, 6.0 * amp, Biquad::high_pass(2000.0, 0.7));
-            let ring = s.range(1200.0, 1600.0);
+            let ring = s.range(700.0, 1000.0);
             s.mode(t + dt, ring, 0.012, 0.5 * amp);
             let click = s.range(3500.0, 4500.0);
             s.mode(t + dt + 0.004, click, 0.006, 0.3 * amp);
@@ -223,7 +229,7 @@ fn dripping_sink(s: &mut Synth) {
 }
 
 fn coin_drop(s: &mut Synth) {
-    let base = s.range(1200.0, 1600.0);
+    let base = s.range(1750.0, 1850.0);
     let ratios = [1.0, 1.6, 2.3, 3.3];
     let decays = [0.5, 0.35, 0.25, 0.15];
     let mut t = s.range(0.1, 0.3);
@@ -231,11 +237,11 @@ fn coin_drop(s: &mut Synth) {
     let shrink = s.range(0.6, 0.75);
     let mut amp = 1.0f32;
     while interval > 0.008 && t < 2.0 {
-        for (r, d) in ratios.iter().zip(decays) {
-            let a = amp * s.range(0.3, 1.0);
+        for ((r, d), w) in ratios.iter().zip(decays).zip([1.0, 0.6, 0.4, 0.25]) {
+            let a = amp * w * s.range(0.7, 1.0);
             s.mode(t, base * r, d, a);
         }
-        s.burst(t, 0.001, amp, Biquad::high_pass(2500.0, 0.7));
+        s.burst(t, 0.001, 0.3 * amp, Biquad::high_pass(2500.0, 0.7));
         t += interval;
         interval *= shrink;
         amp *= 0.8;
