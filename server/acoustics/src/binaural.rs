@@ -278,6 +278,27 @@ impl BinauralRenderer {
                 value: f64::from(heading_rad),
             });
         }
+        let bin_s = response.late.bin_s;
+        if !(bin_s.is_finite() && bin_s >= 1e-4) {
+            return Err(AcousticsError::InvalidParameter {
+                name: "response.late.bin_s",
+                value: f64::from(bin_s),
+                allowed: "finite, ≥ 0.0001 s",
+            });
+        }
+        let finite = |v: &f32| v.is_finite();
+        let arrivals_ok = response.arrivals.iter().all(|a| {
+            a.delay_s.is_finite()
+                && a.delay_s >= 0.0
+                && a.gain_per_band.iter().all(finite)
+                && a.direction.iter().all(finite)
+        });
+        if !arrivals_ok || !response.late.energy.iter().all(finite) {
+            return Err(AcousticsError::NotFinite {
+                what: "response value",
+                value: f64::NAN,
+            });
+        }
         let mut spectra = [
             vec![Complex32::ZERO; self.long_len / 2 + 1],
             vec![Complex32::ZERO; self.long_len / 2 + 1],
@@ -383,5 +404,66 @@ impl BinauralRenderer {
                 }
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::propagate::response::{Arrival, LateField};
+
+    fn response() -> Response {
+        Response {
+            source_m: [1.0, 0.0, 1.5],
+            receiver_m: [0.0, 0.0, 1.5],
+            arrivals: vec![Arrival {
+                delay_s: 0.003,
+                gain_per_band: [1.0; BAND_COUNT],
+                direction: [1.0, 0.0, 0.0],
+                order: 0,
+            }],
+            late: LateField::zeros(0.01, 100),
+        }
+    }
+
+    #[test]
+    fn a_flat_direct_arrival_renders_the_frontal_hrir_at_its_delay() {
+        let renderer = BinauralRenderer::new(RenderParams::default()).expect("renderer");
+        let ir = renderer.render(&response(), 0.0).expect("renders");
+        assert_eq!(ir.len(), renderer.ir_len());
+        let [hl, hr] = renderer.hrir_table().hrir_towards(0.0, 0.0);
+        // 3 ms = 48 samples; flat band gains leave the HRIR itself (up to the FFT's rounding).
+        for (rendered, hrir) in [(&ir.left, hl), (&ir.right, hr)] {
+            for (k, &h) in hrir.iter().enumerate() {
+                assert!(
+                    (rendered[48 + k] - h).abs() < 1e-3,
+                    "tap {k}: {} vs {h}",
+                    rendered[48 + k]
+                );
+            }
+            assert!(
+                rendered[..40].iter().all(|v| v.abs() < 1e-3),
+                "nothing before the arrival"
+            );
+        }
+    }
+
+    #[test]
+    fn corrupt_responses_and_headings_are_errors() {
+        let renderer = BinauralRenderer::new(RenderParams::default()).expect("renderer");
+        assert!(renderer.render(&response(), f32::NAN).is_err());
+        let mut bad = response();
+        bad.late.bin_s = 0.0;
+        assert!(renderer.render(&bad, 0.0).is_err());
+        let mut bad = response();
+        bad.arrivals[0].delay_s = f32::INFINITY;
+        assert!(renderer.render(&bad, 0.0).is_err());
+        assert!(
+            BinauralRenderer::new(RenderParams {
+                ir_duration_s: 0.0,
+                noise_seed: 0
+            })
+            .is_err()
+        );
     }
 }

@@ -294,3 +294,47 @@ fn bad_input_is_a_typed_error() {
     ));
     assert!(propagate(&scene, [f32::INFINITY, 0.0, 0.0], [1.0, 1.0, 1.5], &params).is_err());
 }
+
+#[test]
+fn the_floor_reflection_arrives_from_below_at_the_image_source_delay() {
+    let scene = furnished_room();
+    let params = PropagationParams::default();
+    let (source, receiver) = ([1.5, 1.0, 1.2], [4.5, 1.5, 1.5]);
+    let response = propagate(&scene, source, receiver, &params).expect("propagates");
+    // The floor's top face is z = 0: the image source is at z = −1.2.
+    let image_distance = ((4.5f32 - 1.5).powi(2) + 0.5f32.powi(2) + (1.5f32 + 1.2).powi(2)).sqrt();
+    let floor = response
+        .arrivals
+        .iter()
+        .filter(|a| a.order == 1)
+        .find(|a| (a.delay_s - image_distance / 343.0).abs() < 1e-6)
+        .expect("a floor reflection");
+    assert!(
+        floor.elevation_rad() < -0.5,
+        "from below: {}",
+        floor.elevation_rad()
+    );
+    let direct = response.direct().expect("direct");
+    assert!(floor.delay_s > direct.delay_s);
+    // Specular gain: (1 − α)(1 − s) of gypsum over the image distance squared (and air).
+    let gypsum = Materials::builtin()
+        .get(Materials::builtin().by_label("wall").expect("known"))
+        .expect("ok");
+    for (band, air) in air_attenuation_per_m().iter().enumerate() {
+        let expected = (1.0 - gypsum.absorption[band])
+            * (1.0 - gypsum.scattering[band])
+            * (-air * image_distance).exp()
+            / image_distance.powi(2);
+        assert!(
+            (floor.gain_per_band[band] / expected - 1.0).abs() < 1e-4,
+            "band {band}"
+        );
+    }
+    assert!(
+        response
+            .arrivals
+            .windows(2)
+            .all(|w| w[0].delay_s <= w[1].delay_s),
+        "sorted by delay"
+    );
+}

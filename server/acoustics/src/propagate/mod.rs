@@ -135,11 +135,14 @@ impl PropagationParams {
                 "[-200, 0) dB",
             );
         }
-        if self.max_bounces == 0 || self.image_probe_rays > 10_000_000 {
+        if self.max_bounces == 0 {
+            return bad("max_bounces", f64::from(self.max_bounces), "at least 1");
+        }
+        if self.image_probe_rays > 10_000_000 {
             return bad(
-                "max_bounces / image_probe_rays",
-                f64::from(self.max_bounces),
-                "max_bounces ≥ 1, probes ≤ 10 000 000",
+                "image_probe_rays",
+                f64::from(self.image_probe_rays),
+                "0 to 10 000 000",
             );
         }
         if !(self.rain_full_distance_m >= 0.0 && self.rain_full_distance_m <= 1e6) {
