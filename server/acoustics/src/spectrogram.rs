@@ -156,6 +156,44 @@ pub fn flatten_block(block: &[Vec<f32>; 2]) -> Vec<f32> {
 mod tests {
     use super::*;
 
+    /// Every frame equals a naive DFT of the zero-padded, windowed signal (the definition).
+    #[test]
+    fn magnitudes_match_a_naive_dft() {
+        let signal: Vec<f32> = (0..BLOCK_LEN)
+            .map(|n| ((n * 7919 % 1000) as f32 / 500.0) - 1.0)
+            .collect();
+        let mags = Spectrogrammer::new()
+            .magnitudes(&signal)
+            .expect("right length");
+        assert_eq!(mags.len(), FRAMES);
+        for &f in &[0usize, 1, 50, 99, 100] {
+            for &k in &[0usize, 1, 37, 128, 256] {
+                let (mut re, mut im) = (0.0f64, 0.0f64);
+                for n in 0..N_FFT {
+                    let at = (f * HOP + n) as isize - (N_FFT / 2) as isize;
+                    let x = if at >= 0 && (at as usize) < BLOCK_LEN {
+                        f64::from(signal[at as usize])
+                    } else {
+                        0.0
+                    };
+                    let w = if (56..456).contains(&n) {
+                        0.5 - 0.5 * (std::f64::consts::TAU * (n - 56) as f64 / 400.0).cos()
+                    } else {
+                        0.0
+                    };
+                    let phase = -std::f64::consts::TAU * (k * n) as f64 / N_FFT as f64;
+                    re += x * w * phase.cos();
+                    im += x * w * phase.sin();
+                }
+                let expected = (re * re + im * im).sqrt() as f32;
+                assert!(
+                    (mags[f][k] - expected).abs() < 1e-3 * expected.max(1.0),
+                    "frame {f} bin {k}"
+                );
+            }
+        }
+    }
+
     #[test]
     fn shape_and_a_pure_tone_peak() {
         assert_eq!(SPECTROGRAM_SHAPE, [2, 65, 26]);

@@ -338,3 +338,56 @@ fn the_floor_reflection_arrives_from_below_at_the_image_source_delay() {
         "sorted by delay"
     );
 }
+
+#[test]
+fn late_energy_comes_from_the_side_of_the_reflective_wall() {
+    // A dead room (α 0.9) whose −x wall is lined with a hard, diffusing panel (α 0.02, s 0.9).
+    let materials = Materials::from_toml_str(
+        "bands_hz = [125, 250, 500, 1000, 2000, 4000]\n\
+         [materials.dead]\nlabels = [\"wall\"]\nabsorption = [0.9, 0.9, 0.9, 0.9, 0.9, 0.9]\n\
+         scattering = [0.5, 0.5, 0.5, 0.5, 0.5, 0.5]\ntransmission = [0, 0, 0, 0, 0, 0]\n\
+         [materials.hard]\nlabels = [\"panel\"]\nabsorption = [0.02, 0.02, 0.02, 0.02, 0.02, 0.02]\n\
+         scattering = [0.9, 0.9, 0.9, 0.9, 0.9, 0.9]\ntransmission = [0, 0, 0, 0, 0, 0]\n",
+    )
+    .expect("valid table");
+    let mut geometry = AcousticGeometry::default();
+    geometry.push_shoebox(
+        [0.0, 0.0, 0.0],
+        [8.0, 6.0, 3.0],
+        0.2,
+        materials.by_name("dead").expect("known"),
+    );
+    geometry.boxes.push(AcousticBox::from_corners(
+        [0.0, 0.0, 0.0],
+        [0.1, 6.0, 3.0],
+        materials.by_name("hard").expect("known"),
+    ));
+    let scene = AcousticScene::new(&geometry, &materials).expect("valid");
+    // Source and receiver on a line parallel to the panel: the panel is at azimuth 180°.
+    let response = propagate(
+        &scene,
+        [2.0, 1.5, 1.5],
+        [2.0, 4.5, 1.5],
+        &PropagationParams::default(),
+    )
+    .expect("propagates");
+    let per_sector: Vec<f32> = (0..crona_acoustics::LATE_AZIMUTH_BINS)
+        .map(|s| {
+            (0..response.late.bins())
+                .map(|i| response.late.energy_at(i, s, 2))
+                .sum()
+        })
+        .collect();
+    println!("late energy per sector (0° = +x, counter-clockwise): {per_sector:?}");
+    let towards_panel = per_sector[3] + per_sector[4] + per_sector[5];
+    let away = per_sector[7] + per_sector[0] + per_sector[1];
+    assert!(towards_panel > 3.0 * away, "{towards_panel} vs {away}");
+    // The brightest patch of the panel is opposite the source: seen from the receiver at about
+    // atan2(−3, −1.9) ≈ 238°, i.e. sector 5 (225°), next to sector 4 (180°).
+    let brightest = per_sector
+        .iter()
+        .enumerate()
+        .max_by(|a, b| a.1.total_cmp(b.1))
+        .map(|p| p.0);
+    assert!(matches!(brightest, Some(4 | 5)), "{brightest:?}");
+}
