@@ -117,7 +117,13 @@ impl SceneGeometry {
 
     /// Whether a vertical cylinder standing at (x, y) between heights `z_min_m` and `z_max_m`
     /// touches any part.
-    pub fn cylinder_blocked(&self, xy: [f32; 2], radius_m: f32, z_min_m: f32, z_max_m: f32) -> bool {
+    pub fn cylinder_blocked(
+        &self,
+        xy: [f32; 2],
+        radius_m: f32,
+        z_min_m: f32,
+        z_max_m: f32,
+    ) -> bool {
         let half_height = (z_max_m - z_min_m) / 2.0;
         // parry's cylinder axis is +y: rotate it onto +z.
         let pose = Pose::from_parts(

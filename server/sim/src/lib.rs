@@ -6,11 +6,17 @@
 //! ([`task`]) and the [`env::VecEnv`] trait with its in-process implementation. It is a pure
 //! library: no network, no Python, no async.
 
+pub mod env;
 pub mod footprint;
 pub mod geometry;
 pub mod grid;
+pub mod policy;
 pub mod render;
+pub mod rng;
 pub mod scene;
+pub mod sensors;
+pub mod task;
 pub mod world;
 
+pub use env::{Batch, EnvConfig, EnvError, EnvSpec, SimVecEnv, VecEnv};
 pub use world::World;

@@ -42,6 +42,8 @@ pub struct World {
     geometry: SceneGeometry,
     grid: NavGrid,
     targets: Vec<TargetObject>,
+    /// Row-major `targets × targets` hop counts between goal regions.
+    target_distances: Vec<u16>,
 }
 
 impl World {
@@ -76,11 +78,24 @@ impl World {
                 distance,
             });
         }
+        let target_distances = targets
+            .iter()
+            .flat_map(|a| {
+                targets.iter().map(move |b| {
+                    a.goal_nodes
+                        .iter()
+                        .map(|&n| b.distance[n as usize])
+                        .min()
+                        .unwrap_or(UNREACHABLE)
+                })
+            })
+            .collect();
         let world = World {
             scene,
             geometry,
             grid,
             targets,
+            target_distances,
         };
         for &category in &world.scene.file().targets {
             if world.reachable_targets(category).next().is_none() {
@@ -108,6 +123,13 @@ impl World {
     /// Every object of a sounding category, with its goal nodes and distance field.
     pub fn target_objects(&self) -> &[TargetObject] {
         &self.targets
+    }
+
+    /// Geodesic distance between the goal regions of target objects `a` and `b` (indices
+    /// into [`Self::target_objects`]), metres; `None` if unreachable.
+    pub fn target_distance_m(&self, a: usize, b: usize) -> Option<f32> {
+        let d = self.target_distances[a * self.targets.len() + b];
+        (d != UNREACHABLE).then_some(d as f32)
     }
 
     /// Objects of `category` with a goal node in the largest component.

@@ -563,27 +563,48 @@ fn draw_map(
     }
 
     if style.show_room_names {
-        let label = TextStyle::new(12.5 * k, Weight::Regular, INK_SOFT).with_halo(WHITE, 2.0 * k);
-        let obstacles: Vec<Footprint> = file
-            .objects
-            .iter()
-            .map(|o| {
-                let mut f = Footprint::of(o);
-                f.half_m = f.half_m.map(|h| h.max(min_half_m));
-                f
-            })
-            .collect();
-        let nodes: Vec<[f32; 2]> = (0..grid.len() as u32).map(|n| grid.position_m(n)).collect();
-        for room in &file.rooms {
-            let m = text::measure(&room.name, &label)?;
-            let half_m = [
-                (m.width_px / 2.0 + 2.0 * k) / s,
-                ((m.ascent_px + m.descent_px) / 2.0 + 1.0 * k) / s,
-            ];
-            let at = labels::place(room, half_m, &obstacles, &nodes, node_radius / s);
-            let c = view.px(at);
-            let baseline = c.1 + (m.ascent_px - m.descent_px) / 2.0;
-            text::draw(pixmap, &room.name, c.0, baseline, Align::Centre, &label)?;
+        draw_room_names(pixmap, world, view, k, min_half_m, node_radius)?;
+    }
+    Ok(())
+}
+
+/// Room names, each where it covers no object (see [`labels`]), on two lines or smaller when
+/// the room is narrow.
+fn draw_room_names(
+    pixmap: &mut Pixmap,
+    world: &World,
+    view: &View,
+    k: f32,
+    min_half_m: f32,
+    node_radius_px: f32,
+) -> Result<(), RenderError> {
+    let file = world.scene().file();
+    let grid = world.grid();
+    let s = view.px_per_m;
+    let base = TextStyle::new(12.5 * k, Weight::Regular, INK_SOFT).with_halo(WHITE, 2.0 * k);
+    let obstacles: Vec<Footprint> = file
+        .objects
+        .iter()
+        .map(|o| {
+            let mut f = Footprint::of(o);
+            f.half_m = f.half_m.map(|h| h.max(min_half_m));
+            f
+        })
+        .collect();
+    let nodes: Vec<[f32; 2]> = (0..grid.len() as u32).map(|n| grid.position_m(n)).collect();
+    for room in &file.rooms {
+        let room_w_px = (room.max_m[0] - room.min_m[0] - 0.3) * s;
+        let label = labels::fit(&room.name, room_w_px, &base)?;
+        let half_m = [
+            (label.width_px / 2.0 + 2.0 * k) / s,
+            (label.height_px / 2.0 + 1.0 * k) / s,
+        ];
+        let at = labels::place(room, half_m, &obstacles, &nodes, node_radius_px / s);
+        let c = view.px(at);
+        let top = c.1 - label.height_px / 2.0;
+        for (i, line) in label.lines.iter().enumerate() {
+            let baseline = top + label.line_h_px * i as f32 + label.ascent_px;
+            text::draw(pixmap, line, c.0, baseline, Align::Centre, &label.style)?;
         }
     }
     Ok(())

@@ -1,8 +1,74 @@
-//! Where to put a room's name: the spot inside the room, nearest its centre, whose label box
-//! covers no object and as few grid nodes as possible.
+//! Room name labels: how to fit a name into a room (one or two lines, shrinking if needed)
+//! and where to put it (the spot nearest the room's centre whose label box covers no object
+//! and as few grid nodes as possible).
 
+use super::RenderError;
+use super::text::{self, TextStyle};
 use crate::footprint::Footprint;
 use crate::scene::Room;
+
+/// A name laid out for a room.
+#[derive(Clone, Debug)]
+pub struct Label {
+    pub lines: Vec<String>,
+    pub style: TextStyle,
+    /// Widest line, pixels.
+    pub width_px: f32,
+    /// All lines, pixels.
+    pub height_px: f32,
+    pub line_h_px: f32,
+    /// Ascent of one line (baseline below a line's top), pixels.
+    pub ascent_px: f32,
+}
+
+/// Lays `name` out within `max_width_px`: one line, else two lines split at the space nearest
+/// the middle, else smaller (down to 70 %). The last try is used if nothing fits.
+pub fn fit(name: &str, max_width_px: f32, base: &TextStyle) -> Result<Label, RenderError> {
+    let mut options: Vec<(Vec<String>, f32)> = vec![(vec![name.to_string()], 1.0)];
+    let split = name
+        .char_indices()
+        .filter(|&(_, c)| c == ' ')
+        .min_by_key(|&(i, _)| (2 * i).abs_diff(name.len()))
+        .map(|(i, _)| vec![name[..i].to_string(), name[i + 1..].to_string()]);
+    for factor in [1.0, 0.85, 0.7] {
+        if factor < 1.0 {
+            options.push((vec![name.to_string()], factor));
+        }
+        if let Some(lines) = &split {
+            options.push((lines.clone(), factor));
+        }
+    }
+    let mut last = None;
+    for (lines, factor) in options {
+        let style = TextStyle {
+            size_px: base.size_px * factor,
+            ..*base
+        };
+        let mut width_px: f32 = 0.0;
+        let mut ascent_px: f32 = 0.0;
+        let mut descent_px: f32 = 0.0;
+        for line in &lines {
+            let m = text::measure(line, &style)?;
+            width_px = width_px.max(m.width_px);
+            ascent_px = ascent_px.max(m.ascent_px);
+            descent_px = descent_px.max(m.descent_px);
+        }
+        let line_h_px = style.size_px * 1.15;
+        let label = Label {
+            height_px: line_h_px * (lines.len() - 1) as f32 + ascent_px + descent_px,
+            lines,
+            style,
+            width_px,
+            line_h_px,
+            ascent_px,
+        };
+        if label.width_px <= max_width_px {
+            return Ok(label);
+        }
+        last = Some(label);
+    }
+    last.ok_or(RenderError::Font)
+}
 
 /// Candidate spacing, metres.
 const STEP_M: f32 = 0.25;
@@ -75,7 +141,20 @@ pub fn place(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::render::colour::INK;
+    use crate::render::text::Weight;
     use crate::scene::RoomKind;
+
+    #[test]
+    fn long_names_split_then_shrink() {
+        let base = TextStyle::new(12.0, Weight::Regular, INK);
+        let wide = fit("west bathroom", 1000.0, &base).expect("fits");
+        assert_eq!(wide.lines.len(), 1);
+        let narrow = fit("west bathroom", wide.width_px * 0.7, &base).expect("fits");
+        assert_eq!(narrow.lines, vec!["west", "bathroom"]);
+        let tiny = fit("west bathroom", 10.0, &base).expect("falls back");
+        assert!(tiny.style.size_px < 12.0);
+    }
 
     #[test]
     fn label_moves_off_a_central_object() {

@@ -128,8 +128,7 @@ pub fn scene_names() -> Vec<&'static str> {
 
 /// The loaded world of a benchmark scene, built once per process and shared.
 pub fn benchmark_world(name: &str) -> Result<Arc<World>, SceneError> {
-    static WORLDS: [OnceLock<Result<Arc<World>, String>>; 5] =
-        [const { OnceLock::new() }; 5];
+    static WORLDS: [OnceLock<Result<Arc<World>, String>>; 5] = [const { OnceLock::new() }; 5];
     let spec = benchmark_scene(name)?;
     let index = BENCHMARK_SCENES
         .iter()

@@ -17,7 +17,9 @@ pub enum SceneError {
     /// A value is out of range or inconsistent.
     #[error("{path}: {problem}")]
     Field { path: String, problem: String },
-    #[error("version: scene format version {found} is not supported (this build reads version {supported})")]
+    #[error(
+        "version: scene format version {found} is not supported (this build reads version {supported})"
+    )]
     UnsupportedVersion { found: u32, supported: u32 },
     #[error("scene has no navigable point: every lattice point is off the floor or blocked")]
     NoNavigablePoint,

@@ -228,7 +228,10 @@ fn validate_objects(scene: &SceneFile) -> Result<(), SceneError> {
             ));
         }
         if source.sound.trim().is_empty() {
-            return Err(field(format!("sound_sources[{i}].sound"), "must not be empty"));
+            return Err(field(
+                format!("sound_sources[{i}].sound"),
+                "must not be empty",
+            ));
         }
     }
     Ok(())
@@ -250,7 +253,10 @@ fn validate_targets(scene: &SceneFile) -> Result<(), SceneError> {
             ));
         }
         if scene.targets[..i].contains(&target) {
-            return Err(field(format!("targets[{i}]"), format!("`{target}` is listed twice")));
+            return Err(field(
+                format!("targets[{i}]"),
+                format!("`{target}` is listed twice"),
+            ));
         }
         if !scene.objects.iter().any(|o| o.category == target) {
             return Err(SceneError::TargetAbsent { category: target });

@@ -40,7 +40,12 @@ struct Item {
     count: (u32, u32),
 }
 
-const fn item(category: Category, size_m: [f32; 3], placement: Placement, count: (u32, u32)) -> Item {
+const fn item(
+    category: Category,
+    size_m: [f32; 3],
+    placement: Placement,
+    count: (u32, u32),
+) -> Item {
     Item {
         category,
         size_m,
@@ -61,72 +66,112 @@ use Category as C;
 
 fn catalogue(kind: RoomKind) -> &'static [Item] {
     match kind {
-        RoomKind::Studio => const { &[
-            item(C::Bed, [1.4, 2.0, 0.55], WALL, (1, 1)),
-            item(C::Counter, [1.8, 0.6, 0.9], WALL, (1, 1)),
-            item(C::Sink, [0.6, 0.5, 0.9], WALL, (1, 1)),
-            item(C::Picture, [0.8, 0.04, 0.6], mounted(1.55), (2, 3)),
-            item(C::Table, [0.9, 0.7, 0.75], center(1), (1, 1)),
-            item(C::Plant, [0.4, 0.4, 0.9], WALL, (0, 1)),
-        ] },
-        RoomKind::Bedroom => const { &[
-            item(C::Bed, [1.6, 2.0, 0.55], WALL, (1, 1)),
-            item(C::ChestOfDrawers, [1.0, 0.5, 0.9], WALL, (0, 1)),
-            item(C::Cabinet, [1.2, 0.6, 2.0], WALL, (0, 1)),
-            item(C::Picture, [0.8, 0.04, 0.6], mounted(1.55), (1, 2)),
-            item(C::Plant, [0.4, 0.4, 0.9], WALL, (0, 1)),
-            item(C::Mat, [1.4, 0.9, 0.01], center(0), (0, 1)),
-        ] },
-        RoomKind::Bathroom => const { &[
-            item(C::Sink, [0.6, 0.45, 0.85], WALL, (1, 1)),
-            item(C::Toilet, [0.4, 0.65, 0.8], WALL, (1, 1)),
-            item(C::Shower, [0.9, 0.9, 2.0], WALL, (0, 1)),
-            item(C::Mirror, [0.6, 0.03, 0.8], mounted(1.5), (1, 1)),
-        ] },
-        RoomKind::Kitchen => const { &[
-            item(C::Counter, [2.4, 0.6, 0.9], WALL, (1, 2)),
-            item(C::Sink, [0.8, 0.5, 0.9], WALL, (1, 1)),
-            item(C::Appliance, [0.7, 0.7, 1.8], WALL, (1, 1)),
-            item(C::Table, [1.2, 0.8, 0.75], center(2), (0, 1)),
-            item(C::Picture, [0.6, 0.04, 0.5], mounted(1.55), (0, 1)),
-        ] },
-        RoomKind::Living => const { &[
-            item(C::Sofa, [2.0, 0.9, 0.85], WALL, (1, 1)),
-            item(C::Cabinet, [1.6, 0.45, 0.5], WALL, (0, 1)),
-            item(C::TvMonitor, [1.2, 0.05, 0.7], mounted(1.2), (0, 1)),
-            item(C::Table, [1.0, 0.6, 0.45], center(0), (0, 1)),
-            item(C::Chair, [0.8, 0.8, 0.9], WALL, (0, 2)),
-            item(C::Plant, [0.5, 0.5, 1.2], WALL, (0, 1)),
-            item(C::Picture, [1.0, 0.04, 0.7], mounted(1.6), (1, 3)),
-        ] },
-        RoomKind::Dining => const { &[
-            item(C::Table, [1.8, 1.0, 0.75], center(6), (1, 1)),
-            item(C::Cabinet, [1.6, 0.5, 0.9], WALL, (0, 1)),
-            item(C::Picture, [1.0, 0.04, 0.7], mounted(1.6), (1, 2)),
-            item(C::Plant, [0.5, 0.5, 1.2], WALL, (0, 2)),
-        ] },
-        RoomKind::Office => const { &[
-            item(C::Table, [1.4, 0.7, 0.75], WALL, (1, 2)),
-            item(C::Chair, [0.55, 0.55, 0.9], WALL, (1, 2)),
-            item(C::Cabinet, [1.0, 0.5, 1.8], WALL, (0, 1)),
-            item(C::ChestOfDrawers, [0.9, 0.5, 0.8], WALL, (0, 1)),
-            item(C::Picture, [0.8, 0.04, 0.6], mounted(1.55), (0, 1)),
-        ] },
-        RoomKind::Hall => const { &[
-            item(C::Table, [1.8, 0.9, 0.75], center(4), (1, 2)),
-            item(C::Sofa, [2.2, 0.9, 0.85], WALL, (0, 2)),
-            item(C::ChestOfDrawers, [1.2, 0.5, 0.9], WALL, (0, 2)),
-            item(C::Plant, [0.5, 0.5, 1.4], WALL, (1, 2)),
-            item(C::Picture, [1.2, 0.04, 0.8], mounted(1.7), (1, 3)),
-        ] },
-        RoomKind::Storage => const { &[
-            item(C::Cabinet, [1.2, 0.6, 2.0], WALL, (1, 2)),
-            item(C::ChestOfDrawers, [1.0, 0.5, 0.9], WALL, (0, 1)),
-        ] },
-        RoomKind::Hallway | RoomKind::Corridor => const { &[
-            item(C::Picture, [0.7, 0.04, 0.5], mounted(1.55), (0, 2)),
-            item(C::Plant, [0.4, 0.4, 0.9], WALL, (0, 1)),
-        ] },
+        RoomKind::Studio => {
+            const {
+                &[
+                    item(C::Bed, [1.4, 2.0, 0.55], WALL, (1, 1)),
+                    item(C::Counter, [1.8, 0.6, 0.9], WALL, (1, 1)),
+                    item(C::Sink, [0.6, 0.5, 0.9], WALL, (1, 1)),
+                    item(C::Picture, [0.8, 0.04, 0.6], mounted(1.55), (2, 3)),
+                    item(C::Table, [0.9, 0.7, 0.75], center(1), (1, 1)),
+                    item(C::Plant, [0.4, 0.4, 0.9], WALL, (0, 1)),
+                ]
+            }
+        }
+        RoomKind::Bedroom => {
+            const {
+                &[
+                    item(C::Bed, [1.6, 2.0, 0.55], WALL, (1, 1)),
+                    item(C::ChestOfDrawers, [1.0, 0.5, 0.9], WALL, (0, 1)),
+                    item(C::Cabinet, [1.2, 0.6, 2.0], WALL, (0, 1)),
+                    item(C::Picture, [0.8, 0.04, 0.6], mounted(1.55), (1, 2)),
+                    item(C::Plant, [0.4, 0.4, 0.9], WALL, (0, 1)),
+                    item(C::Mat, [1.4, 0.9, 0.01], center(0), (0, 1)),
+                ]
+            }
+        }
+        RoomKind::Bathroom => {
+            const {
+                &[
+                    item(C::Sink, [0.6, 0.45, 0.85], WALL, (1, 1)),
+                    item(C::Toilet, [0.4, 0.65, 0.8], WALL, (1, 1)),
+                    item(C::Shower, [0.9, 0.9, 2.0], WALL, (0, 1)),
+                    item(C::Mirror, [0.6, 0.03, 0.8], mounted(1.5), (1, 1)),
+                ]
+            }
+        }
+        RoomKind::Kitchen => {
+            const {
+                &[
+                    item(C::Counter, [2.4, 0.6, 0.9], WALL, (1, 2)),
+                    item(C::Sink, [0.8, 0.5, 0.9], WALL, (1, 1)),
+                    item(C::Appliance, [0.7, 0.7, 1.8], WALL, (1, 1)),
+                    item(C::Table, [1.2, 0.8, 0.75], center(2), (0, 1)),
+                    item(C::Picture, [0.6, 0.04, 0.5], mounted(1.55), (0, 1)),
+                ]
+            }
+        }
+        RoomKind::Living => {
+            const {
+                &[
+                    item(C::Sofa, [2.0, 0.9, 0.85], WALL, (1, 1)),
+                    item(C::Cabinet, [1.6, 0.45, 0.5], WALL, (0, 1)),
+                    item(C::TvMonitor, [1.2, 0.05, 0.7], mounted(1.2), (0, 1)),
+                    item(C::Table, [1.0, 0.6, 0.45], center(0), (0, 1)),
+                    item(C::Chair, [0.8, 0.8, 0.9], WALL, (0, 2)),
+                    item(C::Plant, [0.5, 0.5, 1.2], WALL, (0, 1)),
+                    item(C::Picture, [1.0, 0.04, 0.7], mounted(1.6), (1, 3)),
+                ]
+            }
+        }
+        RoomKind::Dining => {
+            const {
+                &[
+                    item(C::Table, [1.8, 1.0, 0.75], center(6), (1, 1)),
+                    item(C::Cabinet, [1.6, 0.5, 0.9], WALL, (0, 1)),
+                    item(C::Picture, [1.0, 0.04, 0.7], mounted(1.6), (1, 2)),
+                    item(C::Plant, [0.5, 0.5, 1.2], WALL, (0, 2)),
+                ]
+            }
+        }
+        RoomKind::Office => {
+            const {
+                &[
+                    item(C::Table, [1.4, 0.7, 0.75], WALL, (1, 2)),
+                    item(C::Chair, [0.55, 0.55, 0.9], WALL, (1, 2)),
+                    item(C::Cabinet, [1.0, 0.5, 1.8], WALL, (0, 1)),
+                    item(C::ChestOfDrawers, [0.9, 0.5, 0.8], WALL, (0, 1)),
+                    item(C::Picture, [0.8, 0.04, 0.6], mounted(1.55), (0, 1)),
+                ]
+            }
+        }
+        RoomKind::Hall => {
+            const {
+                &[
+                    item(C::Table, [1.8, 0.9, 0.75], center(4), (1, 2)),
+                    item(C::Sofa, [2.2, 0.9, 0.85], WALL, (0, 2)),
+                    item(C::ChestOfDrawers, [1.2, 0.5, 0.9], WALL, (0, 2)),
+                    item(C::Plant, [0.5, 0.5, 1.4], WALL, (1, 2)),
+                    item(C::Picture, [1.2, 0.04, 0.8], mounted(1.7), (1, 3)),
+                ]
+            }
+        }
+        RoomKind::Storage => {
+            const {
+                &[
+                    item(C::Cabinet, [1.2, 0.6, 2.0], WALL, (1, 2)),
+                    item(C::ChestOfDrawers, [1.0, 0.5, 0.9], WALL, (0, 1)),
+                ]
+            }
+        }
+        RoomKind::Hallway | RoomKind::Corridor => {
+            const {
+                &[
+                    item(C::Picture, [0.7, 0.04, 0.5], mounted(1.55), (0, 2)),
+                    item(C::Plant, [0.4, 0.4, 0.9], WALL, (0, 1)),
+                ]
+            }
+        }
     }
 }
 
@@ -300,10 +345,12 @@ fn try_place(
     let mut new_blockers = blockers.clone();
     for object in group {
         let f = Footprint::of(object);
-        let inside = f
-            .corners()
-            .iter()
-            .all(|p| p[0] >= inner[0] - 1e-3 && p[0] <= inner[2] + 1e-3 && p[1] >= inner[1] - 1e-3 && p[1] <= inner[3] + 1e-3);
+        let inside = f.corners().iter().all(|p| {
+            p[0] >= inner[0] - 1e-3
+                && p[0] <= inner[2] + 1e-3
+                && p[1] >= inner[1] - 1e-3
+                && p[1] <= inner[3] + 1e-3
+        });
         if !inside || footprints.iter().any(|o| o.overlaps(&f, 0.05)) {
             return Some(false);
         }

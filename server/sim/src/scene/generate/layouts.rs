@@ -106,8 +106,16 @@ pub fn maze(rng: &mut ChaCha8Rng) -> Plan {
     let spine = p.room("main corridor", K::Corridor, [0, SPINE_Y, W, SPINE_Y + 2]);
     let mut corridors = vec![spine];
     for (i, x) in [18, 38].into_iter().enumerate() {
-        let south = p.room(&format!("corridor {}s", i + 1), K::Corridor, [x, 0, x + 2, SPINE_Y]);
-        let north = p.room(&format!("corridor {}n", i + 1), K::Corridor, [x, SPINE_Y + 2, x + 2, H]);
+        let south = p.room(
+            &format!("corridor {}s", i + 1),
+            K::Corridor,
+            [x, 0, x + 2, SPINE_Y],
+        );
+        let north = p.room(
+            &format!("corridor {}n", i + 1),
+            K::Corridor,
+            [x, SPINE_Y + 2, x + 2, H],
+        );
         p.open(spine, south);
         p.open(spine, north);
         corridors.extend([south, north]);
@@ -149,8 +157,7 @@ pub fn maze(rng: &mut ChaCha8Rng) -> Plan {
         rooms.push(p.room(&format!("{} {}", kind.name(), i + 1), kind, *rect));
     }
     // Seal three rooms that touch a corridor (so no other room depends on them).
-    let touches_corridor =
-        |p: &Plan, r: RoomId| corridors.iter().any(|&c| p.shared_len(r, c) >= 1);
+    let touches_corridor = |p: &Plan, r: RoomId| corridors.iter().any(|&c| p.shared_len(r, c) >= 1);
     let mut sealed = Vec::new();
     while sealed.len() < 3 {
         let r = rooms[rng.random_range(0..rooms.len())];

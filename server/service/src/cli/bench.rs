@@ -1,0 +1,131 @@
+//! `crona bench env`: in-process env throughput against the copy limit, measured in the same
+//! run: the rate at which plainly copying the same observation bytes goes.
+
+use std::time::Instant;
+
+use clap::{Args, Subcommand};
+use crona_sim::env::{EnvConfig, SimVecEnv, VecEnv};
+use crona_sim::policy::RandomPolicy;
+use crona_sim::sensors::parse_team;
+
+#[derive(Debug, Subcommand)]
+pub enum BenchCommand {
+    /// Agent-steps per second of the in-process env, and the copy limit.
+    Env(EnvArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct EnvArgs {
+    /// Benchmark scene.
+    #[arg(long, default_value = "ranch")]
+    scene: String,
+    /// Env counts, comma-separated (one row each).
+    #[arg(long, default_value = "64", value_delimiter = ',')]
+    envs: Vec<usize>,
+    /// Timed steps per row.
+    #[arg(long, default_value_t = 2000)]
+    steps: usize,
+    /// Team preset or per-agent sensors.
+    #[arg(long, default_value = "depth+pose,depth+pose")]
+    team: String,
+    /// Depth resolution.
+    #[arg(long, default_value_t = 16)]
+    resolution: usize,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Print JSON rows.
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn run(command: BenchCommand) -> anyhow::Result<()> {
+    match command {
+        BenchCommand::Env(a) => env(a),
+    }
+}
+
+fn env(args: EnvArgs) -> anyhow::Result<()> {
+    anyhow::ensure!(args.steps > 0, "--steps must be > 0");
+    let agents = parse_team(&args.team).map_err(anyhow::Error::msg)?;
+    let mut rows = Vec::new();
+    for &n in &args.envs {
+        let mut config = EnvConfig::new(&args.scene, n, agents.clone());
+        config.depth.resolution = args.resolution;
+        config.threads = args.threads;
+        let mut env = SimVecEnv::new(&config)?;
+        let a = env.spec().num_agents;
+        let obs_bytes: usize = env
+            .spec()
+            .observations
+            .iter()
+            .map(|s| s.len() * s.dtype.size())
+            .sum();
+        let mut policy = RandomPolicy::new(7);
+        let warmup = (args.steps / 10).max(10);
+        let mut actions = vec![vec![0u8; n * a]; 64];
+        for row in &mut actions {
+            policy.act(row);
+        }
+        env.reset(Some(0))?;
+        for k in 0..warmup {
+            env.step(&actions[k % actions.len()])?;
+        }
+        let start = Instant::now();
+        for k in 0..args.steps {
+            env.step(&actions[k % actions.len()])?;
+        }
+        let env_s = start.elapsed().as_secs_f64();
+        let copy_s = copy_limit_seconds(obs_bytes, args.steps, warmup);
+        let agent_steps = (args.steps * n * a) as f64;
+        let env_rate = agent_steps / env_s;
+        let copy_rate = agent_steps / copy_s;
+        rows.push(serde_json::json!({
+            "scene": args.scene,
+            "envs": n,
+            "agents": a,
+            "team": args.team,
+            "depth_resolution": args.resolution,
+            "steps": args.steps,
+            "threads": args.threads.unwrap_or_else(rayon::current_num_threads),
+            "obs_bytes_per_step": obs_bytes,
+            "agent_steps_per_s": env_rate,
+            "copy_limit_agent_steps_per_s": copy_rate,
+            "ratio_to_copy_limit": env_rate / copy_rate,
+        }));
+    }
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&rows)?);
+    } else {
+        println!(
+            "{:>6} {:>7} {:>16} {:>20} {:>8}",
+            "envs", "agents", "agent-steps/s", "copy limit /s", "ratio"
+        );
+        for r in &rows {
+            println!(
+                "{:>6} {:>7} {:>16.0} {:>20.0} {:>8.3}",
+                r["envs"].to_string(),
+                r["agents"].to_string(),
+                r["agent_steps_per_s"].as_f64().unwrap_or(0.0),
+                r["copy_limit_agent_steps_per_s"].as_f64().unwrap_or(0.0),
+                r["ratio_to_copy_limit"].as_f64().unwrap_or(0.0)
+            );
+        }
+    }
+    Ok(())
+}
+
+/// Seconds to copy `bytes` from one buffer to another `steps` times (after `warmup` copies).
+fn copy_limit_seconds(bytes: usize, steps: usize, warmup: usize) -> f64 {
+    let src: Vec<u8> = (0..bytes).map(|i| (i * 31 % 251) as u8).collect();
+    let mut dst = vec![0u8; bytes];
+    for _ in 0..warmup {
+        dst.copy_from_slice(std::hint::black_box(&src));
+    }
+    let start = Instant::now();
+    for _ in 0..steps {
+        dst.copy_from_slice(std::hint::black_box(&src));
+        std::hint::black_box(&mut dst);
+    }
+    start.elapsed().as_secs_f64()
+}

@@ -1,0 +1,46 @@
+//! Subcommands of `crona`.
+
+mod bench;
+mod demo;
+mod episodes;
+mod instructions;
+mod scenes;
+
+use clap::{Parser, Subcommand};
+
+/// crona: the cross-modal multi-agent navigation benchmark.
+#[derive(Debug, Parser)]
+#[command(name = "crona", version, about, long_about = None)]
+pub struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Benchmark scenes: list, stats, render, depth views, generation.
+    #[command(subcommand)]
+    Scenes(scenes::ScenesCommand),
+    /// Episode sets: generation and statistics.
+    #[command(subcommand)]
+    Episodes(episodes::EpisodesCommand),
+    /// Instructions: the benchmark's texts and their embeddings.
+    #[command(subcommand)]
+    Instructions(instructions::InstructionsCommand),
+    /// Roll out a random and a shortest-path policy on val episodes; print metrics; draw one.
+    Demo(demo::DemoArgs),
+    /// Throughput benchmarks.
+    #[command(subcommand)]
+    Bench(bench::BenchCommand),
+}
+
+/// Runs a parsed command line.
+pub fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Command::Scenes(c) => scenes::run(c),
+        Command::Episodes(c) => episodes::run(c),
+        Command::Instructions(c) => instructions::run(c),
+        Command::Demo(a) => demo::run(a),
+        Command::Bench(c) => bench::run(c),
+    }
+}

@@ -1,0 +1,45 @@
+//! Errors of building and stepping environments.
+
+use crate::scene::SceneError;
+use crate::sensors::Sensor;
+use crate::sensors::depth::DepthConfigError;
+use crate::task::{BenchmarkError, EpisodeError};
+
+/// Why an env could not be built or stepped. Every variant says what was wrong and what is
+/// allowed.
+#[derive(Debug, thiserror::Error)]
+pub enum EnvError {
+    #[error(transparent)]
+    Scene(#[from] SceneError),
+    #[error(transparent)]
+    Benchmark(#[from] BenchmarkError),
+    #[error(transparent)]
+    Episodes(#[from] EpisodeError),
+    #[error(transparent)]
+    Depth(#[from] DepthConfigError),
+    #[error("{field}: {problem}")]
+    Config {
+        field: &'static str,
+        problem: String,
+    },
+    #[error("sensor `{}` is not available: {reason}", sensor.name())]
+    SensorUnavailable {
+        sensor: Sensor,
+        reason: &'static str,
+    },
+    #[error("instruction: {0}")]
+    Instruction(#[from] crona_lang::LangError),
+    #[error("step before reset: call reset first")]
+    NotReset,
+    #[error("actions: expected {expected} values (num_envs × num_agents), got {got}")]
+    ActionCount { expected: usize, got: usize },
+    #[error(
+        "actions[{index}] (env {env}, agent {agent}) is {value}; allowed: 0 STOP, 1 MOVE_FORWARD, 2 TURN_LEFT, 3 TURN_RIGHT"
+    )]
+    ActionOutOfRange {
+        index: usize,
+        env: usize,
+        agent: usize,
+        value: u8,
+    },
+}

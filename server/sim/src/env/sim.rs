@@ -1,0 +1,573 @@
+//! The in-process vectorized env: N envs × A agents stepped in parallel with rayon, writing
+//! straight into the batch's buffers (no allocation per step in steady state).
+
+use std::sync::Arc;
+
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+
+use crona_lang::{Embedding, EmbeddingTable, Modality, Targets};
+
+use crate::rng::env_rng;
+use crate::scene::benchmark::{benchmark_scene, benchmark_world};
+use crate::sensors::depth::{ImageCache, depth_cache, rgb_cache};
+use crate::sensors::{Sensor, SensorSet};
+use crate::task::runner::{AgentPose, MAX_AGENTS, NUM_ACTIONS};
+use crate::task::{
+    EpisodeMetrics, EpisodeRunner, EpisodeSet, ResolvedEpisode, RewardConfig, benchmark_episodes,
+};
+use crate::world::World;
+
+use super::config::{EnvConfig, EpisodeOrder, MAX_ENVS};
+use super::error::EnvError;
+use super::observe::{self, View};
+use super::tensor::{Tensor, TensorData};
+use super::{Batch, EnvSpec, VecEnv};
+
+/// One env's state beside its episode runner.
+struct Slot {
+    runner: EpisodeRunner,
+    rng: ChaCha8Rng,
+    /// Next index into the split for sequential order.
+    cursor: usize,
+    episode_id: u32,
+    instructions: [Option<&'static Embedding>; MAX_AGENTS],
+    texts: [Arc<str>; MAX_AGENTS],
+    /// The finished episode's last poses, step and instructions (valid when it just ended).
+    final_poses: [AgentPose; MAX_AGENTS],
+    final_t: u32,
+    final_instructions: [Option<&'static Embedding>; MAX_AGENTS],
+    /// Episode ended in this step (and the slot was reset).
+    ended: bool,
+}
+
+/// The in-process [`VecEnv`].
+pub struct SimVecEnv {
+    spec: EnvSpec,
+    world: Arc<World>,
+    episodes: Arc<Vec<ResolvedEpisode>>,
+    agents: Vec<SensorSet>,
+    targets: Targets,
+    slots: Vec<Slot>,
+    batch: Batch,
+    depth: Option<Arc<ImageCache<f32>>>,
+    rgb: Option<Arc<ImageCache<u8>>>,
+    pool: Option<rayon::ThreadPool>,
+    seed: u64,
+    order: EpisodeOrder,
+    started: bool,
+}
+
+fn config_error(field: &'static str, problem: String) -> EnvError {
+    EnvError::Config { field, problem }
+}
+
+impl SimVecEnv {
+    /// Builds the envs of a benchmark scene with its frozen episodes.
+    pub fn new(config: &EnvConfig) -> Result<SimVecEnv, EnvError> {
+        let bench = benchmark_scene(&config.scene)?;
+        let world = benchmark_world(bench.name)?;
+        let episodes = benchmark_episodes(bench.name)?;
+        SimVecEnv::with_world(config, world, &episodes, bench.horizon)
+    }
+
+    /// Builds envs over any world and episode set (`default_horizon` when the config has none).
+    pub fn with_world(
+        config: &EnvConfig,
+        world: Arc<World>,
+        episodes: &EpisodeSet,
+        default_horizon: u32,
+    ) -> Result<SimVecEnv, EnvError> {
+        if config.num_envs == 0 || config.num_envs > MAX_ENVS {
+            return Err(config_error(
+                "num_envs",
+                format!("is {}, must be in 1..={MAX_ENVS}", config.num_envs),
+            ));
+        }
+        let num_agents = config.agents.len();
+        if num_agents == 0 || num_agents > MAX_AGENTS {
+            return Err(config_error(
+                "agents",
+                format!("has {num_agents} agents, must have 1..={MAX_AGENTS}"),
+            ));
+        }
+        for (a, sensors) in config.agents.iter().enumerate() {
+            if sensors.iter().next().is_none() {
+                return Err(config_error("agents", format!("agent {a} has no sensor")));
+            }
+            if sensors.has(Sensor::Audio) {
+                return Err(EnvError::SensorUnavailable {
+                    sensor: Sensor::Audio,
+                    reason: "the binaural audio sensor comes with crona-acoustics' integration into the env (issue #3); choose pose, depth, rgb or instruction",
+                });
+            }
+        }
+        config.depth.validate()?;
+        let split_episodes: Vec<ResolvedEpisode> =
+            episodes.split(config.split).into_iter().cloned().collect();
+        if split_episodes.is_empty() {
+            return Err(config_error(
+                "split",
+                format!("the episode set has no {} episodes", config.split.name()),
+            ));
+        }
+        let starts = split_episodes
+            .iter()
+            .map(|e| e.starts.len())
+            .min()
+            .unwrap_or(0);
+        if num_agents > starts {
+            return Err(config_error(
+                "agents",
+                format!(
+                    "{num_agents} agents, but the episodes have {starts} starts each; generate episodes with more agents"
+                ),
+            ));
+        }
+        let horizon = config.horizon.unwrap_or(default_horizon);
+        if horizon == 0 {
+            return Err(config_error("horizon", "must be > 0".into()));
+        }
+        let scene = world.scene();
+        let names: Vec<&str> = scene.file().targets.iter().map(|c| c.name()).collect();
+        let targets = Targets::parse(&names)?;
+        // Every instruction the team can be given must be in the embedding table.
+        for sensors in &config.agents {
+            if sensors.has(Sensor::Instruction) {
+                for instruction in crona_lang::enumerate(&targets, modality(*sensors)) {
+                    EmbeddingTable::benchmark().lookup(&instruction.text)?;
+                }
+            }
+        }
+        let reward = config.reward.unwrap_or_else(|| {
+            RewardConfig::paper_default(scene.name(), scene.file().targets.len())
+        });
+        let has = |s: Sensor| config.agents.iter().any(|a| a.has(s));
+        let depth = has(Sensor::Depth).then(|| depth_cache(&world, &config.depth));
+        let rgb = has(Sensor::Rgb).then(|| rgb_cache(&world, &config.depth));
+        let n = config.num_envs;
+        let observations = observe::observation_specs(n, &config.agents, &config.depth);
+        let state = if config.state {
+            observe::state_specs(n, num_agents)
+        } else {
+            Vec::new()
+        };
+        let spec = EnvSpec {
+            scene: scene.name().to_string(),
+            scene_hash: scene.content_hash().to_string(),
+            num_envs: n,
+            num_agents,
+            agent_sensors: config.agents.clone(),
+            num_actions: NUM_ACTIONS,
+            horizon,
+            split: config.split,
+            episodes: split_episodes.len(),
+            reward,
+            observations: observations.clone(),
+            state: state.clone(),
+        };
+        let empty: Arc<str> = Arc::from("");
+        let batch = Batch {
+            observations: observations.iter().cloned().map(Tensor::zeros).collect(),
+            final_observations: observations.into_iter().map(Tensor::zeros).collect(),
+            reward: vec![0.0; n],
+            terminated: vec![0; n],
+            truncated: vec![0; n],
+            collided: vec![0; n * num_agents],
+            metrics: vec![EpisodeMetrics::default(); n],
+            episode_id: vec![0; n],
+            final_episode_id: vec![0; n],
+            instruction_text: vec![empty.clone(); n * num_agents],
+            state: state.into_iter().map(Tensor::zeros).collect(),
+        };
+        let slots = (0..n)
+            .map(|i| Slot {
+                runner: EpisodeRunner::new(world.clone(), reward, horizon, num_agents),
+                rng: env_rng(config.seed, i),
+                cursor: i,
+                episode_id: 0,
+                instructions: [None; MAX_AGENTS],
+                texts: std::array::from_fn(|_| empty.clone()),
+                final_poses: [AgentPose::default(); MAX_AGENTS],
+                final_t: 0,
+                final_instructions: [None; MAX_AGENTS],
+                ended: false,
+            })
+            .collect();
+        let pool = match config.threads {
+            None => None,
+            Some(0) => {
+                return Err(config_error(
+                    "threads",
+                    "must be > 0 (or unset for all cores)".into(),
+                ));
+            }
+            Some(t) => Some(
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(t)
+                    .build()
+                    .map_err(|e| config_error("threads", e.to_string()))?,
+            ),
+        };
+        Ok(SimVecEnv {
+            spec,
+            world,
+            episodes: Arc::new(split_episodes),
+            agents: config.agents.clone(),
+            targets,
+            slots,
+            batch,
+            depth,
+            rgb,
+            pool,
+            seed: config.seed,
+            order: config.order,
+            started: false,
+        })
+    }
+
+    /// The world the envs run in.
+    pub fn world(&self) -> &Arc<World> {
+        &self.world
+    }
+
+    /// Current poses of env `i`'s agents.
+    pub fn poses(&self, i: usize) -> &[AgentPose] {
+        self.slots[i].runner.poses()
+    }
+
+    /// Last poses of the episode env `i` finished on the latest step (valid where that
+    /// step's batch says done).
+    pub fn final_poses(&self, i: usize) -> &[AgentPose] {
+        &self.slots[i].final_poses[..self.spec.num_agents]
+    }
+
+    /// Id of the episode env `i` is playing.
+    pub fn episode_id(&self, i: usize) -> u32 {
+        self.slots[i].episode_id
+    }
+
+    /// The episode runner of env `i` (read-only: targets, found flags, time).
+    pub fn runner(&self, i: usize) -> &EpisodeRunner {
+        &self.slots[i].runner
+    }
+
+    fn run<R: Send>(&mut self, f: impl FnOnce(&mut Self) -> R + Send) -> R {
+        match self.pool.take() {
+            Some(pool) => {
+                let out = pool.install(|| f(self));
+                self.pool = Some(pool);
+                out
+            }
+            None => f(self),
+        }
+    }
+
+    fn validate_actions(&self, actions: &[u8]) -> Result<(), EnvError> {
+        let a = self.spec.num_agents;
+        let expected = self.spec.num_envs * a;
+        if actions.len() != expected {
+            return Err(EnvError::ActionCount {
+                expected,
+                got: actions.len(),
+            });
+        }
+        if let Some(index) = actions.iter().position(|&v| v >= NUM_ACTIONS) {
+            return Err(EnvError::ActionOutOfRange {
+                index,
+                env: index / a,
+                agent: index % a,
+                value: actions[index],
+            });
+        }
+        Ok(())
+    }
+
+    fn step_inner(&mut self, actions: &[u8]) {
+        let a = self.spec.num_agents;
+        let ctx = ResetContext {
+            episodes: &self.episodes,
+            agents: &self.agents,
+            targets: &self.targets,
+            order: self.order,
+            num_envs: self.spec.num_envs,
+        };
+        let b = &mut self.batch;
+        self.slots
+            .par_iter_mut()
+            .zip(actions.par_chunks(a))
+            .zip(b.collided.par_chunks_mut(a))
+            .zip(b.reward.par_iter_mut())
+            .zip(b.terminated.par_iter_mut().zip(b.truncated.par_iter_mut()))
+            .zip(
+                b.metrics
+                    .par_iter_mut()
+                    .zip(b.final_episode_id.par_iter_mut()),
+            )
+            .with_min_len(8)
+            .for_each(
+                |(((((slot, act), collided), reward), (term, trunc)), (metrics, final_id))| {
+                    let result = slot.runner.step(act, collided);
+                    *reward = result.reward;
+                    *term = result.terminated as u8;
+                    *trunc = result.truncated as u8;
+                    slot.ended = result.done();
+                    if slot.ended {
+                        *metrics = slot.runner.metrics();
+                        *final_id = slot.episode_id;
+                        let poses = slot.runner.poses();
+                        slot.final_poses[..poses.len()].copy_from_slice(poses);
+                        slot.final_t = slot.runner.t();
+                        slot.final_instructions = slot.instructions;
+                        ctx.reset(slot);
+                    }
+                },
+            );
+        self.write_observations(false);
+        if self.slots.iter().any(|s| s.ended) {
+            self.write_observations(true);
+        }
+        self.write_episode_info();
+    }
+
+    fn reset_inner(&mut self, seed: Option<u64>) {
+        if let Some(seed) = seed {
+            self.seed = seed;
+        }
+        let ctx = ResetContext {
+            episodes: &self.episodes,
+            agents: &self.agents,
+            targets: &self.targets,
+            order: self.order,
+            num_envs: self.spec.num_envs,
+        };
+        let base = self.seed;
+        let reseed = seed.is_some() || !self.started;
+        self.slots.par_iter_mut().enumerate().for_each(|(i, slot)| {
+            if reseed {
+                slot.rng = env_rng(base, i);
+                slot.cursor = i;
+            }
+            ctx.reset(slot);
+            slot.ended = true;
+        });
+        let b = &mut self.batch;
+        b.reward.fill(0.0);
+        b.terminated.fill(0);
+        b.truncated.fill(0);
+        b.collided.fill(0);
+        self.write_observations(false);
+        self.write_episode_info();
+        for slot in &mut self.slots {
+            slot.ended = false;
+        }
+        self.started = true;
+    }
+
+    /// Episode ids, instruction texts and state after a step or reset.
+    fn write_episode_info(&mut self) {
+        let a = self.spec.num_agents;
+        for (i, slot) in self.slots.iter().enumerate() {
+            self.batch.episode_id[i] = slot.episode_id;
+            if slot.ended {
+                self.batch.instruction_text[i * a..(i + 1) * a].clone_from_slice(&slot.texts[..a]);
+            }
+        }
+        if self.batch.state.is_empty() {
+            return;
+        }
+        for (i, slot) in self.slots.iter().enumerate() {
+            let mut tensors = self.batch.state.iter_mut();
+            let mut rows: [&mut [f32]; 8] = std::array::from_fn(|_| match tensors.next() {
+                Some(Tensor {
+                    spec,
+                    data: TensorData::F32(v),
+                }) => {
+                    let per = spec.per_env();
+                    &mut v[i * per..(i + 1) * per]
+                }
+                _ => &mut [],
+            });
+            observe::write_state(&slot.runner, &mut rows);
+        }
+    }
+
+    /// Writes current (or, with `finals`, final) observations of every env.
+    fn write_observations(&mut self, finals: bool) {
+        let tensors = if finals {
+            &mut self.batch.final_observations
+        } else {
+            &mut self.batch.observations
+        };
+        let slots = &self.slots;
+        for tensor in tensors.iter_mut() {
+            let per = tensor.spec.per_env();
+            let carriers = tensor.spec.agents.as_deref().unwrap_or(&[]);
+            let sensor = Sensor::from_name(&tensor.spec.name);
+            // Rows that cannot have changed are skipped: final rows of envs that did not end,
+            // instruction rows of envs that did not reset.
+            let skip = |slot: &Slot, sensor: Sensor| {
+                (finals || sensor == Sensor::Instruction) && !slot.ended
+            };
+            match (&mut tensor.data, sensor) {
+                (TensorData::F32(data), Some(Sensor::Pose)) => {
+                    data.par_chunks_mut(per)
+                        .zip(slots.par_iter())
+                        .with_min_len(16)
+                        .for_each(|(out, slot)| {
+                            if !skip(slot, Sensor::Pose) {
+                                observe::write_pose(
+                                    &slot.runner,
+                                    &view_of(slot, finals),
+                                    carriers,
+                                    out,
+                                );
+                            }
+                        });
+                }
+                (TensorData::F32(data), Some(Sensor::Depth)) => {
+                    if let Some(cache) = &self.depth {
+                        data.par_chunks_mut(per)
+                            .zip(slots.par_iter())
+                            .with_min_len(16)
+                            .for_each(|(out, slot)| {
+                                if !skip(slot, Sensor::Depth) {
+                                    observe::write_images(
+                                        cache,
+                                        &view_of(slot, finals),
+                                        carriers,
+                                        out,
+                                    );
+                                }
+                            });
+                    }
+                }
+                (TensorData::U8(data), Some(Sensor::Rgb)) => {
+                    if let Some(cache) = &self.rgb {
+                        data.par_chunks_mut(per)
+                            .zip(slots.par_iter())
+                            .with_min_len(16)
+                            .for_each(|(out, slot)| {
+                                if !skip(slot, Sensor::Rgb) {
+                                    observe::write_images(
+                                        cache,
+                                        &view_of(slot, finals),
+                                        carriers,
+                                        out,
+                                    );
+                                }
+                            });
+                    }
+                }
+                (TensorData::F32(data), Some(Sensor::Instruction)) => {
+                    data.par_chunks_mut(per)
+                        .zip(slots.par_iter())
+                        .with_min_len(16)
+                        .for_each(|(out, slot)| {
+                            if !skip(slot, Sensor::Instruction) {
+                                observe::write_instructions(&view_of(slot, finals), carriers, out);
+                            }
+                        });
+                }
+                _ => {}
+            }
+        }
+    }
+}
+
+fn view_of(slot: &Slot, finals: bool) -> View<'_> {
+    if finals {
+        View {
+            poses: &slot.final_poses,
+            t: slot.final_t,
+            instructions: &slot.final_instructions,
+        }
+    } else {
+        View {
+            poses: slot.runner.poses(),
+            t: slot.runner.t(),
+            instructions: &slot.instructions,
+        }
+    }
+}
+
+/// What resetting a slot needs, shared across the parallel loop.
+struct ResetContext<'a> {
+    episodes: &'a [ResolvedEpisode],
+    agents: &'a [SensorSet],
+    targets: &'a Targets,
+    order: EpisodeOrder,
+    num_envs: usize,
+}
+
+impl ResetContext<'_> {
+    fn reset(&self, slot: &mut Slot) {
+        let index = match self.order {
+            EpisodeOrder::Random => slot.rng.random_range(0..self.episodes.len()),
+            EpisodeOrder::Sequential => {
+                let i = slot.cursor % self.episodes.len();
+                slot.cursor += self.num_envs;
+                i
+            }
+        };
+        let episode = &self.episodes[index];
+        let n = self.agents.len();
+        // Which of the episode's starts the agents take: all in order when the team has as many
+        // agents as the episode has starts, else a seeded choice (the paper's Single-Agent
+        // baseline starts at one of the collaborative episode's starts, chosen at random).
+        let mut chosen: [(u32, u8); MAX_AGENTS] = [(0, 0); MAX_AGENTS];
+        if n == episode.starts.len() {
+            chosen[..n].copy_from_slice(&episode.starts);
+        } else {
+            let mut pool: [usize; 16] = std::array::from_fn(|i| i);
+            let s = episode.starts.len().min(16);
+            for k in 0..n {
+                let j = slot.rng.random_range(k..s);
+                pool.swap(k, j);
+                chosen[k] = episode.starts[pool[k]];
+            }
+        }
+        slot.runner.reset(episode, &chosen[..n]);
+        slot.episode_id = episode.id;
+        for (a, sensors) in self.agents.iter().enumerate() {
+            if sensors.has(Sensor::Instruction) {
+                let instruction =
+                    crona_lang::sample(self.targets, modality(*sensors), episode.seed, a);
+                // Checked at construction: every instruction of the team is in the table.
+                slot.instructions[a] = instruction.embedding().ok();
+                slot.texts[a] = Arc::from(instruction.text.as_str());
+            }
+        }
+    }
+}
+
+/// The language modality of an agent: its instruction family follows its senses.
+fn modality(sensors: SensorSet) -> Modality {
+    match (sensors.has(Sensor::Audio), sensors.has_vision()) {
+        (true, false) => Modality::Audio,
+        (false, true) => Modality::Vision,
+        // Both senses, or neither: every family.
+        _ => Modality::AudioVision,
+    }
+}
+
+impl VecEnv for SimVecEnv {
+    fn spec(&self) -> &EnvSpec {
+        &self.spec
+    }
+
+    fn reset(&mut self, seed: Option<u64>) -> Result<&Batch, EnvError> {
+        self.run(|env| env.reset_inner(seed));
+        Ok(&self.batch)
+    }
+
+    fn step(&mut self, actions: &[u8]) -> Result<&Batch, EnvError> {
+        if !self.started {
+            return Err(EnvError::NotReset);
+        }
+        self.validate_actions(actions)?;
+        self.run(|env| env.step_inner(actions));
+        Ok(&self.batch)
+    }
+}
