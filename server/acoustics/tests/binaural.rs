@@ -109,6 +109,27 @@ fn rendered_level_falls_6_db_per_doubling_in_free_field() {
     }
 }
 
+/// Analysis band weight with raised-cosine edges a sixth of an octave wide (brick-wall masks
+/// ring for long and smear early energy into the tail).
+fn band_weight(f: f32, lo: f32, hi: f32) -> f32 {
+    let edge = |x: f32| {
+        // 0 below −1/12 octave, 1 above +1/12 octave, raised cosine between.
+        let t = ((x * 6.0) + 0.5).clamp(0.0, 1.0);
+        0.5 - 0.5 * (std::f32::consts::PI * t).cos()
+    };
+    let rise = if lo <= 0.0 {
+        1.0
+    } else {
+        edge((f.max(1e-3) / lo).log2())
+    };
+    let fall = if hi >= 8000.0 {
+        1.0
+    } else {
+        edge((hi / f.max(1e-3)).log2())
+    };
+    rise * fall
+}
+
 /// The rendered late tail keeps the traced decay: per band, T30 of the rendered IR (both ears,
 /// band-split by FFT masks) matches T20 of the response's energy envelope (within 10 %, 15 % in
 /// the two lowest bands), and its band energy matches the response's within the HRTF's
@@ -169,11 +190,7 @@ fn the_rendered_tail_keeps_the_traced_reverberation_time() {
                 .enumerate()
                 .map(|(k, &c)| {
                     let f = k as f32 * 16000.0 / n as f32;
-                    if f >= lo && f < hi {
-                        c
-                    } else {
-                        realfft::num_complex::Complex32::ZERO
-                    }
+                    c * band_weight(f, lo, hi)
                 })
                 .collect();
             masked[0].im = 0.0;

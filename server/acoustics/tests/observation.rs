@@ -87,7 +87,7 @@ fn observation_shape_determinism_and_golden_checksum() {
     assert_eq!(checksum(&spec), GOLDEN_SPECTROGRAM);
 }
 
-const GOLDEN_SPECTROGRAM: &str = "08df88d81a74bbf8";
+const GOLDEN_SPECTROGRAM: &str = "f70881ed6e61ab9a";
 
 #[test]
 fn the_cache_returns_what_was_built_and_rejects_damaged_files() {

@@ -53,7 +53,7 @@ pub struct PropagationParams {
     pub max_image_order: u8,
     /// Length of the response, seconds (late histogram span). Default 1.0.
     pub duration_s: f32,
-    /// Late-histogram time bin, seconds. Default 0.01.
+    /// Late-histogram time bin, seconds. Default 0.02 (50 bins per second: ≈ 10 KB per response).
     pub late_bin_s: f32,
     /// Speed of sound, m/s. Default 343.
     pub speed_of_sound_m_s: f32,
@@ -80,7 +80,7 @@ impl Default for PropagationParams {
             seed: 0,
             max_image_order: 2,
             duration_s: 1.0,
-            late_bin_s: 0.01,
+            late_bin_s: 0.02,
             speed_of_sound_m_s: 343.0,
             air_absorption: true,
             energy_floor_db: -60.0,
