@@ -10,7 +10,7 @@ use std::sync::Arc;
 use criterion::{Criterion, criterion_group, criterion_main};
 use crona_acoustics::{
     BinauralRenderer, PropagationParams, RenderParams, Sound, SourceStream, SourceTrace,
-    Spectrogrammer, mix_step,
+    Spectrogrammer, mix_step_into,
 };
 
 #[path = "support/grid_scene.rs"]
@@ -81,12 +81,18 @@ fn audio(c: &mut Criterion) {
             .collect();
     let spectrogrammer = Spectrogrammer::new();
     let mut step = 0u64;
+    let mut block = [vec![0.0f32; 16_000], vec![0.0f32; 16_000]];
+    let mut wave = vec![0.0f32; 32_000];
+    let mut observation = vec![0.0f32; crona_acoustics::SPECTROGRAM_LEN];
     group.bench_function("step_3_sources_convolve_and_spectrogram", |b| {
         b.iter(|| {
             step += 1;
-            let block = mix_step(&mut streams, step).expect("mixes");
-            let wave: Vec<f32> = block.iter().flatten().copied().collect();
-            spectrogrammer.compute(&wave).expect("spectrogram")
+            mix_step_into(&mut streams, step, &mut block).expect("mixes");
+            wave[..16_000].copy_from_slice(&block[0]);
+            wave[16_000..].copy_from_slice(&block[1]);
+            spectrogrammer
+                .compute_into(&wave, &mut observation)
+                .expect("spectrogram");
         })
     });
     let wave = vec![0.1f32; 32_000];

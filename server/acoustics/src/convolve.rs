@@ -31,6 +31,7 @@ pub struct StreamingConvolver {
     spectrum: Vec<Complex32>,
     product: Vec<Complex32>,
     output: Vec<f32>,
+    scratch: Vec<Complex32>,
 }
 
 impl std::fmt::Debug for StreamingConvolver {
@@ -64,6 +65,10 @@ impl StreamingConvolver {
             spectrum: forward.make_output_vec(),
             product: forward.make_output_vec(),
             output: inverse.make_output_vec(),
+            scratch: vec![
+                Complex32::ZERO;
+                forward.get_scratch_len().max(inverse.get_scratch_len())
+            ],
             forward,
             inverse,
             ir_spectra: None,
@@ -103,7 +108,7 @@ impl StreamingConvolver {
 
     /// Convolves the next block and adds the result (this block's first `block_len` output
     /// samples plus the carried tail) into `out`. Without an IR the source is silent but the
-    /// tail still plays out.
+    /// tail still plays out. Allocates nothing.
     pub fn process_add(&mut self, block: &[f32], out: &mut BinauralBlock) -> Result<()> {
         if block.len() != self.block_len {
             return Err(AcousticsError::WrongLength {
@@ -127,7 +132,7 @@ impl StreamingConvolver {
             self.input.iter_mut().for_each(|v| *v = 0.0);
             self.input[..self.block_len].copy_from_slice(block);
             self.forward
-                .process(&mut self.input, &mut self.spectrum)
+                .process_with_scratch(&mut self.input, &mut self.spectrum, &mut self.scratch)
                 .expect("buffers made by the plan");
         }
         let n_tail = self.ir_len - 1;
@@ -142,7 +147,7 @@ impl StreamingConvolver {
                     *p = s * h;
                 }
                 self.inverse
-                    .process(&mut self.product, &mut self.output)
+                    .process_with_scratch(&mut self.product, &mut self.output, &mut self.scratch)
                     .expect("buffers made by the plan");
                 self.output.iter_mut().for_each(|v| *v *= scale);
             } else {
@@ -200,11 +205,12 @@ impl SourceStream {
         self.silent = false;
     }
 
-    /// Adds step `step`'s second of this source (second `step mod clip seconds`) into `out`.
+    /// Adds step `step`'s second of this source (second `step mod clip seconds`) into `out`
+    /// (allocates nothing).
     pub fn render_step_add(&mut self, step: u64, out: &mut BinauralBlock) -> Result<()> {
         if self.silent {
-            let silence = vec![0.0; BLOCK_LEN];
-            return self.convolver.process_add(&silence, out);
+            static SILENCE: [f32; BLOCK_LEN] = [0.0; BLOCK_LEN];
+            return self.convolver.process_add(&SILENCE, out);
         }
         let clip = Arc::clone(&self.clip);
         self.convolver.process_add(clip.second(step), out)
@@ -214,10 +220,22 @@ impl SourceStream {
 /// Mixes several sources for one listener step: the sum of each source's convolved second.
 pub fn mix_step(streams: &mut [SourceStream], step: u64) -> Result<BinauralBlock> {
     let mut out = [vec![0.0; BLOCK_LEN], vec![0.0; BLOCK_LEN]];
-    for s in streams {
-        s.render_step_add(step, &mut out)?;
-    }
+    mix_step_into(streams, step, &mut out)?;
     Ok(out)
+}
+
+/// [`mix_step`] into a caller-owned block (overwritten; allocates nothing).
+pub fn mix_step_into(
+    streams: &mut [SourceStream],
+    step: u64,
+    out: &mut BinauralBlock,
+) -> Result<()> {
+    out.iter_mut()
+        .for_each(|c| c.iter_mut().for_each(|v| *v = 0.0));
+    for s in streams {
+        s.render_step_add(step, out)?;
+    }
+    Ok(())
 }
 
 #[cfg(test)]

@@ -21,8 +21,8 @@
 //! | batch + cache | [`build_responses`]`(&scene, &scene_hash, sources, receivers, &params, Some(&cache), progress)` → `[source][receiver]`, [`ResponseCache`], [`CacheKey`] |
 //! | binaural | [`BinauralRenderer::new`]`(RenderParams)`, [`BinauralRenderer::render`]`(&response, heading_rad)` → [`BinauralIr`]; [`HrirTable::kemar`] (MIT KEMAR, 16 kHz) |
 //! | sounds | [`Sound`] (7, snake_case names), [`Sound::for_category`], [`Sound::synthesize`]`(seed)` → [`SoundClip`], [`SoundClip::from_wav`] |
-//! | mixing | [`SourceStream`] (clip + [`StreamingConvolver`]: FFT overlap-add carrying tails), [`mix_step`]`(&mut streams, step)` → [`BinauralBlock`] (2 × 16 000) |
-//! | observation | [`spectrogram()`]`(&wave_2x16000)` → 2 × 65 × 26 ([`SPECTROGRAM_SHAPE`]), [`Spectrogrammer`] |
+//! | mixing | [`SourceStream`] (clip + [`StreamingConvolver`]: FFT overlap-add carrying tails), [`mix_step`]`(&mut streams, step)` → [`BinauralBlock`] (2 × 16 000), [`mix_step_into`] (no allocation) |
+//! | observation | [`spectrogram()`]`(&wave_2x16000)` → 2 × 65 × 26 ([`SPECTROGRAM_SHAPE`]), [`Spectrogrammer::compute_into`] (no allocation) |
 //! | files | [`write_wav`], [`write_spectrogram_png`] |
 //!
 //! Errors are one enum, [`AcousticsError`]; bad input (unknown names, points inside solids,
@@ -71,7 +71,9 @@ pub mod spectrogram;
 
 pub use binaural::{BinauralIr, BinauralRenderer, RenderParams, SAMPLE_RATE_HZ};
 pub use cache::{CacheKey, ResponseCache, build_responses};
-pub use convolve::{BLOCK_LEN, BinauralBlock, SourceStream, StreamingConvolver, mix_step};
+pub use convolve::{
+    BLOCK_LEN, BinauralBlock, SourceStream, StreamingConvolver, mix_step, mix_step_into,
+};
 pub use error::{AcousticsError, Result};
 pub use geometry::{AcousticBox, AcousticGeometry};
 pub use hrtf::HrirTable;

@@ -67,8 +67,13 @@ impl Spectrogrammer {
         }
     }
 
-    /// |STFT| of one channel of [`BLOCK_LEN`] samples, `[frame][bin]` (101 × 257).
-    pub fn magnitudes(&self, channel: &[f32]) -> Result<Vec<[f32; BINS]>> {
+    /// Calls `visit(frame, magnitudes)` for each of the 101 frames of one channel of
+    /// [`BLOCK_LEN`] samples, without allocating (stack frames, a per-thread FFT scratch).
+    fn for_each_frame(
+        &self,
+        channel: &[f32],
+        mut visit: impl FnMut(usize, &[f32; BINS]),
+    ) -> Result<()> {
         if channel.len() != BLOCK_LEN {
             return Err(AcousticsError::WrongLength {
                 what: "spectrogram channel",
@@ -76,31 +81,43 @@ impl Spectrogrammer {
                 expected: BLOCK_LEN,
             });
         }
-        let pad = N_FFT / 2;
-        let mut frame = self.fft.make_input_vec();
-        let mut spectrum: Vec<Complex32> = self.fft.make_output_vec();
-        let mut out = Vec::with_capacity(FRAMES);
-        for f in 0..FRAMES {
-            for (n, x) in frame.iter_mut().enumerate() {
-                // Index into the zero-padded signal.
-                let at = (f * HOP + n).checked_sub(pad);
-                let s = at.and_then(|i| channel.get(i)).copied().unwrap_or(0.0);
-                *x = s * self.window[n];
-            }
-            self.fft
-                .process(&mut frame, &mut spectrum)
-                .expect("buffers made by the plan");
-            let mut mags = [0.0f32; BINS];
-            for (m, c) in mags.iter_mut().zip(&spectrum) {
-                *m = c.norm();
-            }
-            out.push(mags);
+        thread_local! {
+            static SCRATCH: std::cell::RefCell<Vec<Complex32>> = const { std::cell::RefCell::new(Vec::new()) };
         }
+        SCRATCH.with_borrow_mut(|scratch| {
+            scratch.resize(self.fft.get_scratch_len(), Complex32::ZERO);
+            let pad = N_FFT / 2;
+            let mut frame = [0.0f32; N_FFT];
+            let mut spectrum = [Complex32::ZERO; BINS];
+            let mut mags = [0.0f32; BINS];
+            for f in 0..FRAMES {
+                for (n, x) in frame.iter_mut().enumerate() {
+                    // Index into the zero-padded signal.
+                    let at = (f * HOP + n).checked_sub(pad);
+                    let s = at.and_then(|i| channel.get(i)).copied().unwrap_or(0.0);
+                    *x = s * self.window[n];
+                }
+                self.fft
+                    .process_with_scratch(&mut frame, &mut spectrum, scratch)
+                    .expect("buffers sized for the plan");
+                for (m, c) in mags.iter_mut().zip(&spectrum) {
+                    *m = c.norm();
+                }
+                visit(f, &mags);
+            }
+        });
+        Ok(())
+    }
+
+    /// |STFT| of one channel of [`BLOCK_LEN`] samples, `[frame][bin]` (101 × 257).
+    pub fn magnitudes(&self, channel: &[f32]) -> Result<Vec<[f32; BINS]>> {
+        let mut out = Vec::with_capacity(FRAMES);
+        self.for_each_frame(channel, |_, mags| out.push(*mags))?;
         Ok(out)
     }
 
     /// The observation of a 2-channel second, `wave` laid out `[channel][sample]` (2 × 16 000),
-    /// into `out` (length [`SPECTROGRAM_LEN`], layout `[channel][65][26]`).
+    /// into `out` (length [`SPECTROGRAM_LEN`], layout `[channel][65][26]`). Allocates nothing.
     pub fn compute_into(&self, wave: &[f32], out: &mut [f32]) -> Result<()> {
         if wave.len() != 2 * BLOCK_LEN {
             return Err(AcousticsError::WrongLength {
@@ -118,14 +135,13 @@ impl Spectrogrammer {
         }
         let [_, fq, tq] = SPECTROGRAM_SHAPE;
         for (c, channel) in wave.chunks_exact(BLOCK_LEN).enumerate() {
-            let mags = self.magnitudes(channel)?;
             let plane = &mut out[c * fq * tq..(c + 1) * fq * tq];
             plane.iter_mut().for_each(|v| *v = 0.0);
-            for (t, frame) in mags.iter().enumerate() {
+            self.for_each_frame(channel, |t, frame| {
                 for (k, m) in frame.iter().enumerate() {
                     plane[(k / POOL) * tq + t / POOL] += m;
                 }
-            }
+            })?;
             plane
                 .iter_mut()
                 .for_each(|v| *v = (*v / (POOL * POOL) as f32).ln_1p());
