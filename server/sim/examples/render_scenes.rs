@@ -1,5 +1,5 @@
-//! Renders the five benchmark scenes, an episode overlay on Ranch and sample sensor images to
-//! PNG files.
+//! Renders the five benchmark scenes, an episode overlay on Ranch, what agent 0 sees from its
+//! start (depth, rgb) and sample spectrogram and heat-map images to PNG files.
 //!
 //! ```text
 //! cargo run -p crona-sim --example render_scenes [-- OUT_DIR]   # default /tmp/crona-render
@@ -8,9 +8,11 @@
 use std::path::PathBuf;
 
 use crona_sim::render::{
-    ColourMap, Overlay, Style, birds_eye, depth_image_with_colour_bar, heatmap, spectrogram_image,
+    ColourMap, Overlay, Style, birds_eye, depth_image_with_colour_bar, heatmap, rgb_image,
+    spectrogram_image,
 };
 use crona_sim::scene::benchmark::{BENCHMARK_SCENES, benchmark_world};
+use crona_sim::sensors::depth::{DepthConfig, render_depth, render_rgb};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let out = PathBuf::from(
@@ -78,24 +80,36 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     std::fs::write(&path, birds_eye(&world, &overlay, &Style::default())?)?;
     println!("{}", path.display());
 
-    // Sensor pictures from synthetic data: a corridor-like depth view and a spectrogram.
-    let resolution = 64;
-    let depth: Vec<f32> = (0..resolution * resolution)
-        .map(|i| {
-            let (r, c) = ((i / resolution) as f32, (i % resolution) as f32);
-            let (x, y) = (c / 63.0 - 0.5, r / 63.0 - 0.5);
-            let to_wall = 0.12 / x.abs().max(0.02);
-            let to_floor = 0.2 / y.abs().max(0.02);
-            to_wall.min(to_floor).min(1.0)
-        })
-        .collect();
+    // What agent 0 sees from its start: depth and flat-shaded colour, 64 × 64 over 90°.
+    let config = DepthConfig {
+        resolution: 64,
+        hfov_deg: 90.0,
+        max_depth_m: 10.0,
+        camera_height_m: 1.25,
+    };
+    let (node, heading) = starts[0];
+    let (xy_m, theta_rad) = (
+        grid.position_m(node),
+        heading as f32 * std::f32::consts::FRAC_PI_2,
+    );
+    let mut depth = vec![0.0f32; config.pixels()];
+    render_depth(&world, &config, xy_m, theta_rad, &mut depth);
     let path = out.join("depth.png");
     std::fs::write(
         &path,
-        depth_image_with_colour_bar(&depth, resolution, 4, 10.0)?,
+        depth_image_with_colour_bar(&depth, config.resolution, 4, config.max_depth_m)?,
+    )?;
+    println!("{}", path.display());
+    let mut rgb = vec![0u8; config.pixels() * 3];
+    render_rgb(&world, &config, xy_m, theta_rad, &mut rgb);
+    let path = out.join("rgb.png");
+    std::fs::write(
+        &path,
+        rgb_image(&rgb, config.resolution, config.resolution, 4)?,
     )?;
     println!("{}", path.display());
 
+    // A synthetic binaural spectrogram (left ear louder) and a heat map.
     let (channels, rows, cols) = (2, 65, 26);
     let spectrogram: Vec<f32> = (0..channels * rows * cols)
         .map(|i| {

@@ -536,7 +536,7 @@ fn draw_map(
         let segments = points.len().saturating_sub(1);
         for i in 0..segments {
             let t = (i + 1) as f32 / segments as f32;
-            let c = base.lighten(0.7 * (1.0 - t));
+            let c = base.lighten(0.6 * (1.0 - t));
             paint::line(pixmap, points[i], points[i + 1], c, 1.0, width);
         }
         if let Some(&end) = points.last() {

@@ -6,17 +6,28 @@ use tiny_skia::Pixmap;
 use super::colour::{ColourMap, PAPER, Rgb};
 use super::{RenderError, check_finite, encode, new_pixmap};
 
-/// Checks a `rows × cols` (× `channels`) buffer and a cell scale.
+/// Checks a `rows × cols` (× `channels`) buffer of finite values and a cell scale.
 pub(super) fn check_shape(
     what: &'static str,
     values: &[f32],
     dims: &[usize],
     scale_px: u32,
 ) -> Result<(), RenderError> {
-    if let Some(&zero) = dims.iter().find(|&&d| d == 0) {
+    check_dims(what, values.len(), dims, scale_px)?;
+    check_finite(what, values)
+}
+
+/// Checks that a buffer of `len` values has shape `dims`, and a cell scale.
+fn check_dims(
+    what: &'static str,
+    len: usize,
+    dims: &[usize],
+    scale_px: u32,
+) -> Result<(), RenderError> {
+    if dims.contains(&0) {
         return Err(RenderError::InvalidParameter {
             what: "shape",
-            problem: format!("{what} has a zero dimension ({zero})"),
+            problem: format!("{what} shape {dims:?} has a zero dimension"),
         });
     }
     if scale_px == 0 {
@@ -32,14 +43,14 @@ pub(super) fn check_shape(
             what: "shape",
             problem: format!("{what} shape {dims:?} overflows"),
         })?;
-    if values.len() != expected {
+    if len != expected {
         return Err(RenderError::BufferLength {
             what,
             expected,
-            actual: values.len(),
+            actual: len,
         });
     }
-    check_finite(what, values)
+    Ok(())
 }
 
 /// Checks that every value lies in 0..=1.
@@ -92,6 +103,24 @@ pub fn gray_image(
     let mut pixmap = new_pixmap((cols * s) as u64, (rows * s) as u64)?;
     paint_cells(&mut pixmap, (0, 0), (rows, cols), s, |r, c| {
         ColourMap::Gray.at(values[r * cols + c])
+    });
+    encode(&pixmap)
+}
+
+/// A colour image (`rows × cols × 3` sRGB bytes, row-major, row 0 at the top), e.g. the
+/// flat-shaded `rgb` sensor, each pixel a `scale_px` × `scale_px` block.
+pub fn rgb_image(
+    rgb: &[u8],
+    rows: usize,
+    cols: usize,
+    scale_px: u32,
+) -> Result<Vec<u8>, RenderError> {
+    check_dims("rgb image", rgb.len(), &[rows, cols, 3], scale_px)?;
+    let s = scale_px as usize;
+    let mut pixmap = new_pixmap((cols * s) as u64, (rows * s) as u64)?;
+    paint_cells(&mut pixmap, (0, 0), (rows, cols), s, |r, c| {
+        let i = (r * cols + c) * 3;
+        Rgb(rgb[i], rgb[i + 1], rgb[i + 2])
     });
     encode(&pixmap)
 }

@@ -12,7 +12,8 @@
 //!   target objects with their goal nodes ringed, and per-agent trajectories.
 //! - [`depth_image`] and [`depth_image_with_colour_bar`]: a depth map with a perceptual colour
 //!   map (near is bright).
-//! - [`spectrogram_image`], [`heatmap`] and [`gray_image`]: images of other sensor arrays.
+//! - [`spectrogram_image`], [`rgb_image`], [`heatmap`] and [`gray_image`]: images of other
+//!   sensor arrays.
 //!
 //! Every function validates its input and returns a [`RenderError`] instead of panicking.
 //!
@@ -35,7 +36,7 @@ pub mod text;
 pub use birds_eye::{Overlay, Style, birds_eye};
 pub use colour::{ColourMap, Rgb};
 pub use depth::{depth_image, depth_image_with_colour_bar};
-pub use field::{gray_image, heatmap, spectrogram_image};
+pub use field::{gray_image, heatmap, rgb_image, spectrogram_image};
 
 /// Largest width or height of a picture, pixels.
 pub const MAX_SIDE_PX: u32 = 16_384;

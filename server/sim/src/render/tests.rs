@@ -253,3 +253,19 @@ fn gray_and_heatmap_check_their_input() {
         Err(RenderError::NonFinite { index: 0, .. })
     ));
 }
+
+#[test]
+fn rgb_image_checks_its_length() {
+    let pixmap = decode(&rgb_image(&[255, 0, 0, 0, 0, 255], 1, 2, 3).expect("renders"));
+    assert_eq!((pixmap.width(), pixmap.height()), (6, 3));
+    let p = pixmap.pixel(4, 1).expect("inside");
+    assert_eq!((p.red(), p.blue()), (0, 255));
+    assert!(matches!(
+        rgb_image(&[0; 5], 1, 2, 1),
+        Err(RenderError::BufferLength {
+            expected: 6,
+            actual: 5,
+            ..
+        })
+    ));
+}
