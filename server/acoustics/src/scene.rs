@@ -211,19 +211,35 @@ impl AcousticScene {
         })
     }
 
-    /// Moves a point that lies inside boxes straight up to 5 cm above the top of each box it is
-    /// in (a sounding object emits from its top surface), and returns it unchanged otherwise.
+    /// Moves a point that lies inside a box into the air next to it: 5 cm above the box's top
+    /// (a sounding object emits from its top surface) or, when that spot is solid too (a box
+    /// that reaches the ceiling, an object under a shelf), 5 cm out through the nearest of its
+    /// four sides. Points already in the air are returned unchanged; if no exit is free the top
+    /// spot is returned (and propagation will report the point as inside a solid).
     pub fn lift_out_of_solids(&self, point_m: [f32; 3]) -> [f32; 3] {
-        let mut p = point_m;
-        for _ in 0..32 {
-            let Some(i) = self.box_containing(p) else {
-                break;
-            };
-            let b = &self.boxes[i];
-            // Highest z of the box at this (x, y): boxes only yaw, so the top is flat.
-            p[2] = b.centre.z + b.half.z + 0.05;
-        }
-        p
+        const CLEARANCE_M: f32 = 0.05;
+        let Some(i) = self.box_containing(point_m) else {
+            return point_m;
+        };
+        let b = &self.boxes[i];
+        let p = Vec3::from(point_m);
+        let local = b.to_local(p);
+        let top = Vec3::new(p.x, p.y, b.centre.z + b.half.z + CLEARANCE_M);
+        // Side exits, nearest first: (distance to the face, exit point).
+        let mut sides: Vec<(f32, Vec3)> = (0..2)
+            .flat_map(|k| {
+                [1.0f32, -1.0].map(|sign| {
+                    let depth = b.half[k] - sign * local[k];
+                    (depth, p + b.axis(k) * (sign * (depth + CLEARANCE_M)))
+                })
+            })
+            .collect();
+        sides.sort_by(|a, b| a.0.total_cmp(&b.0));
+        std::iter::once(top)
+            .chain(sides.into_iter().map(|(_, q)| q))
+            .map(|q| q.to_array())
+            .find(|&q| self.box_containing(q).is_none())
+            .unwrap_or(top.to_array())
     }
 
     pub(crate) fn check_point(&self, what: &'static str, point_m: [f32; 3]) -> Result<Vec3> {
@@ -372,6 +388,22 @@ mod tests {
         assert_eq!(scene.box_containing([0.0, 0.0, 1.0]), Some(0));
         let lifted = scene.lift_out_of_solids([0.0, 0.0, 1.0]);
         assert!((lifted[2] - 3.05).abs() < 1e-5 && scene.box_containing(lifted).is_none());
+        assert_eq!(
+            scene.lift_out_of_solids([-1.0, 0.0, 1.0]),
+            [-1.0, 0.0, 1.0],
+            "air stays"
+        );
+        // A cabinet under a ceiling slab leaves through its nearest side instead.
+        let m = Materials::builtin();
+        let wood = m.by_name("wood_floor").expect("known");
+        let geometry = AcousticGeometry::new(vec![
+            AcousticBox::from_corners([0.0, 0.0, 0.0], [1.0, 0.6, 2.5], wood),
+            AcousticBox::from_corners([-5.0, -5.0, 2.5], [5.0, 5.0, 2.7], wood),
+        ]);
+        let cabinet = AcousticScene::new(&geometry, m).expect("valid");
+        let out = cabinet.lift_out_of_solids([0.5, 0.5, 1.0]);
+        assert!(cabinet.box_containing(out).is_none());
+        assert!((out[1] - 0.65).abs() < 1e-5 && out[2] == 1.0, "{out:?}");
         assert!(matches!(
             scene.check_point("source", [0.0, 0.0, 1.0]),
             Err(AcousticsError::PointInsideSolid { box_index: 0, .. })
