@@ -150,3 +150,16 @@ fn the_cache_returns_what_was_built_and_rejects_damaged_files() {
             .is_none()
     );
 }
+
+#[test]
+fn shared_types_are_send_and_sync() {
+    fn shared<T: Send + Sync>() {}
+    fn owned<T: Send>() {}
+    shared::<AcousticScene>();
+    shared::<Materials>();
+    shared::<crona_acoustics::SourceTrace>();
+    shared::<BinauralRenderer>();
+    shared::<crona_acoustics::Spectrogrammer>();
+    shared::<crona_acoustics::Response>();
+    owned::<SourceStream>();
+}

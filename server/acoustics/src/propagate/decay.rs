@@ -4,36 +4,34 @@
 /// RT60 in seconds from an energy envelope (energy per time bin of width `bin_s`): Schroeder
 /// backward integration, then a least-squares line through the decay curve between
 /// `start_db` and `end_db` (e.g. −5 and −35 for T30, −5 and −25 for T20), extrapolated to 60 dB.
-/// `None` when the curve never falls to `end_db` or the fit is not a decay.
+/// `None` when the curve never falls to `end_db`, has fewer than 3 points in the range, or the
+/// fit is not a decay.
 pub fn schroeder_rt60_s(envelope: &[f32], bin_s: f32, start_db: f32, end_db: f32) -> Option<f32> {
     let total: f64 = envelope.iter().map(|&e| f64::from(e)).sum();
-    if total <= 0.0 {
+    if total <= 0.0 || bin_s.is_nan() || bin_s <= 0.0 {
         return None;
     }
     let mut remaining = total;
     let mut points = Vec::new();
+    let mut reached_end = false;
     for (i, &e) in envelope.iter().enumerate() {
-        let level_db = 10.0 * (remaining / total).log10();
-        if level_db <= f64::from(start_db) && level_db >= f64::from(end_db) {
+        let level_db = 10.0 * (remaining.max(0.0) / total).log10();
+        if level_db < f64::from(end_db) {
+            reached_end = true;
+            break;
+        }
+        if level_db <= f64::from(start_db) {
             points.push((i as f64 * f64::from(bin_s), level_db));
         }
         remaining -= f64::from(e);
-        if remaining <= 0.0 {
-            break;
-        }
     }
-    let reached_end = {
-        let tail: f64 = envelope.iter().rev().take(1).map(|&e| f64::from(e)).sum();
-        10.0 * ((tail.max(0.0) + 1e-300) / total).log10() < f64::from(end_db) || points.len() >= 3
-    };
-    if points.len() < 3 || !reached_end {
+    if !reached_end || points.len() < 3 {
         return None;
     }
     let n = points.len() as f64;
-    let (sx, sy) = points
+    let (mx, my) = points
         .iter()
-        .fold((0.0, 0.0), |(a, b), &(x, y)| (a + x, b + y));
-    let (mx, my) = (sx / n, sy / n);
+        .fold((0.0, 0.0), |(a, b), &(x, y)| (a + x / n, b + y / n));
     let (sxy, sxx) = points.iter().fold((0.0, 0.0), |(a, b), &(x, y)| {
         (a + (x - mx) * (y - my), b + (x - mx) * (x - mx))
     });
@@ -53,4 +51,30 @@ pub fn eyring_rt60_s(
 ) -> f32 {
     let a = -surface_m2 * (1.0 - absorption).ln() + 4.0 * air_per_m * volume_m3;
     24.0 * std::f32::consts::LN_10 * volume_m3 / (c_m_s * a)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_exponential_decay_gives_its_rt60() {
+        let (rt60, bin) = (0.8f32, 0.01f32);
+        let envelope: Vec<f32> = (0..300)
+            .map(|i| 10f32.powf(-6.0 * i as f32 * bin / rt60))
+            .collect();
+        let t30 = schroeder_rt60_s(&envelope, bin, -5.0, -35.0).expect("decays");
+        assert!((t30 / rt60 - 1.0).abs() < 0.01, "{t30}");
+        // Too short to fall 35 dB: no estimate.
+        assert_eq!(schroeder_rt60_s(&envelope[..20], bin, -5.0, -35.0), None);
+        assert_eq!(schroeder_rt60_s(&[0.0; 10], bin, -5.0, -35.0), None);
+    }
+
+    #[test]
+    fn eyring_matches_sabine_for_small_absorption() {
+        // Sabine: T = 0.161 V / (S α) at c = 343 m/s.
+        let t = eyring_rt60_s(100.0, 130.0, 0.01, 0.0, 343.0);
+        let sabine = 0.161 * 100.0 / (130.0 * 0.01);
+        assert!((t / sabine - 1.0).abs() < 0.01, "{t} vs {sabine}");
+    }
 }
