@@ -17,7 +17,14 @@
 //! Energy is relative to the free-field direct sound at 1 m; spreading is inverse-square, air
 //! absorption (ISO 9613-1, 20 °C, 50 % RH) optional. Everything is deterministic for a seed:
 //! ray `i` draws from ChaCha8(seed, stream i), rays are traced in fixed chunks and gathered in
-//! order, whatever the thread count.
+//! order, whatever the thread count. Far bounce points (beyond
+//! [`PropagationParams::rain_full_distance_m`]) play a deterministic Russian roulette for their
+//! shadow ray, weighted so the estimate stays unbiased.
+//!
+//! Limits, by design: no diffraction (a source behind a corner is heard through reflections,
+//! transmission and the diffuse field only); stochastic rays reflect or are absorbed but never
+//! pass through boxes, and reflection paths must be free of boxes (only the direct path carries
+//! transmission loss); the late field's direction is binned by azimuth only (8 sectors).
 
 pub mod decay;
 mod direct;
