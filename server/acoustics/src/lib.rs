@@ -14,7 +14,7 @@
 //!
 //! | step | items |
 //! | --- | --- |
-//! | materials | [`Materials::builtin`] (the 10 benchmark materials, SoundSpaces, CC-BY-4.0), [`Materials::from_toml_str`], [`Materials::by_name`], [`Materials::by_label`] → [`MaterialId`], [`Material`] |
+//! | materials | [`Materials::builtin`] (the 10 benchmark materials, SoundSpaces, CC-BY-4.0), [`Materials::from_toml_str`], [`Materials::by_name`], [`Materials::by_label`], [`Materials::by_label_or_default`] → [`MaterialId`], [`Material`] |
 //! | geometry (input) | [`AcousticGeometry`] `{ boxes: Vec<AcousticBox> }`, [`AcousticBox::new`]`(centre_m, half_extents_m, yaw_rad, material)`, [`AcousticBox::from_corners`], [`AcousticGeometry::content_hash`] |
 //! | prepared scene | [`AcousticScene::new`]`(&geometry, &materials)` (parry3d compound), [`AcousticScene::lift_out_of_solids`] |
 //! | propagation | [`PropagationParams`], [`SourceTrace::new`]`(&scene, source_m, &params)` then [`SourceTrace::response_at`] / [`SourceTrace::responses_at`], or [`propagate()`]; result [`Response`] = [`Arrival`]s (direct + specular order ≤ 2) + [`LateField`] histogram (time × [`LATE_AZIMUTH_BINS`] sectors × band) |

@@ -159,6 +159,13 @@ impl Materials {
             })
     }
 
+    /// The material a semantic label maps to, or the `default` material (the table's
+    /// `default` label) for a label the table does not list (e.g. `door`, `toilet`): the
+    /// benchmark's fallback. Errors only when the table has no `default` label either.
+    pub fn by_label_or_default(&self, label: &str) -> Result<MaterialId> {
+        self.by_label(label).or_else(|_| self.by_label("default"))
+    }
+
     /// The material with this id.
     pub fn get(&self, id: MaterialId) -> Result<&Material> {
         self.materials
