@@ -6,7 +6,7 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::env::SimVecEnv;
 use crate::task::metrics::optimal_team_path_m;
-use crate::task::runner::{MOVE_FORWARD, NUM_ACTIONS, STOP, TURN_LEFT, TURN_RIGHT};
+use crate::task::runner::{MAX_TARGETS, MOVE_FORWARD, NUM_ACTIONS, STOP, TURN_LEFT, TURN_RIGHT};
 use crate::world::World;
 
 /// Uniformly random actions from a seeded stream.
@@ -155,7 +155,15 @@ fn team_plan(world: &World, env: &SimVecEnv, i: usize) -> Vec<Vec<usize>> {
                 .collect()
         })
         .collect();
-    let best = optimal_team_path_m(&start, &between);
+    let mut start_rows = vec![[0.0f32; MAX_TARGETS]; poses.len()];
+    let mut between_rows = [[0.0f32; MAX_TARGETS]; MAX_TARGETS];
+    for (a, row) in start.iter().enumerate() {
+        start_rows[a][..row.len()].copy_from_slice(row);
+    }
+    for (s, row) in between.iter().enumerate() {
+        between_rows[s][..row.len()].copy_from_slice(row);
+    }
+    let best = optimal_team_path_m(&start_rows, &between_rows, open.len());
     // Recover the plan achieving it: try assignments in the same order.
     let agents = poses.len();
     let targets = open.len();

@@ -10,6 +10,7 @@
 mod config;
 mod error;
 mod observe;
+mod parallel;
 mod sim;
 mod tensor;
 

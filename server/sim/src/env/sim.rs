@@ -5,13 +5,12 @@ use std::sync::Arc;
 
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
-use rayon::prelude::*;
 
 use crona_lang::{Embedding, EmbeddingTable, Modality, Targets};
 
 use crate::rng::env_rng;
 use crate::scene::benchmark::{benchmark_scene, benchmark_world};
-use crate::sensors::depth::{ImageCache, depth_cache, rgb_cache};
+use crate::sensors::depth::{depth_cache, rgb_cache};
 use crate::sensors::{Sensor, SensorSet};
 use crate::task::runner::{AgentPose, MAX_AGENTS, NUM_ACTIONS};
 use crate::task::{
@@ -21,25 +20,30 @@ use crate::world::World;
 
 use super::config::{EnvConfig, EpisodeOrder, MAX_ENVS};
 use super::error::EnvError;
-use super::observe::{self, View};
-use super::tensor::{Tensor, TensorData};
+use super::observe;
+use super::parallel::{self, Layout, Out, Pass};
+use super::tensor::Tensor;
 use super::{Batch, EnvSpec, VecEnv};
 
 /// One env's state beside its episode runner.
-struct Slot {
-    runner: EpisodeRunner,
+pub(super) struct Slot {
+    pub(super) runner: EpisodeRunner,
     rng: ChaCha8Rng,
     /// Next index into the split for sequential order.
     cursor: usize,
-    episode_id: u32,
-    instructions: [Option<&'static Embedding>; MAX_AGENTS],
-    texts: [Arc<str>; MAX_AGENTS],
-    /// The finished episode's last poses, step and instructions (valid when it just ended).
-    final_poses: [AgentPose; MAX_AGENTS],
-    final_t: u32,
-    final_instructions: [Option<&'static Embedding>; MAX_AGENTS],
-    /// Episode ended in this step (and the slot was reset).
-    ended: bool,
+    pub(super) episode_id: u32,
+    pub(super) instructions: [Option<&'static Embedding>; MAX_AGENTS],
+    pub(super) texts: [Arc<str>; MAX_AGENTS],
+    /// The finished episode's last poses (valid when it ended on the latest step).
+    pub(super) final_poses: [AgentPose; MAX_AGENTS],
+}
+
+impl Slot {
+    /// Restarts env `env`'s episode stream from base seed `seed`.
+    pub(super) fn reseed(&mut self, seed: u64, env: usize) {
+        self.rng = env_rng(seed, env);
+        self.cursor = env;
+    }
 }
 
 /// The in-process [`VecEnv`].
@@ -51,13 +55,14 @@ pub struct SimVecEnv {
     targets: Targets,
     slots: Vec<Slot>,
     batch: Batch,
-    depth: Option<Arc<ImageCache<f32>>>,
-    rgb: Option<Arc<ImageCache<u8>>>,
+    layout: Layout,
     pool: Option<rayon::ThreadPool>,
-    seed: u64,
     order: EpisodeOrder,
     started: bool,
 }
+
+/// Fewest envs one parallel task steps (see `pass`).
+const MIN_ENVS_PER_TASK: usize = 128;
 
 fn config_error(field: &'static str, problem: String) -> EnvError {
     EnvError::Config { field, problem }
@@ -148,6 +153,14 @@ impl SimVecEnv {
         let rgb = has(Sensor::Rgb).then(|| rgb_cache(&world, &config.depth));
         let n = config.num_envs;
         let observations = observe::observation_specs(n, &config.agents, &config.depth);
+        let mut carriers: [Option<Vec<usize>>; 5] = std::array::from_fn(|_| None);
+        let mut per_env = [0usize; 5];
+        for spec in &observations {
+            if let Some(s) = Sensor::from_name(&spec.name) {
+                carriers[s as usize] = spec.agents.clone();
+                per_env[s as usize] = spec.per_env();
+            }
+        }
         let state = if config.state {
             observe::state_specs(n, num_agents)
         } else {
@@ -181,6 +194,14 @@ impl SimVecEnv {
             instruction_text: vec![empty.clone(); n * num_agents],
             state: state.into_iter().map(Tensor::zeros).collect(),
         };
+        let layout = Layout {
+            agents: num_agents,
+            carriers,
+            per_env,
+            state_per_env: batch.state.iter().map(|t| t.spec.per_env()).collect(),
+            depth,
+            rgb,
+        };
         let slots = (0..n)
             .map(|i| Slot {
                 runner: EpisodeRunner::new(world.clone(), reward, horizon, num_agents),
@@ -190,9 +211,6 @@ impl SimVecEnv {
                 instructions: [None; MAX_AGENTS],
                 texts: std::array::from_fn(|_| empty.clone()),
                 final_poses: [AgentPose::default(); MAX_AGENTS],
-                final_t: 0,
-                final_instructions: [None; MAX_AGENTS],
-                ended: false,
             })
             .collect();
         let pool = match config.threads {
@@ -218,10 +236,8 @@ impl SimVecEnv {
             targets,
             slots,
             batch,
-            depth,
-            rgb,
+            layout,
             pool,
-            seed: config.seed,
             order: config.order,
             started: false,
         })
@@ -284,8 +300,7 @@ impl SimVecEnv {
         Ok(())
     }
 
-    fn step_inner(&mut self, actions: &[u8]) {
-        let a = self.spec.num_agents;
+    fn pass(&mut self, pass: Pass<'_>) {
         let ctx = ResetContext {
             episodes: &self.episodes,
             agents: &self.agents,
@@ -293,207 +308,23 @@ impl SimVecEnv {
             order: self.order,
             num_envs: self.spec.num_envs,
         };
-        let b = &mut self.batch;
-        self.slots
-            .par_iter_mut()
-            .zip(actions.par_chunks(a))
-            .zip(b.collided.par_chunks_mut(a))
-            .zip(b.reward.par_iter_mut())
-            .zip(b.terminated.par_iter_mut().zip(b.truncated.par_iter_mut()))
-            .zip(
-                b.metrics
-                    .par_iter_mut()
-                    .zip(b.final_episode_id.par_iter_mut()),
-            )
-            .with_min_len(8)
-            .for_each(
-                |(((((slot, act), collided), reward), (term, trunc)), (metrics, final_id))| {
-                    let result = slot.runner.step(act, collided);
-                    *reward = result.reward;
-                    *term = result.terminated as u8;
-                    *trunc = result.truncated as u8;
-                    slot.ended = result.done();
-                    if slot.ended {
-                        *metrics = slot.runner.metrics();
-                        *final_id = slot.episode_id;
-                        let poses = slot.runner.poses();
-                        slot.final_poses[..poses.len()].copy_from_slice(poses);
-                        slot.final_t = slot.runner.t();
-                        slot.final_instructions = slot.instructions;
-                        ctx.reset(slot);
-                    }
-                },
-            );
-        self.write_observations(false);
-        if self.slots.iter().any(|s| s.ended) {
-            self.write_observations(true);
-        }
-        self.write_episode_info();
-    }
-
-    fn reset_inner(&mut self, seed: Option<u64>) {
-        if let Some(seed) = seed {
-            self.seed = seed;
-        }
-        let ctx = ResetContext {
-            episodes: &self.episodes,
-            agents: &self.agents,
-            targets: &self.targets,
-            order: self.order,
-            num_envs: self.spec.num_envs,
-        };
-        let base = self.seed;
-        let reseed = seed.is_some() || !self.started;
-        self.slots.par_iter_mut().enumerate().for_each(|(i, slot)| {
-            if reseed {
-                slot.rng = env_rng(base, i);
-                slot.cursor = i;
-            }
-            ctx.reset(slot);
-            slot.ended = true;
-        });
-        let b = &mut self.batch;
-        b.reward.fill(0.0);
-        b.terminated.fill(0);
-        b.truncated.fill(0);
-        b.collided.fill(0);
-        self.write_observations(false);
-        self.write_episode_info();
-        for slot in &mut self.slots {
-            slot.ended = false;
-        }
-        self.started = true;
-    }
-
-    /// Episode ids, instruction texts and state after a step or reset.
-    fn write_episode_info(&mut self) {
-        let a = self.spec.num_agents;
-        for (i, slot) in self.slots.iter().enumerate() {
-            self.batch.episode_id[i] = slot.episode_id;
-            if slot.ended {
-                self.batch.instruction_text[i * a..(i + 1) * a].clone_from_slice(&slot.texts[..a]);
-            }
-        }
-        if self.batch.state.is_empty() {
-            return;
-        }
-        for (i, slot) in self.slots.iter().enumerate() {
-            let mut tensors = self.batch.state.iter_mut();
-            let mut rows: [&mut [f32]; 8] = std::array::from_fn(|_| match tensors.next() {
-                Some(Tensor {
-                    spec,
-                    data: TensorData::F32(v),
-                }) => {
-                    let per = spec.per_env();
-                    &mut v[i * per..(i + 1) * per]
-                }
-                _ => &mut [],
-            });
-            observe::write_state(&slot.runner, &mut rows);
-        }
-    }
-
-    /// Writes current (or, with `finals`, final) observations of every env.
-    fn write_observations(&mut self, finals: bool) {
-        let tensors = if finals {
-            &mut self.batch.final_observations
-        } else {
-            &mut self.batch.observations
-        };
-        let slots = &self.slots;
-        for tensor in tensors.iter_mut() {
-            let per = tensor.spec.per_env();
-            let carriers = tensor.spec.agents.as_deref().unwrap_or(&[]);
-            let sensor = Sensor::from_name(&tensor.spec.name);
-            // Rows that cannot have changed are skipped: final rows of envs that did not end,
-            // instruction rows of envs that did not reset.
-            let skip = |slot: &Slot, sensor: Sensor| {
-                (finals || sensor == Sensor::Instruction) && !slot.ended
-            };
-            match (&mut tensor.data, sensor) {
-                (TensorData::F32(data), Some(Sensor::Pose)) => {
-                    data.par_chunks_mut(per)
-                        .zip(slots.par_iter())
-                        .with_min_len(16)
-                        .for_each(|(out, slot)| {
-                            if !skip(slot, Sensor::Pose) {
-                                observe::write_pose(
-                                    &slot.runner,
-                                    &view_of(slot, finals),
-                                    carriers,
-                                    out,
-                                );
-                            }
-                        });
-                }
-                (TensorData::F32(data), Some(Sensor::Depth)) => {
-                    if let Some(cache) = &self.depth {
-                        data.par_chunks_mut(per)
-                            .zip(slots.par_iter())
-                            .with_min_len(16)
-                            .for_each(|(out, slot)| {
-                                if !skip(slot, Sensor::Depth) {
-                                    observe::write_images(
-                                        cache,
-                                        &view_of(slot, finals),
-                                        carriers,
-                                        out,
-                                    );
-                                }
-                            });
-                    }
-                }
-                (TensorData::U8(data), Some(Sensor::Rgb)) => {
-                    if let Some(cache) = &self.rgb {
-                        data.par_chunks_mut(per)
-                            .zip(slots.par_iter())
-                            .with_min_len(16)
-                            .for_each(|(out, slot)| {
-                                if !skip(slot, Sensor::Rgb) {
-                                    observe::write_images(
-                                        cache,
-                                        &view_of(slot, finals),
-                                        carriers,
-                                        out,
-                                    );
-                                }
-                            });
-                    }
-                }
-                (TensorData::F32(data), Some(Sensor::Instruction)) => {
-                    data.par_chunks_mut(per)
-                        .zip(slots.par_iter())
-                        .with_min_len(16)
-                        .for_each(|(out, slot)| {
-                            if !skip(slot, Sensor::Instruction) {
-                                observe::write_instructions(&view_of(slot, finals), carriers, out);
-                            }
-                        });
-                }
-                _ => {}
-            }
-        }
-    }
-}
-
-fn view_of(slot: &Slot, finals: bool) -> View<'_> {
-    if finals {
-        View {
-            poses: &slot.final_poses,
-            t: slot.final_t,
-            instructions: &slot.final_instructions,
-        }
-    } else {
-        View {
-            poses: slot.runner.poses(),
-            t: slot.runner.t(),
-            instructions: &slot.instructions,
-        }
+        let threads = rayon::current_num_threads().max(1);
+        // A step of one env with cached cameras costs well under a microsecond, while handing
+        // work to another thread costs microseconds (measured with `crona bench env`: on 2
+        // cores, 64 envs step 2.5× faster on the calling thread than split four ways), so envs
+        // are only split across threads in runs of at least MIN_ENVS_PER_TASK.
+        let leaf = self
+            .slots
+            .len()
+            .div_ceil(threads * 2)
+            .max(MIN_ENVS_PER_TASK);
+        let out = Out::of(&mut self.batch);
+        parallel::run(pass, &mut self.slots, 0, out, &self.layout, &ctx, leaf);
     }
 }
 
 /// What resetting a slot needs, shared across the parallel loop.
-struct ResetContext<'a> {
+pub(super) struct ResetContext<'a> {
     episodes: &'a [ResolvedEpisode],
     agents: &'a [SensorSet],
     targets: &'a Targets,
@@ -502,7 +333,7 @@ struct ResetContext<'a> {
 }
 
 impl ResetContext<'_> {
-    fn reset(&self, slot: &mut Slot) {
+    pub(super) fn reset(&self, slot: &mut Slot) {
         let index = match self.order {
             EpisodeOrder::Random => slot.rng.random_range(0..self.episodes.len()),
             EpisodeOrder::Sequential => {
@@ -558,7 +389,10 @@ impl VecEnv for SimVecEnv {
     }
 
     fn reset(&mut self, seed: Option<u64>) -> Result<&Batch, EnvError> {
-        self.run(|env| env.reset_inner(seed));
+        // The first reset starts every env's stream from the configured seed (set at
+        // construction); later resets continue the streams unless reseeded.
+        self.run(|env| env.pass(Pass::Reset(seed)));
+        self.started = true;
         Ok(&self.batch)
     }
 
@@ -567,7 +401,7 @@ impl VecEnv for SimVecEnv {
             return Err(EnvError::NotReset);
         }
         self.validate_actions(actions)?;
-        self.run(|env| env.step_inner(actions));
+        self.run(|env| env.pass(Pass::Step(actions)));
         Ok(&self.batch)
     }
 }

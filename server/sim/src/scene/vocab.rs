@@ -135,11 +135,11 @@ impl Category {
             Category::TvMonitor => [70, 70, 90],
             Category::Toilet => [200, 200, 215],
             Category::Bathtub => [180, 205, 220],
-            Category::Shower => [160, 190, 210],
-            Category::Mirror => [190, 215, 230],
-            Category::Window => [170, 210, 240],
+            Category::Shower => [110, 150, 195],
+            Category::Mirror => [196, 190, 228],
+            Category::Window => [140, 218, 232],
             Category::Cushion => [200, 170, 200],
-            Category::Mat => [190, 160, 140],
+            Category::Mat => [226, 210, 186],
             Category::Appliance => [150, 150, 150],
         }
     }

@@ -14,6 +14,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::runner::MAX_TARGETS;
+
 /// Metric names, in [`EpisodeMetrics::values`] order.
 pub const METRIC_NAMES: [&str; 8] = [
     "succ",
@@ -57,60 +59,78 @@ impl EpisodeMetrics {
 
 /// Shortest total team walk (metres) that finds every target: the best assignment of targets
 /// to agents and order per agent. `start[a][t]`: agent a's start distance to target t;
-/// `between[s][t]`: distance from target s's goal region to target t's.
-pub fn optimal_team_path_m(start: &[Vec<f32>], between: &[Vec<f32>]) -> f32 {
+/// `between[s][t]`: distance from target s's goal region to target t's; `targets` ≤ 3 of the
+/// columns are used. Allocation-free (it runs at every reset).
+pub fn optimal_team_path_m(
+    start: &[[f32; MAX_TARGETS]],
+    between: &[[f32; MAX_TARGETS]; MAX_TARGETS],
+    targets: usize,
+) -> f32 {
     let agents = start.len();
-    let targets = between.len();
     if targets == 0 || agents == 0 {
         return 0.0;
     }
     let mut best = f32::INFINITY;
     // Each target's agent: agents^targets assignments (≤ 4³).
-    let assignments = agents.pow(targets as u32);
-    for code in 0..assignments {
-        let mut owner = vec![0usize; targets];
+    for code in 0..agents.pow(targets as u32) {
+        let mut owner = [0usize; MAX_TARGETS];
         let mut c = code;
-        for o in owner.iter_mut() {
+        for o in owner.iter_mut().take(targets) {
             *o = c % agents;
             c /= agents;
         }
-        let total: f32 = (0..agents)
-            .map(|a| {
-                let mine: Vec<usize> = (0..targets).filter(|&t| owner[t] == a).collect();
-                best_order(&start[a], between, &mine)
-            })
-            .sum();
+        let mut total = 0.0;
+        for (a, row) in start.iter().enumerate() {
+            let mut mine = [0usize; MAX_TARGETS];
+            let mut n = 0;
+            for t in 0..targets {
+                if owner[t] == a {
+                    mine[n] = t;
+                    n += 1;
+                }
+            }
+            total += best_order_m(row, between, &mine[..n]);
+        }
         best = best.min(total);
     }
     best
 }
 
-fn best_order(start: &[f32], between: &[Vec<f32>], targets: &[usize]) -> f32 {
-    if targets.is_empty() {
+/// Shortest walk from a start through `targets` in the best order (≤ 3 targets).
+fn best_order_m(
+    start: &[f32; MAX_TARGETS],
+    between: &[[f32; MAX_TARGETS]; MAX_TARGETS],
+    targets: &[usize],
+) -> f32 {
+    const ORDERS: [[usize; 3]; 6] = [
+        [0, 1, 2],
+        [0, 2, 1],
+        [1, 0, 2],
+        [1, 2, 0],
+        [2, 0, 1],
+        [2, 1, 0],
+    ];
+    let n = targets.len();
+    if n == 0 {
         return 0.0;
     }
-    let mut order = targets.to_vec();
-    let mut best = f32::INFINITY;
-    permute(&mut order, 0, &mut |o| {
-        let mut cost = start[o[0]];
-        for w in o.windows(2) {
-            cost += between[w[0]][w[1]];
-        }
-        best = best.min(cost);
-    });
-    best
-}
-
-fn permute(items: &mut [usize], k: usize, visit: &mut impl FnMut(&[usize])) {
-    if k == items.len() {
-        visit(items);
-        return;
-    }
-    for i in k..items.len() {
-        items.swap(k, i);
-        permute(items, k + 1, visit);
-        items.swap(k, i);
-    }
+    ORDERS
+        .iter()
+        .filter(|o| o[..n].iter().all(|&i| i < n))
+        .map(|o| {
+            let seq = o[..n].iter().map(|&i| targets[i]);
+            let mut cost = 0.0;
+            let mut prev: Option<usize> = None;
+            for t in seq {
+                cost += match prev {
+                    None => start[t],
+                    Some(p) => between[p][t],
+                };
+                prev = Some(t);
+            }
+            cost
+        })
+        .fold(f32::INFINITY, f32::min)
 }
 
 #[cfg(test)]
@@ -120,11 +140,13 @@ mod tests {
     #[test]
     fn optimal_path_splits_targets_between_agents() {
         // Two agents, two targets: each agent is close to one target.
-        let start = vec![vec![2.0, 9.0], vec![8.0, 3.0]];
-        let between = vec![vec![0.0, 6.0], vec![6.0, 0.0]];
-        assert_eq!(optimal_team_path_m(&start, &between), 5.0);
+        let start = [[2.0, 9.0, 0.0], [8.0, 3.0, 0.0]];
+        let between = [[0.0, 6.0, 0.0], [6.0, 0.0, 0.0], [0.0; 3]];
+        assert_eq!(optimal_team_path_m(&start, &between, 2), 5.0);
         // One agent must walk to both, best order first.
-        let solo = vec![vec![2.0, 9.0]];
-        assert_eq!(optimal_team_path_m(&solo, &between), 8.0);
+        assert_eq!(optimal_team_path_m(&start[..1], &between, 2), 8.0);
+        // Three targets, one agent: 1 → 0 → 2 beats every other order.
+        let between3 = [[0.0, 2.0, 1.0], [2.0, 0.0, 9.0], [1.0, 9.0, 0.0]];
+        assert_eq!(optimal_team_path_m(&[[5.0, 1.0, 9.0]], &between3, 3), 4.0);
     }
 }

@@ -116,24 +116,21 @@ impl EpisodeRunner {
                 .map(|a| distance_m(objects[self.targets[k]].distance[self.poses[a].node as usize]))
                 .fold(f32::INFINITY, f32::min);
         }
-        let start: Vec<Vec<f32>> = (0..self.agents)
-            .map(|a| {
-                self.targets[..self.num_targets]
-                    .iter()
-                    .map(|&t| distance_m(objects[t].distance[self.poses[a].node as usize]))
-                    .collect()
-            })
-            .collect();
-        let between: Vec<Vec<f32>> = self.targets[..self.num_targets]
-            .iter()
-            .map(|&s| {
-                self.targets[..self.num_targets]
-                    .iter()
-                    .map(|&t| self.world.target_distance_m(s, t).unwrap_or(0.0))
-                    .collect()
-            })
-            .collect();
-        self.optimal_m = optimal_team_path_m(&start, &between);
+        let mut start = [[0.0f32; MAX_TARGETS]; MAX_AGENTS];
+        let mut between = [[0.0f32; MAX_TARGETS]; MAX_TARGETS];
+        for k in 0..self.num_targets {
+            for a in 0..self.agents {
+                start[a][k] =
+                    distance_m(objects[self.targets[k]].distance[self.poses[a].node as usize]);
+            }
+            for j in 0..self.num_targets {
+                between[k][j] = self
+                    .world
+                    .target_distance_m(self.targets[k], self.targets[j])
+                    .unwrap_or(0.0);
+            }
+        }
+        self.optimal_m = optimal_team_path_m(&start[..self.agents], &between, self.num_targets);
     }
 
     /// Applies one action per agent (validated by the caller: `< NUM_ACTIONS`, one per

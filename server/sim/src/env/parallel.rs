@@ -1,0 +1,324 @@
+//! One parallel pass per step: the envs and every output buffer are split in halves
+//! recursively (`rayon::join`), and each leaf steps its envs, resets the finished ones and
+//! writes all their rows. No allocation, one fork-join tree per step.
+
+use std::sync::Arc;
+
+use crate::sensors::Sensor;
+use crate::sensors::depth::ImageCache;
+use crate::task::EpisodeMetrics;
+
+use super::Batch;
+use super::observe::{self, View};
+use super::sim::{ResetContext, Slot};
+use super::tensor::{Tensor, TensorData};
+
+/// Rows of one tensor for a run of envs.
+pub enum Rows<'a> {
+    F32(&'a mut [f32]),
+    U8(&'a mut [u8]),
+    U32(&'a mut [u32]),
+}
+
+impl<'a> Rows<'a> {
+    fn of(tensor: &'a mut Tensor) -> Rows<'a> {
+        match &mut tensor.data {
+            TensorData::F32(v) => Rows::F32(v),
+            TensorData::U8(v) => Rows::U8(v),
+            TensorData::U32(v) => Rows::U32(v),
+        }
+    }
+
+    fn split_at(self, at: usize) -> (Rows<'a>, Rows<'a>) {
+        match self {
+            Rows::F32(v) => {
+                let (a, b) = v.split_at_mut(at);
+                (Rows::F32(a), Rows::F32(b))
+            }
+            Rows::U8(v) => {
+                let (a, b) = v.split_at_mut(at);
+                (Rows::U8(a), Rows::U8(b))
+            }
+            Rows::U32(v) => {
+                let (a, b) = v.split_at_mut(at);
+                (Rows::U32(a), Rows::U32(b))
+            }
+        }
+    }
+}
+
+const SENSORS: usize = Sensor::ALL.len();
+const STATE_KEYS: usize = 8;
+
+/// What does not change from step to step: which agents carry which sensor, row sizes,
+/// camera caches.
+pub struct Layout {
+    pub agents: usize,
+    /// Per sensor (in [`Sensor::ALL`] order): the carrying agents, or `None` if no agent does.
+    pub carriers: [Option<Vec<usize>>; SENSORS],
+    /// Per sensor: elements per env.
+    pub per_env: [usize; SENSORS],
+    /// Per state key: elements per env (empty when the state group is off).
+    pub state_per_env: Vec<usize>,
+    pub depth: Option<Arc<ImageCache<f32>>>,
+    pub rgb: Option<Arc<ImageCache<u8>>>,
+}
+
+/// Every output buffer's rows for a run of envs.
+pub struct Out<'a> {
+    obs: [Option<Rows<'a>>; SENSORS],
+    finals: [Option<Rows<'a>>; SENSORS],
+    state: [Option<&'a mut [f32]>; STATE_KEYS],
+    reward: &'a mut [f32],
+    terminated: &'a mut [u8],
+    truncated: &'a mut [u8],
+    collided: &'a mut [u8],
+    metrics: &'a mut [EpisodeMetrics],
+    episode_id: &'a mut [u32],
+    final_episode_id: &'a mut [u32],
+    texts: &'a mut [Arc<str>],
+}
+
+impl<'a> Out<'a> {
+    /// All of a batch's buffers.
+    pub fn of(batch: &'a mut Batch) -> Out<'a> {
+        let mut obs: [Option<Rows<'a>>; SENSORS] = std::array::from_fn(|_| None);
+        for t in batch.observations.iter_mut() {
+            if let Some(s) = Sensor::from_name(&t.spec.name) {
+                obs[s as usize] = Some(Rows::of(t));
+            }
+        }
+        let mut finals: [Option<Rows<'a>>; SENSORS] = std::array::from_fn(|_| None);
+        for t in batch.final_observations.iter_mut() {
+            if let Some(s) = Sensor::from_name(&t.spec.name) {
+                finals[s as usize] = Some(Rows::of(t));
+            }
+        }
+        let mut state_tensors = batch.state.iter_mut();
+        let state = std::array::from_fn(|_| match state_tensors.next() {
+            Some(Tensor {
+                data: TensorData::F32(v),
+                ..
+            }) => Some(v.as_mut_slice()),
+            _ => None,
+        });
+        Out {
+            obs,
+            finals,
+            state,
+            reward: &mut batch.reward,
+            terminated: &mut batch.terminated,
+            truncated: &mut batch.truncated,
+            collided: &mut batch.collided,
+            metrics: &mut batch.metrics,
+            episode_id: &mut batch.episode_id,
+            final_episode_id: &mut batch.final_episode_id,
+            texts: &mut batch.instruction_text,
+        }
+    }
+
+    /// Splits after `k` envs.
+    fn split_at(self, k: usize, layout: &Layout) -> (Out<'a>, Out<'a>) {
+        let a = layout.agents;
+        let mut left_obs: [Option<Rows<'a>>; SENSORS] = std::array::from_fn(|_| None);
+        let mut right_obs: [Option<Rows<'a>>; SENSORS] = std::array::from_fn(|_| None);
+        let mut left_finals: [Option<Rows<'a>>; SENSORS] = std::array::from_fn(|_| None);
+        let mut right_finals: [Option<Rows<'a>>; SENSORS] = std::array::from_fn(|_| None);
+        for (s, (rows, finals)) in self.obs.into_iter().zip(self.finals).enumerate() {
+            if let Some(rows) = rows {
+                let (l, r) = rows.split_at(k * layout.per_env[s]);
+                left_obs[s] = Some(l);
+                right_obs[s] = Some(r);
+            }
+            if let Some(rows) = finals {
+                let (l, r) = rows.split_at(k * layout.per_env[s]);
+                left_finals[s] = Some(l);
+                right_finals[s] = Some(r);
+            }
+        }
+        let mut left_state: [Option<&'a mut [f32]>; STATE_KEYS] = std::array::from_fn(|_| None);
+        let mut right_state: [Option<&'a mut [f32]>; STATE_KEYS] = std::array::from_fn(|_| None);
+        for (i, rows) in self.state.into_iter().enumerate() {
+            if let Some(rows) = rows {
+                let (l, r) = rows.split_at_mut(k * layout.state_per_env[i]);
+                left_state[i] = Some(l);
+                right_state[i] = Some(r);
+            }
+        }
+        let (r0, r1) = self.reward.split_at_mut(k);
+        let (te0, te1) = self.terminated.split_at_mut(k);
+        let (tr0, tr1) = self.truncated.split_at_mut(k);
+        let (c0, c1) = self.collided.split_at_mut(k * a);
+        let (m0, m1) = self.metrics.split_at_mut(k);
+        let (e0, e1) = self.episode_id.split_at_mut(k);
+        let (f0, f1) = self.final_episode_id.split_at_mut(k);
+        let (x0, x1) = self.texts.split_at_mut(k * a);
+        (
+            Out {
+                obs: left_obs,
+                finals: left_finals,
+                state: left_state,
+                reward: r0,
+                terminated: te0,
+                truncated: tr0,
+                collided: c0,
+                metrics: m0,
+                episode_id: e0,
+                final_episode_id: f0,
+                texts: x0,
+            },
+            Out {
+                obs: right_obs,
+                finals: right_finals,
+                state: right_state,
+                reward: r1,
+                terminated: te1,
+                truncated: tr1,
+                collided: c1,
+                metrics: m1,
+                episode_id: e1,
+                final_episode_id: f1,
+                texts: x1,
+            },
+        )
+    }
+}
+
+/// What a pass does to each env.
+#[derive(Clone, Copy)]
+pub enum Pass<'a> {
+    /// Step with these actions (`[env, agent]`, validated), resetting finished envs.
+    Step(&'a [u8]),
+    /// Start a new episode in every env, reseeding first when `Some`.
+    Reset(Option<u64>),
+}
+
+/// Runs a pass over `slots` (env indices starting at `first`), splitting down to `leaf` envs.
+pub fn run(
+    pass: Pass<'_>,
+    slots: &mut [Slot],
+    first: usize,
+    out: Out<'_>,
+    layout: &Layout,
+    ctx: &ResetContext<'_>,
+    leaf: usize,
+) {
+    if slots.len() > leaf {
+        let mid = slots.len() / 2;
+        let (left, right) = out.split_at(mid, layout);
+        let (sl, sr) = slots.split_at_mut(mid);
+        rayon::join(
+            || run(pass, sl, first, left, layout, ctx, leaf),
+            || run(pass, sr, first + mid, right, layout, ctx, leaf),
+        );
+        return;
+    }
+    let mut out = out;
+    for (k, slot) in slots.iter_mut().enumerate() {
+        process(pass, slot, first + k, k, &mut out, layout, ctx);
+    }
+}
+
+fn process(
+    pass: Pass<'_>,
+    slot: &mut Slot,
+    env: usize,
+    k: usize,
+    out: &mut Out<'_>,
+    layout: &Layout,
+    ctx: &ResetContext<'_>,
+) {
+    let a = layout.agents;
+    let ended = match pass {
+        Pass::Step(actions) => {
+            let collided = &mut out.collided[k * a..(k + 1) * a];
+            let result = slot.runner.step(&actions[env * a..(env + 1) * a], collided);
+            out.reward[k] = result.reward;
+            out.terminated[k] = result.terminated as u8;
+            out.truncated[k] = result.truncated as u8;
+            if result.done() {
+                out.metrics[k] = slot.runner.metrics();
+                out.final_episode_id[k] = slot.episode_id;
+                let view = View {
+                    poses: slot.runner.poses(),
+                    t: slot.runner.t(),
+                    instructions: &slot.instructions,
+                };
+                write_rows(&mut out.finals, k, &view, slot, layout, true);
+                let poses = slot.runner.poses();
+                slot.final_poses[..poses.len()].copy_from_slice(poses);
+                ctx.reset(slot);
+            }
+            result.done()
+        }
+        Pass::Reset(seed) => {
+            if let Some(seed) = seed {
+                slot.reseed(seed, env);
+            }
+            ctx.reset(slot);
+            out.reward[k] = 0.0;
+            out.terminated[k] = 0;
+            out.truncated[k] = 0;
+            out.collided[k * a..(k + 1) * a].fill(0);
+            true
+        }
+    };
+    if ended {
+        out.texts[k * a..(k + 1) * a].clone_from_slice(&slot.texts[..a]);
+    }
+    out.episode_id[k] = slot.episode_id;
+    let view = View {
+        poses: slot.runner.poses(),
+        t: slot.runner.t(),
+        instructions: &slot.instructions,
+    };
+    write_rows(&mut out.obs, k, &view, slot, layout, ended);
+    if !layout.state_per_env.is_empty() {
+        let mut rows: [&mut [f32]; STATE_KEYS] = std::array::from_fn(|_| &mut [][..]);
+        for (i, (row, buf)) in rows.iter_mut().zip(out.state.iter_mut()).enumerate() {
+            if let Some(buf) = buf {
+                let per = layout.state_per_env[i];
+                *row = &mut buf[k * per..(k + 1) * per];
+            }
+        }
+        observe::write_state(&slot.runner, &mut rows);
+    }
+}
+
+/// Writes env `k`'s observation rows; instruction rows only when `fresh` (they change only
+/// at reset).
+fn write_rows(
+    tensors: &mut [Option<Rows<'_>>; SENSORS],
+    k: usize,
+    view: &View<'_>,
+    slot: &Slot,
+    layout: &Layout,
+    fresh: bool,
+) {
+    for (s, rows) in tensors.iter_mut().enumerate() {
+        let (Some(rows), Some(carriers)) = (rows.as_mut(), layout.carriers[s].as_deref()) else {
+            continue;
+        };
+        let per = layout.per_env[s];
+        let range = k * per..(k + 1) * per;
+        match (Sensor::ALL[s], rows) {
+            (Sensor::Pose, Rows::F32(v)) => {
+                observe::write_pose(&slot.runner, view, carriers, &mut v[range])
+            }
+            (Sensor::Depth, Rows::F32(v)) => {
+                if let Some(cache) = &layout.depth {
+                    observe::write_images(cache, view, carriers, &mut v[range]);
+                }
+            }
+            (Sensor::Rgb, Rows::U8(v)) => {
+                if let Some(cache) = &layout.rgb {
+                    observe::write_images(cache, view, carriers, &mut v[range]);
+                }
+            }
+            (Sensor::Instruction, Rows::F32(v)) if fresh => {
+                observe::write_instructions(view, carriers, &mut v[range]);
+            }
+            _ => {}
+        }
+    }
+}
