@@ -83,11 +83,14 @@ pub fn optimal_team_path_m(
         for (a, row) in start.iter().enumerate() {
             let mut mine = [0usize; MAX_TARGETS];
             let mut n = 0;
-            for t in 0..targets {
-                if owner[t] == a {
-                    mine[n] = t;
-                    n += 1;
-                }
+            for (t, _) in owner
+                .iter()
+                .enumerate()
+                .take(targets)
+                .filter(|(_, o)| **o == a)
+            {
+                mine[n] = t;
+                n += 1;
             }
             total += best_order_m(row, between, &mine[..n]);
         }

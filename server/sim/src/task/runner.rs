@@ -118,16 +118,15 @@ impl EpisodeRunner {
         }
         let mut start = [[0.0f32; MAX_TARGETS]; MAX_AGENTS];
         let mut between = [[0.0f32; MAX_TARGETS]; MAX_TARGETS];
-        for k in 0..self.num_targets {
-            for a in 0..self.agents {
-                start[a][k] =
-                    distance_m(objects[self.targets[k]].distance[self.poses[a].node as usize]);
+        let targets = &self.targets[..self.num_targets];
+        for (row, pose) in start.iter_mut().zip(&self.poses[..self.agents]) {
+            for (cell, &t) in row.iter_mut().zip(targets) {
+                *cell = distance_m(objects[t].distance[pose.node as usize]);
             }
-            for j in 0..self.num_targets {
-                between[k][j] = self
-                    .world
-                    .target_distance_m(self.targets[k], self.targets[j])
-                    .unwrap_or(0.0);
+        }
+        for (row, &s) in between.iter_mut().zip(targets) {
+            for (cell, &t) in row.iter_mut().zip(targets) {
+                *cell = self.world.target_distance_m(s, t).unwrap_or(0.0);
             }
         }
         self.optimal_m = optimal_team_path_m(&start[..self.agents], &between, self.num_targets);
