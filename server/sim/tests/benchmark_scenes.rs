@@ -42,7 +42,12 @@ fn every_scene_regenerates_bit_identically_from_its_seed() {
             bench.name,
             bench.seed
         );
-        assert_eq!(embedded.content_hash(), bench.hash, "{}: embedded file", bench.name);
+        assert_eq!(
+            embedded.content_hash(),
+            bench.hash,
+            "{}: embedded file",
+            bench.name
+        );
         assert_eq!(&generated, embedded.file(), "{}", bench.name);
         // The stored text is exactly what the freezer writes.
         let regenerated = Scene::new(generated).unwrap();
@@ -77,7 +82,11 @@ fn node_counts_within_three_percent_of_the_paper() {
         ("maze", 1603),
     ];
     for (name, nodes) in paper {
-        assert_eq!(spec(name).paper_nodes, nodes, "{name}: recorded paper count");
+        assert_eq!(
+            spec(name).paper_nodes,
+            nodes,
+            "{name}: recorded paper count"
+        );
         let ours = world(name).grid().len() as f64;
         let off = (ours - nodes as f64) / nodes as f64;
         assert!(
@@ -99,11 +108,7 @@ fn every_target_category_has_a_reachable_object() {
                 .target_objects()
                 .iter()
                 .filter(|t| t.category == category)
-                .filter(|t| {
-                    t.goal_nodes
-                        .iter()
-                        .any(|&n| world.grid().component(n) == 0)
-                })
+                .filter(|t| t.goal_nodes.iter().any(|&n| world.grid().component(n) == 0))
                 .collect();
             assert!(
                 !reachable.is_empty(),
@@ -143,7 +148,10 @@ fn connectivity_matches_the_papers_scans() {
             world.grid().len()
         );
         // The main component dominates.
-        assert!(sizes[0] as usize * 2 > world.grid().len(), "{name}: {sizes:?}");
+        assert!(
+            sizes[0] as usize * 2 > world.grid().len(),
+            "{name}: {sizes:?}"
+        );
     }
 }
 
@@ -253,7 +261,11 @@ fn ranch_has_five_bedrooms_two_bathrooms_and_an_open_dining_room() {
     // Bedrooms are closed rooms: reached only through doors.
     for bedroom in rooms_of(file, RoomKind::Bedroom) {
         assert_eq!(open_crossings(&world, bedroom), 0, "{}", bedroom.name);
-        assert!(door_crossings(&world, bedroom) >= 1, "{} has no door", bedroom.name);
+        assert!(
+            door_crossings(&world, bedroom) >= 1,
+            "{} has no door",
+            bedroom.name
+        );
     }
 }
 
@@ -290,7 +302,10 @@ fn corridor_has_a_long_passage_joining_two_areas() {
     };
     let a = main_nodes_in(&before);
     let b = main_nodes_in(&after);
-    assert!(!a.is_empty() && !b.is_empty(), "both areas are in component 0");
+    assert!(
+        !a.is_empty() && !b.is_empty(),
+        "both areas are in component 0"
+    );
     let length = (passage.max_m[axis] - passage.min_m[axis]) as u16;
     // Every path from one area to the other runs the passage's length.
     let shortest = a
@@ -299,7 +314,10 @@ fn corridor_has_a_long_passage_joining_two_areas() {
         .map(|(x, y)| grid.distance(x, y).expect("same component"))
         .min()
         .unwrap();
-    assert!(shortest >= length, "{shortest} m across, passage {length} m");
+    assert!(
+        shortest >= length,
+        "{shortest} m across, passage {length} m"
+    );
 }
 
 #[test]
@@ -322,7 +340,10 @@ fn episode_counts_per_the_papers_table() {
         .map(|s| (s.train_episodes, s.val_episodes()))
         .collect();
     // train:val = 3:1, rounded to the nearest episode.
-    assert_eq!(counts, [(220, 73), (218, 73), (230, 77), (228, 76), (252, 84)]);
+    assert_eq!(
+        counts,
+        [(220, 73), (218, 73), (230, 77), (228, 76), (252, 84)]
+    );
 }
 
 #[test]
@@ -338,13 +359,21 @@ fn scenes_are_furnished_and_fit_the_recorded_episode_counts() {
     for bench in &BENCHMARK_SCENES {
         let world = world(bench.name);
         let file = world.scene().file();
-        assert!(file.objects.len() >= 5, "{}: {} objects", bench.name, file.objects.len());
+        assert!(
+            file.objects.len() >= 5,
+            "{}: {} objects",
+            bench.name,
+            file.objects.len()
+        );
         // Every object stands inside some room's floor.
         for (i, o) in file.objects.iter().enumerate() {
             let c = [o.center_m[0], o.center_m[1]];
             assert!(
                 file.rooms.iter().any(|r| {
-                    c[0] >= r.min_m[0] && c[0] <= r.max_m[0] && c[1] >= r.min_m[1] && c[1] <= r.max_m[1]
+                    c[0] >= r.min_m[0]
+                        && c[0] <= r.max_m[0]
+                        && c[1] >= r.min_m[1]
+                        && c[1] <= r.max_m[1]
                 }),
                 "{}: objects[{i}] at {c:?} is in no room",
                 bench.name

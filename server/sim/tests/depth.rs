@@ -60,8 +60,17 @@ fn image_at(world: &World, xy: [f32; 2], heading: u8) -> Vec<f32> {
     let image = cache.image(node, heading).to_vec();
     // The cache holds exactly what render_depth gives at that pose.
     let mut direct = vec![0.0; R * R];
-    render_depth(world, &config(), xy, heading as f32 * FRAC_PI_2, &mut direct);
-    assert_eq!(image, direct, "cache vs render_depth at {xy:?}, heading {heading}");
+    render_depth(
+        world,
+        &config(),
+        xy,
+        heading as f32 * FRAC_PI_2,
+        &mut direct,
+    );
+    assert_eq!(
+        image, direct,
+        "cache vs render_depth at {xy:?}, heading {heading}"
+    );
     image
 }
 
@@ -104,12 +113,32 @@ fn a_wall_at_a_known_distance_reads_that_distance() {
 fn headings_look_along_plus_x_plus_y_minus_x_minus_y() {
     let world = hall(vec![], vec![]);
     // From (0.5, 1.5): north wall face at y = 2.95, south at 0.05, west at 0.05.
-    assert_all_near(&image_at(&world, [0.5, 1.5], 1), 1.45 / 5.0, "heading 1 (+y)");
-    assert_all_near(&image_at(&world, [0.5, 1.5], 3), 1.45 / 5.0, "heading 3 (−y)");
-    assert_all_near(&image_at(&world, [0.5, 1.5], 2), 0.45 / 5.0, "heading 2 (−x)");
-    assert_all_near(&image_at(&world, [0.5, 2.5], 1), 0.45 / 5.0, "heading 1 near the wall");
+    assert_all_near(
+        &image_at(&world, [0.5, 1.5], 1),
+        1.45 / 5.0,
+        "heading 1 (+y)",
+    );
+    assert_all_near(
+        &image_at(&world, [0.5, 1.5], 3),
+        1.45 / 5.0,
+        "heading 3 (−y)",
+    );
+    assert_all_near(
+        &image_at(&world, [0.5, 1.5], 2),
+        0.45 / 5.0,
+        "heading 2 (−x)",
+    );
+    assert_all_near(
+        &image_at(&world, [0.5, 2.5], 1),
+        0.45 / 5.0,
+        "heading 1 near the wall",
+    );
     // East wall face at 11.95 from (8.5, 1.5): 3.45 m.
-    assert_all_near(&image_at(&world, [8.5, 1.5], 0), 3.45 / 5.0, "heading 0 (+x)");
+    assert_all_near(
+        &image_at(&world, [8.5, 1.5], 0),
+        3.45 / 5.0,
+        "heading 0 (+x)",
+    );
 }
 
 #[test]
@@ -147,7 +176,8 @@ fn half_means(image: &[f32]) -> ([f32; 2], [f32; 2]) {
 fn an_object_on_the_left_appears_in_the_left_columns() {
     // A tall panel at x ∈ [2.45, 2.55] covering y ∈ [1.5, 1.9]: left of the optical axis for
     // a camera at (0.5, 1.5) facing +x (left = +y).
-    let panel = json!({"category": "cabinet", "center_m": [2.5, 1.7, 1.25], "size_m": [0.1, 0.4, 2.5]});
+    let panel =
+        json!({"category": "cabinet", "center_m": [2.5, 1.7, 1.25], "size_m": [0.1, 0.4, 2.5]});
     let world = hall(vec![], vec![panel]);
     let image = image_at(&world, [0.5, 1.5], 0);
     for v in 0..R {
@@ -180,7 +210,8 @@ fn an_object_on_the_left_appears_in_the_left_columns() {
 #[test]
 fn low_objects_appear_in_the_bottom_rows_and_high_ones_in_the_top_rows() {
     // A bench up to the camera's height (1.25 m) across the hall, 1.95 m ahead.
-    let low = json!({"category": "counter", "center_m": [2.5, 1.5, 0.625], "size_m": [0.1, 2.0, 1.25]});
+    let low =
+        json!({"category": "counter", "center_m": [2.5, 1.5, 0.625], "size_m": [0.1, 2.0, 1.25]});
     let image = image_at(&hall(vec![], vec![low]), [0.5, 1.5], 0);
     for v in 0..R {
         let expected = if v >= R / 2 { 1.95 / 5.0 } else { 1.0 };
@@ -193,14 +224,16 @@ fn low_objects_appear_in_the_bottom_rows_and_high_ones_in_the_top_rows() {
         }
     }
     // A soffit from the camera's height to the ceiling: the top rows.
-    let high = json!({"category": "cabinet", "center_m": [2.5, 1.5, 1.925], "size_m": [0.1, 2.0, 1.35]});
+    let high =
+        json!({"category": "cabinet", "center_m": [2.5, 1.5, 1.925], "size_m": [0.1, 2.0, 1.35]});
     let image = image_at(&hall(vec![], vec![high]), [0.5, 1.5], 0);
     let (_, tb) = half_means(&image);
     assert!((tb[0] - 1.95 / 5.0).abs() < 1e-4, "top half {}", tb[0]);
     assert_eq!(tb[1], 1.0, "bottom half");
     // A tall object whose top is at 1.3 m, 0.95 m ahead: its top edge is seen just above the
     // middle, so the top row sees past it and the bottom row sees it.
-    let short = json!({"category": "cabinet", "center_m": [1.5, 1.5, 0.65], "size_m": [0.1, 2.0, 1.3]});
+    let short =
+        json!({"category": "cabinet", "center_m": [1.5, 1.5, 0.65], "size_m": [0.1, 2.0, 1.3]});
     let image = image_at(&hall(vec![], vec![short]), [0.5, 1.5], 0);
     assert_eq!(px(&image, 0, R / 2), 1.0);
     assert!((px(&image, R - 1, R / 2) - 0.95 / 5.0).abs() < 1e-4);
@@ -296,7 +329,13 @@ fn config_validation() {
     assert_eq!(err.field, "camera_height_m");
     // The config is read from JSON with defaults and no unknown fields.
     let parsed: DepthConfig = serde_json::from_str(r#"{"resolution": 8}"#).unwrap();
-    assert_eq!(parsed, DepthConfig { resolution: 8, ..config() });
+    assert_eq!(
+        parsed,
+        DepthConfig {
+            resolution: 8,
+            ..config()
+        }
+    );
     assert!(serde_json::from_str::<DepthConfig>(r#"{"fov": 8}"#).is_err());
 }
 
@@ -308,8 +347,7 @@ fn blessing() -> bool {
     std::env::var("CRONA_BLESS").is_ok_and(|v| v == "1")
 }
 
-const BLESS_HINT: &str =
-    "if the change is intended, re-bless with `CRONA_BLESS=1 cargo test -p crona-sim --test depth` \
+const BLESS_HINT: &str = "if the change is intended, re-bless with `CRONA_BLESS=1 cargo test -p crona-sim --test depth` \
      and commit server/sim/tests/golden/";
 
 fn le_bytes(values: &[f32]) -> Vec<u8> {
@@ -366,7 +404,10 @@ fn studio_depth_cache_matches_the_golden_files() {
     for (node, heading) in GOLDEN_POSES {
         let image = cache.image(node, heading);
         // A view with structure: more than one depth in it, some within range.
-        assert!(image.iter().any(|&v| v < 1.0), "node {node} heading {heading}");
+        assert!(
+            image.iter().any(|&v| v < 1.0),
+            "node {node} heading {heading}"
+        );
         assert!(
             image.iter().any(|&v| v != image[0]),
             "node {node} heading {heading} is a flat view"
@@ -380,7 +421,11 @@ fn studio_depth_cache_matches_the_golden_files() {
                     .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
                     .collect();
                 if committed.len() != image.len() {
-                    return format!("{} values committed, {} rendered", committed.len(), image.len());
+                    return format!(
+                        "{} values committed, {} rendered",
+                        committed.len(),
+                        image.len()
+                    );
                 }
                 let (i, diff) = committed
                     .iter()
@@ -388,11 +433,7 @@ fn studio_depth_cache_matches_the_golden_files() {
                     .map(|(a, b)| (a - b).abs())
                     .enumerate()
                     .fold((0, 0.0f32), |m, (i, d)| if d > m.1 { (i, d) } else { m });
-                format!(
-                    "largest difference {diff} at pixel ({}, {})",
-                    i / R,
-                    i % R
-                )
+                format!("largest difference {diff} at pixel ({}, {})", i / R, i % R)
             },
         );
     }

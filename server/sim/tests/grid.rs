@@ -19,8 +19,9 @@ fn room(w: f32, h: f32, walls: Vec<Value>, objects: Vec<Value>) -> Value {
     ];
     all_walls.extend(walls);
     // A picture flat on the south wall, above the agent: the required target, blocking nothing.
-    let mut all_objects =
-        vec![json!({"category": "picture", "center_m": [0.5, 0.08, 2.0], "size_m": [0.4, 0.02, 0.4]})];
+    let mut all_objects = vec![
+        json!({"category": "picture", "center_m": [0.5, 0.08, 2.0], "size_m": [0.4, 0.02, 0.4]}),
+    ];
     all_objects.extend(objects);
     json!({
         "format": "crona-scene", "version": 1, "name": "grid_test", "ceiling_height_m": 2.6,
@@ -87,7 +88,9 @@ fn empty_four_by_three_room() {
     assert_eq!(grid.neighbour(corner, 3), None);
     let middle = node(&grid, 1.5, 1.5);
     for h in 0..4u8 {
-        let next = grid.neighbour(middle, h).expect("inner node has 4 neighbours");
+        let next = grid
+            .neighbour(middle, h)
+            .expect("inner node has 4 neighbours");
         let [dx, dy] = HEADING_STEPS[h as usize];
         assert_eq!(grid.position_m(next), [1.5 + dx as f32, 1.5 + dy as f32]);
     }
@@ -144,16 +147,30 @@ fn geodesic_goes_around_a_wall() {
     let (a, b) = (node(&grid, 1.5, 0.5), node(&grid, 2.5, 0.5));
     assert_eq!(grid.neighbour(a, 0), None);
     assert_eq!(grid.distance(a, b), Some(5), "up 2, across 1, down 2");
-    assert_eq!(grid.distance(node(&grid, 1.5, 1.5), node(&grid, 2.5, 1.5)), Some(3));
-    assert_eq!(grid.distance(node(&grid, 1.5, 2.5), node(&grid, 2.5, 2.5)), Some(1));
+    assert_eq!(
+        grid.distance(node(&grid, 1.5, 1.5), node(&grid, 2.5, 1.5)),
+        Some(3)
+    );
+    assert_eq!(
+        grid.distance(node(&grid, 1.5, 2.5), node(&grid, 2.5, 2.5)),
+        Some(1)
+    );
     // Unaffected pairs keep their Manhattan distance.
-    assert_eq!(grid.distance(node(&grid, 0.5, 0.5), node(&grid, 4.5, 2.5)), Some(6));
+    assert_eq!(
+        grid.distance(node(&grid, 0.5, 0.5), node(&grid, 4.5, 2.5)),
+        Some(6)
+    );
     assert_eq!(grid.distance(b, a), Some(5));
 }
 
 /// West room 4×3, east room 3×3, the wall between at x = 4 with the given doors.
 fn two_rooms(doors: Value) -> Value {
-    let mut scene = room(7.0, 3.0, vec![json!({"from_m": [4.0, 0.0], "to_m": [4.0, 3.0], "doors": doors})], vec![]);
+    let mut scene = room(
+        7.0,
+        3.0,
+        vec![json!({"from_m": [4.0, 0.0], "to_m": [4.0, 3.0], "doors": doors})],
+        vec![],
+    );
     scene["rooms"] = json!([
         {"name": "w", "kind": "living", "min_m": [0.0, 0.0], "max_m": [4.0, 3.0]},
         {"name": "e", "kind": "bedroom", "min_m": [4.0, 0.0], "max_m": [7.0, 3.0]}
@@ -238,7 +255,8 @@ fn a_box_blocks_the_nodes_within_the_agent_radius_and_no_others() {
     let on = json!({"category": "cabinet", "center_m": [2.5, 1.5, 0.4], "size_m": [0.5, 0.5, 0.8]});
     assert_eq!(missing_with(on), [[2.5, 1.5]]);
     // A box between (1.5, 1.5) and (2.5, 1.5), its faces 0.15 m from both: both blocked.
-    let near = json!({"category": "cabinet", "center_m": [2.0, 1.5, 0.4], "size_m": [0.7, 0.3, 0.8]});
+    let near =
+        json!({"category": "cabinet", "center_m": [2.0, 1.5, 0.4], "size_m": [0.7, 0.3, 0.8]});
     assert_eq!(missing_with(near), [[1.5, 1.5], [2.5, 1.5]]);
     // Faces 0.25 m from both: neither blocked, but the edge between them is.
     let between =
@@ -254,7 +272,8 @@ fn a_box_blocks_the_nodes_within_the_agent_radius_and_no_others() {
     );
     // A 1.1 m square table centred at (2, 1) covers the four nodes around it; the next ring
     // of nodes is 0.95 m from its edges and stays.
-    let table = json!({"category": "table", "center_m": [2.0, 1.0, 0.4], "size_m": [1.1, 1.1, 0.8]});
+    let table =
+        json!({"category": "table", "center_m": [2.0, 1.0, 0.4], "size_m": [1.1, 1.1, 0.8]});
     assert_eq!(
         missing_with(table),
         [[1.5, 0.5], [2.5, 0.5], [1.5, 1.5], [2.5, 1.5]]
@@ -263,9 +282,7 @@ fn a_box_blocks_the_nodes_within_the_agent_radius_and_no_others() {
 
 #[test]
 fn heights_decide_what_blocks() {
-    let at = |z: f32, sz: f32| {
-        json!({"category": "cabinet", "center_m": [2.5, 1.5, z], "size_m": [0.6, 0.6, sz]})
-    };
+    let at = |z: f32, sz: f32| json!({"category": "cabinet", "center_m": [2.5, 1.5, z], "size_m": [0.6, 0.6, sz]});
     // A mat lower than the step height is stepped over.
     assert!(missing_with(at(0.025, 0.05)).is_empty());
     // A shelf above the agent's head blocks nothing.

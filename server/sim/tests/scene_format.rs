@@ -56,7 +56,10 @@ fn error_of(value: &Value) -> SceneError {
 /// Asserts a `SceneError::Field` with exactly this path and a problem containing `problem`.
 fn assert_field(err: &SceneError, path: &str, problem: &str) {
     match err {
-        SceneError::Field { path: p, problem: m } => {
+        SceneError::Field {
+            path: p,
+            problem: m,
+        } => {
             assert_eq!(p, path, "wrong path in {err}");
             assert!(m.contains(problem), "problem {m:?} lacks {problem:?}");
         }
@@ -71,7 +74,10 @@ fn assert_field(err: &SceneError, path: &str, problem: &str) {
 /// Asserts a `SceneError::Parse` with this path and a message containing `message`.
 fn assert_parse(err: &SceneError, path: &str, message: &str) {
     match err {
-        SceneError::Parse { path: p, message: m } => {
+        SceneError::Parse {
+            path: p,
+            message: m,
+        } => {
             assert_eq!(p, path, "wrong path in {err}");
             assert!(m.contains(message), "message {m:?} lacks {message:?}");
         }
@@ -106,7 +112,11 @@ fn valid_scene_loads_with_defaults_and_builds_a_world() {
     // 4×3 + 3×3 lattice points, minus (5.5, 0.5) which the sofa blocks.
     assert_eq!(world.grid().len(), 20);
     assert_eq!(world.grid().node_at([5.5, 0.5]), None);
-    assert_eq!(world.grid().component_sizes().len(), 1, "the door joins the rooms");
+    assert_eq!(
+        world.grid().component_sizes().len(),
+        1,
+        "the door joins the rooms"
+    );
     assert_eq!(world.reachable_targets(Category::Picture).count(), 1);
     assert_eq!(world.reachable_targets(Category::Table).count(), 1);
 }
@@ -134,7 +144,10 @@ fn unknown_field_is_a_parse_error() {
     v["walls"][2]["colour"] = json!("blue");
     let err = error_of(&v);
     assert_parse(&err, "walls[2].colour", "unknown field `colour`");
-    assert!(err.to_string().starts_with("walls[2].colour: unknown field"));
+    assert!(
+        err.to_string()
+            .starts_with("walls[2].colour: unknown field")
+    );
 }
 
 #[test]
@@ -142,8 +155,15 @@ fn wrong_type_shows_the_path() {
     let mut v = base();
     v["objects"][1]["center_m"][2] = json!("high");
     let err = error_of(&v);
-    assert_parse(&err, "objects[1].center_m[2]", "invalid type: string \"high\"");
-    assert!(err.to_string().starts_with("objects[1].center_m[2]: invalid type"));
+    assert_parse(
+        &err,
+        "objects[1].center_m[2]",
+        "invalid type: string \"high\"",
+    );
+    assert!(
+        err.to_string()
+            .starts_with("objects[1].center_m[2]: invalid type")
+    );
 
     let mut v = base();
     v["ceiling_height_m"] = json!([2.6]);
@@ -342,7 +362,12 @@ fn target_category_absent() {
     v["targets"] = json!(["picture", "bed"]);
     let err = error_of(&v);
     assert!(
-        matches!(err, SceneError::TargetAbsent { category: Category::Bed }),
+        matches!(
+            err,
+            SceneError::TargetAbsent {
+                category: Category::Bed
+            }
+        ),
         "{err:?}"
     );
     assert_eq!(
@@ -355,7 +380,11 @@ fn target_category_absent() {
 fn target_not_sounding_or_listed_twice() {
     let mut v = base();
     v["targets"] = json!(["sofa"]);
-    assert_field(&error_of(&v), "targets[0]", "`sofa` is not a sounding category");
+    assert_field(
+        &error_of(&v),
+        "targets[0]",
+        "`sofa` is not a sounding category",
+    );
     let mut v = base();
     v["targets"] = json!(["table", "table"]);
     assert_field(&error_of(&v), "targets[1]", "`table` is listed twice");
@@ -374,7 +403,12 @@ fn target_unreachable() {
     let scene = load(&v).expect("structurally valid");
     let err = World::build(scene).err().expect("picture unreachable");
     assert!(
-        matches!(err, SceneError::TargetUnreachable { category: Category::Picture }),
+        matches!(
+            err,
+            SceneError::TargetUnreachable {
+                category: Category::Picture
+            }
+        ),
         "{err:?}"
     );
     assert!(err.to_string().contains("`picture`"), "{err}");
@@ -389,7 +423,13 @@ fn unsupported_version() {
     v["version"] = json!(2);
     let err = error_of(&v);
     assert!(
-        matches!(err, SceneError::UnsupportedVersion { found: 2, supported: 1 }),
+        matches!(
+            err,
+            SceneError::UnsupportedVersion {
+                found: 2,
+                supported: 1
+            }
+        ),
         "{err:?}"
     );
     assert!(err.to_string().starts_with("version: "), "{err}");
