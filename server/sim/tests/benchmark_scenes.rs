@@ -381,3 +381,19 @@ fn scenes_are_furnished_and_fit_the_recorded_episode_counts() {
         }
     }
 }
+
+#[test]
+fn unknown_scene_names_are_errors() {
+    use crona_sim::scene::SceneError;
+    use crona_sim::scene::benchmark::benchmark_scene;
+    assert_eq!(benchmark_scene("RANCH").unwrap().name, "ranch");
+    match benchmark_scene("castle") {
+        Err(SceneError::UnknownScene { name, known }) => {
+            assert_eq!(name, "castle");
+            assert_eq!(known, "studio, corridor, apartment, ranch, maze");
+        }
+        other => panic!("expected UnknownScene, got {other:?}"),
+    }
+    assert!(benchmark_world("castle").is_err());
+    assert!(crona_sim::task::benchmark_episodes("castle").is_err());
+}

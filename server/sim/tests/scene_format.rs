@@ -178,6 +178,61 @@ fn missing_field_is_reported() {
 }
 
 #[test]
+fn root_level_errors_name_the_root() {
+    let mut v = base();
+    v.as_object_mut().unwrap().remove("targets");
+    assert_parse(&error_of(&v), "(root)", "missing field `targets`");
+    assert_parse(
+        &Scene::from_json("42").unwrap_err(),
+        "(root)",
+        "invalid type",
+    );
+}
+
+#[test]
+fn goal_nodes_are_within_one_metre_with_no_wall_between() {
+    // A picture on the west face of the middle wall at y = 0.5. Within 1 m of it: (3.5, 0.5)
+    // and (3.5, 1.5) in the west room; (4.5, 0.5) and (4.5, 1.5) in the east room are
+    // within 1 m too, but behind the wall (the door is at y ∈ [1, 2]).
+    let mut v = base();
+    v["objects"][0]["center_m"] = json!([3.93, 0.5, 1.6]);
+    v["objects"][0]["size_m"] = json!([0.02, 0.4, 0.6]);
+    let world = World::build(load(&v).unwrap()).unwrap();
+    let grid = world.grid();
+    let picture = world
+        .target_object(0)
+        .expect("the picture is a target object");
+    assert_eq!(picture.category, Category::Picture);
+    let goals: Vec<[f32; 2]> = picture
+        .goal_nodes
+        .iter()
+        .map(|&n| grid.position_m(n))
+        .collect();
+    assert_eq!(goals, [[3.5, 0.5], [3.5, 1.5]]);
+    // Distances run through the door: (4.5, 0.5) → (4.5, 1.5) → (3.5, 1.5).
+    let east = grid.node_at([4.5, 0.5]).unwrap();
+    assert_eq!(picture.distance_m(east), Some(2.0));
+    assert!(picture.is_goal(grid.node_at([3.5, 1.5]).unwrap()));
+    assert!(!picture.is_goal(east));
+    // Non-sounding objects (the sofa) have no target record.
+    assert!(world.target_object(3).is_none());
+    // Target–target distance: picture goal region to the table's (around (6, 2)).
+    let table = world
+        .target_objects()
+        .iter()
+        .position(|t| t.object == 1)
+        .unwrap();
+    let picture_index = world
+        .target_objects()
+        .iter()
+        .position(|t| t.object == 0)
+        .unwrap();
+    let d = world.target_distance_m(picture_index, table).unwrap();
+    assert_eq!(d, world.target_distance_m(table, picture_index).unwrap());
+    assert!(d >= 1.0, "{d}");
+}
+
+#[test]
 fn unknown_material() {
     let mut v = base();
     v["objects"][0]["material"] = json!("velvet");
