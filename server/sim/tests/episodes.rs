@@ -499,9 +499,6 @@ fn constraint_violations_are_rejected_with_the_offending_start() {
 }
 
 #[test]
-#[ignore = "bug: EpisodeSet::new does not check an episode's target categories against the \
-            scene's `targets` (one per category, in order): a studio episode whose only target \
-            is the bed (a sounding category, but not the studio's target) loads"]
 fn an_episode_must_target_the_scenes_categories() {
     let (world, mut json) = studio();
     // Object 0 of the studio is a bed; the studio's task targets pictures only.
@@ -529,8 +526,6 @@ fn an_episode_must_target_the_scenes_categories() {
 }
 
 #[test]
-#[ignore = "bug: EpisodeSet::new does not check that an episode lists one target per scene \
-            target category: an apartment episode with only its bed (the counter dropped) loads"]
 fn an_episode_must_list_every_target_category() {
     let world = benchmark_world("apartment").unwrap();
     let mut json: Value =
@@ -544,10 +539,6 @@ fn an_episode_must_list_every_target_category() {
 }
 
 #[test]
-#[ignore = "bug: a start position between lattice points is accepted: resolve() uses \
-            NavGrid::node_at, which rounds to the nearest lattice point (within 0.5 m), so \
-            [1.9, 0.5] silently becomes the node at [1.5, 0.5]; a stored start should be a \
-            lattice point exactly (generate writes position_m(node))"]
 fn a_start_between_lattice_points() {
     let (world, mut json) = studio();
     let p = json["episodes"][0]["starts"][0]["position_m"].clone();

@@ -230,6 +230,22 @@ fn resolve(episode: &Episode, world: &World) -> Result<ResolvedEpisode, (String,
     if episode.targets.is_empty() {
         return Err(("targets".into(), "must list at least one target".into()));
     }
+    if episode.targets.len() != scene.targets.len() {
+        return Err((
+            "targets".into(),
+            format!(
+                "lists {} targets, the scene's task has {} ({})",
+                episode.targets.len(),
+                scene.targets.len(),
+                scene
+                    .targets
+                    .iter()
+                    .map(|c| c.name())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+        ));
+    }
     let mut targets = Vec::new();
     for (j, t) in episode.targets.iter().enumerate() {
         let object = scene.objects.get(t.object).ok_or_else(|| {
@@ -261,16 +277,32 @@ fn resolve(episode: &Episode, world: &World) -> Result<ResolvedEpisode, (String,
                     "is not a sounding category".into(),
                 )
             })?;
+        if t.category != scene.targets[j] {
+            return Err((
+                format!("targets[{j}].category"),
+                format!(
+                    "is {}, the scene's target {j} is {}",
+                    t.category, scene.targets[j]
+                ),
+            ));
+        }
         targets.push(index);
     }
     let mut starts = Vec::new();
     for (j, s) in episode.starts.iter().enumerate() {
-        let node = world.grid().node_at(s.position_m).ok_or_else(|| {
-            (
-                format!("starts[{j}].position_m"),
-                format!("{:?} is not a navigable grid point", s.position_m),
-            )
-        })?;
+        let node = world
+            .grid()
+            .node_at(s.position_m)
+            .filter(|&n| {
+                let p = world.grid().position_m(n);
+                (p[0] - s.position_m[0]).abs() < 1e-3 && (p[1] - s.position_m[1]).abs() < 1e-3
+            })
+            .ok_or_else(|| {
+                (
+                    format!("starts[{j}].position_m"),
+                    format!("{:?} is not a navigable grid point", s.position_m),
+                )
+            })?;
         if s.heading_deg % 90 != 0 || s.heading_deg >= 360 {
             return Err((
                 format!("starts[{j}].heading_deg"),
