@@ -6,6 +6,7 @@
 //! ([`task`]) and the [`env::VecEnv`] trait with its in-process implementation. It is a pure
 //! library: no network, no Python, no async.
 
+pub mod acoustic;
 pub mod env;
 pub mod footprint;
 pub mod geometry;

@@ -1,5 +1,6 @@
 //! Subcommands of `crona`.
 
+mod audio;
 mod bench;
 mod demo;
 mod episodes;
@@ -29,6 +30,9 @@ enum Command {
     Instructions(instructions::InstructionsCommand),
     /// Roll out a random and a shortest-path policy on val episodes; print metrics; draw one.
     Demo(demo::DemoArgs),
+    /// The benchmark's sounds and binaural renders.
+    #[command(subcommand)]
+    Audio(audio::AudioCommand),
     /// Throughput benchmarks.
     #[command(subcommand)]
     Bench(bench::BenchCommand),
@@ -41,6 +45,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Episodes(c) => episodes::run(c),
         Command::Instructions(c) => instructions::run(c),
         Command::Demo(a) => demo::run(a),
+        Command::Audio(c) => audio::run(c),
         Command::Bench(c) => bench::run(c),
     }
 }

@@ -1,0 +1,154 @@
+//! `crona audio sounds|render`: listen to the benchmark's sounds and to what an agent hears.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use anyhow::Context;
+use clap::{Args, Subcommand};
+use crona_acoustics::{
+    AcousticGeometry, AcousticScene, BinauralRenderer, Materials, PropagationParams, RenderParams,
+    Sound, SoundClip, SourceStream, mix_step, spectrogram, write_spectrogram_png, write_wav,
+};
+use crona_sim::acoustic::{EAR_HEIGHT_M, acoustic_scene};
+use crona_sim::scene::benchmark::benchmark_world;
+
+#[derive(Debug, Subcommand)]
+pub enum AudioCommand {
+    /// Write the seven benchmark sounds as WAV (16 kHz) and their spectrograms as PNG.
+    Sounds {
+        /// Output directory.
+        #[arg(long)]
+        out: PathBuf,
+        /// Synthesis seed.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+    },
+    /// Render what a listener hears from one source: binaural WAV and spectrogram picture.
+    Render(RenderArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct RenderArgs {
+    /// Benchmark scene (ignored with --free-field).
+    #[arg(long, default_value = "ranch")]
+    scene: String,
+    /// Listener X,Y,HEADING_DEG (metres; degrees counter-clockwise from +x: at 0, +y is left).
+    #[arg(long, allow_hyphen_values = true)]
+    listener: String,
+    /// Source X,Y (metres), at --source-height.
+    #[arg(long, allow_hyphen_values = true)]
+    source: String,
+    /// Source height, metres.
+    #[arg(long, default_value_t = 1.0)]
+    source_height: f32,
+    /// A built-in sound (dragging_chair, silverware, camera_shutter, dripping_sink, coin_drop,
+    /// drawer_pull, creaking_bed) or a WAV file.
+    #[arg(long, default_value = "camera_shutter")]
+    sound: String,
+    /// Output WAV (stereo, 16 kHz).
+    #[arg(long)]
+    out: PathBuf,
+    /// Also draw the first second's 2×65×26 spectrogram.
+    #[arg(long)]
+    png: Option<PathBuf>,
+    /// Render without the scene (direct path only, for checks).
+    #[arg(long)]
+    free_field: bool,
+}
+
+pub fn run(command: AudioCommand) -> anyhow::Result<()> {
+    match command {
+        AudioCommand::Sounds { out, seed } => sounds(&out, seed),
+        AudioCommand::Render(a) => render(a),
+    }
+}
+
+fn sounds(out: &PathBuf, seed: u64) -> anyhow::Result<()> {
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    for sound in Sound::ALL {
+        let clip = sound.synthesize(seed);
+        let samples = clip.samples();
+        let wav = out.join(format!("{}.wav", sound.name()));
+        write_wav(&wav, &[samples])?;
+        let second = &samples[..16_000.min(samples.len())];
+        let mut both = second.to_vec();
+        both.extend_from_slice(second);
+        let png = out.join(format!("{}.png", sound.name()));
+        write_spectrogram_png(&png, &spectrogram(&both)?, 6)?;
+        println!(
+            "{:<15} {} s  {}  {}",
+            sound.name(),
+            clip.seconds(),
+            wav.display(),
+            png.display()
+        );
+    }
+    Ok(())
+}
+
+fn parse_floats<const N: usize>(text: &str, what: &str) -> anyhow::Result<[f32; N]> {
+    let values: Vec<f32> = text
+        .split(',')
+        .map(|v| v.trim().parse::<f32>())
+        .collect::<Result<_, _>>()
+        .with_context(|| format!("{what} `{text}`: expected {N} comma-separated numbers"))?;
+    anyhow::ensure!(
+        values.len() == N && values.iter().all(|v| v.is_finite()),
+        "{what} `{text}`: expected {N} comma-separated finite numbers"
+    );
+    Ok(std::array::from_fn(|i| values[i]))
+}
+
+fn render(args: RenderArgs) -> anyhow::Result<()> {
+    let [lx, ly, heading_deg] = parse_floats::<3>(&args.listener, "--listener")?;
+    let [sx, sy] = parse_floats::<2>(&args.source, "--source")?;
+    let clip = match Sound::from_name(&args.sound) {
+        Ok(sound) => sound.synthesize(0),
+        Err(_) if std::path::Path::new(&args.sound).exists() => SoundClip::from_wav(&args.sound)?,
+        Err(e) => anyhow::bail!("--sound: {e} (or give a WAV file path)"),
+    };
+    let scene = if args.free_field {
+        AcousticScene::new(&AcousticGeometry::default(), Materials::builtin())?
+    } else {
+        acoustic_scene(&*benchmark_world(&args.scene)?)?
+    };
+    let listener = [lx, ly, EAR_HEIGHT_M];
+    let source = [sx, sy, args.source_height];
+    let response =
+        crona_acoustics::propagate(&scene, source, listener, &PropagationParams::default())?;
+    let renderer = BinauralRenderer::new(RenderParams::default())?;
+    let ir = renderer.render(&response, heading_deg.to_radians())?;
+    let mut streams = vec![SourceStream::new(Arc::new(clip.clone()), ir.len())?];
+    streams[0].set_ir(&ir)?;
+    let (mut left, mut right) = (Vec::new(), Vec::new());
+    let mut first = None;
+    // The whole clip, plus one second for the tail to ring out.
+    for step in 0..=clip.seconds() as u64 {
+        if step == clip.seconds() as u64 {
+            streams[0].set_silent(true);
+        }
+        let [l, r] = mix_step(&mut streams, step)?;
+        if first.is_none() {
+            let mut both = l.clone();
+            both.extend_from_slice(&r);
+            first = Some(both);
+        }
+        left.extend_from_slice(&l);
+        right.extend_from_slice(&r);
+    }
+    write_wav(&args.out, &[&left, &right])?;
+    let energy = |x: &[f32]| x.iter().map(|v| v * v).sum::<f32>();
+    let (el, er) = (energy(&left), energy(&right));
+    println!(
+        "wrote {} ({:.1} s stereo): {} arrivals, left/right level {:+.1} dB",
+        args.out.display(),
+        left.len() as f32 / 16_000.0,
+        response.arrivals.len(),
+        10.0 * (el.max(1e-20) / er.max(1e-20)).log10()
+    );
+    if let (Some(path), Some(wave)) = (&args.png, first) {
+        write_spectrogram_png(path, &spectrogram(&wave)?, 6)?;
+        println!("wrote {}", path.display());
+    }
+    Ok(())
+}

@@ -1,0 +1,242 @@
+//! The `crona` command line end to end: outputs, pictures, audio, and clear errors.
+#![allow(clippy::unwrap_used)]
+
+use std::process::{Command, Output};
+
+fn crona(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_crona"))
+        .args(args)
+        .output()
+        .expect("run crona")
+}
+
+fn ok(args: &[&str]) -> String {
+    let out = crona(args);
+    assert!(
+        out.status.success(),
+        "crona {args:?} failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout).unwrap()
+}
+
+fn fails(args: &[&str]) -> String {
+    let out = crona(args);
+    assert!(!out.status.success(), "crona {args:?} should fail");
+    String::from_utf8(out.stderr).unwrap()
+}
+
+#[test]
+fn scenes_stats_json_shows_all_five_scenes_in_range() {
+    let rows: serde_json::Value =
+        serde_json::from_str(&ok(&["scenes", "stats", "--json"])).unwrap();
+    let rows = rows.as_array().unwrap();
+    let names: Vec<&str> = rows.iter().map(|r| r["name"].as_str().unwrap()).collect();
+    assert_eq!(names, ["studio", "corridor", "apartment", "ranch", "maze"]);
+    for r in rows {
+        let off = r["nodes_off_percent"].as_f64().unwrap();
+        assert!(off.abs() <= 3.0, "{}: {off:+.1} %", r["name"]);
+        for t in r["targets"].as_array().unwrap() {
+            assert!(
+                t["reachable_objects"].as_u64().unwrap() >= 1,
+                "{}",
+                r["name"]
+            );
+        }
+        for key in ["area_m2", "components", "objects_per_category", "horizon"] {
+            assert!(!r[key].is_null(), "{key}");
+        }
+    }
+}
+
+#[test]
+fn render_and_depth_write_pngs() {
+    let dir = std::env::temp_dir().join(format!("crona-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let map = dir.join("ranch.png");
+    ok(&[
+        "scenes",
+        "render",
+        "ranch",
+        "--episode",
+        "3",
+        "--out",
+        map.to_str().unwrap(),
+    ]);
+    let depth = dir.join("depth.png");
+    ok(&[
+        "scenes",
+        "depth",
+        "studio",
+        "--node",
+        "5",
+        "--heading",
+        "90",
+        "--out",
+        depth.to_str().unwrap(),
+    ]);
+    for png in [&map, &depth] {
+        let bytes = std::fs::read(png).unwrap();
+        assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "{}", png.display());
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn free_field_render_puts_a_left_source_in_the_left_ear() {
+    let dir = std::env::temp_dir().join(format!("crona-audio-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let left = dir.join("left.wav");
+    // Heading 0 looks along +x: a source at +y is on the left.
+    let said = ok(&[
+        "audio",
+        "render",
+        "--free-field",
+        "--listener",
+        "0,0,0",
+        "--source",
+        "0,2",
+        "--out",
+        left.to_str().unwrap(),
+    ]);
+    let level = |s: &str| -> f32 {
+        s.split("left/right level ")
+            .nth(1)
+            .unwrap()
+            .split(" dB")
+            .next()
+            .unwrap()
+            .parse()
+            .unwrap()
+    };
+    assert!(level(&said) > 3.0, "{said}");
+    // Turned to face +y (90°), the same source is straight ahead: balanced.
+    let ahead = ok(&[
+        "audio",
+        "render",
+        "--free-field",
+        "--listener",
+        "0,0,90",
+        "--source",
+        "0,2",
+        "--out",
+        left.to_str().unwrap(),
+    ]);
+    assert!(level(&ahead).abs() < 2.0, "{ahead}");
+    let wav = std::fs::read(&left).unwrap();
+    assert_eq!(&wav[..4], b"RIFF");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn bad_input_says_what_is_wrong_and_what_is_allowed() {
+    assert!(
+        fails(&["scenes", "render", "mansion", "--out", "/tmp/x.png"])
+            .contains("unknown scene `mansion`; known: studio, corridor")
+    );
+    assert!(
+        fails(&[
+            "scenes",
+            "depth",
+            "studio",
+            "--node",
+            "999",
+            "--out",
+            "/tmp/x.png"
+        ])
+        .contains("nodes 0..20")
+    );
+    assert!(
+        fails(&[
+            "scenes",
+            "depth",
+            "studio",
+            "--node",
+            "1",
+            "--heading",
+            "45",
+            "--out",
+            "/tmp/x.png"
+        ])
+        .contains("0, 90, 180 or 270")
+    );
+    assert!(fails(&["demo", "--team", "wizards"]).contains("single, vla, ala, avla, crona"));
+    assert!(fails(&["demo", "--team", "crona"]).contains("sensor `audio` is not available"));
+    assert!(
+        fails(&[
+            "audio",
+            "render",
+            "--listener",
+            "1,2",
+            "--source",
+            "0,0",
+            "--out",
+            "/tmp/x.wav"
+        ])
+        .contains("expected 3 comma-separated")
+    );
+    assert!(
+        fails(&[
+            "audio",
+            "render",
+            "--listener",
+            "1,2,0",
+            "--source",
+            "0,0",
+            "--sound",
+            "tuba",
+            "--out",
+            "/tmp/x.wav"
+        ])
+        .contains("tuba")
+    );
+    assert!(fails(&["episodes", "generate", "studio", "--agents", "9"]).contains("1..=4"));
+    assert!(fails(&["bench", "env", "--envs", "0", "--steps", "5"]).contains("num_envs"));
+}
+
+#[test]
+fn instructions_list_covers_a_scene_and_embed_prints_384_floats() {
+    let listed = ok(&["instructions", "list", "--scene", "ranch"]);
+    assert!(listed.lines().count() >= 24, "{listed}");
+    assert!(listed.contains("picture") && listed.contains("table"));
+    let first = listed
+        .lines()
+        .next()
+        .unwrap()
+        .split('\t')
+        .nth(2)
+        .unwrap()
+        .to_string();
+    let json: serde_json::Value =
+        serde_json::from_str(&ok(&["instructions", "embed", &first, "--json"])).unwrap();
+    assert_eq!(json["text"], first);
+    assert_eq!(json["embedding"].as_array().unwrap().len(), 384);
+}
+
+#[test]
+fn demo_prints_the_metrics_table_and_draws_an_episode() {
+    let dir = std::env::temp_dir().join(format!("crona-demo-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let out = dir.join("demo.png");
+    let said = ok(&["demo", "--scene", "studio", "--out", out.to_str().unwrap()]);
+    for metric in [
+        "succ",
+        "detect",
+        "dist",
+        "steps",
+        "timeout",
+        "spl",
+        "soft_spl",
+        "early_stop",
+    ] {
+        assert!(said.contains(metric), "{metric}: {said}");
+    }
+    let oracle = said
+        .lines()
+        .find(|l| l.starts_with("shortest path"))
+        .unwrap();
+    let succ: f32 = oracle.split_whitespace().nth(2).unwrap().parse().unwrap();
+    assert_eq!(succ, 1.0, "{oracle}");
+    assert!(out.exists() && dir.join("demo.trajectory.json").exists());
+    std::fs::remove_dir_all(&dir).ok();
+}
