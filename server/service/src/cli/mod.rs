@@ -5,6 +5,7 @@ mod bench;
 mod demo;
 mod episodes;
 mod instructions;
+mod prepare;
 mod scenes;
 
 use clap::{Parser, Subcommand};

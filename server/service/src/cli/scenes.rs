@@ -29,6 +29,14 @@ pub enum ScenesCommand {
     Depth(DepthArgs),
     /// Generate a scene from a layout and seed (the benchmark scenes are frozen outputs).
     Generate(GenerateArgs),
+    /// Build every cache of a scene (depth images, acoustic responses), with a progress bar.
+    Prepare {
+        /// Scene name.
+        name: String,
+        /// Rays per source for the late field.
+        #[arg(long, default_value_t = 2000)]
+        rays: u32,
+    },
 }
 
 #[derive(Debug, Args)]
@@ -106,6 +114,7 @@ pub fn run(command: ScenesCommand) -> anyhow::Result<()> {
         ScenesCommand::Render(a) => render_scene(a),
         ScenesCommand::Depth(a) => depth(a),
         ScenesCommand::Generate(a) => generate_scene(a),
+        ScenesCommand::Prepare { name, rays } => super::prepare::run(&name, rays),
     }
 }
 
