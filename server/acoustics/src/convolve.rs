@@ -205,6 +205,13 @@ impl SourceStream {
         self.silent = false;
     }
 
+    /// Plays another clip from now on, forgetting the tail (a new episode with another source);
+    /// keeps the convolver's FFT plans and buffers.
+    pub fn set_clip(&mut self, clip: Arc<SoundClip>) {
+        self.clip = clip;
+        self.reset();
+    }
+
     /// Adds step `step`'s second of this source (second `step mod clip seconds`) into `out`
     /// (allocates nothing).
     pub fn render_step_add(&mut self, step: u64, out: &mut BinauralBlock) -> Result<()> {

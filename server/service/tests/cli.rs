@@ -161,7 +161,6 @@ fn bad_input_says_what_is_wrong_and_what_is_allowed() {
         .contains("0, 90, 180 or 270")
     );
     assert!(fails(&["demo", "--team", "wizards"]).contains("single, vla, ala, avla, crona"));
-    assert!(fails(&["demo", "--team", "crona"]).contains("sensor `audio` is not available"));
     assert!(
         fails(&[
             "audio",

@@ -296,19 +296,6 @@ fn bad_input_is_a_typed_error() {
             .unwrap_err()
             .contains("unknown sensor `sonar`")
     );
-    let audio = SimVecEnv::new(&EnvConfig::new("studio", 1, TeamPreset::Crona.agents()))
-        .err()
-        .unwrap();
-    assert!(
-        matches!(
-            audio,
-            EnvError::SensorUnavailable {
-                sensor: Sensor::Audio,
-                ..
-            }
-        ),
-        "{audio}"
-    );
     let zero = SimVecEnv::new(&EnvConfig::new("studio", 0, depth_team()))
         .err()
         .unwrap();

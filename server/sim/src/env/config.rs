@@ -3,6 +3,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::sensors::SensorSet;
+use crate::sensors::audio::AudioConfig;
 use crate::sensors::depth::DepthConfig;
 use crate::task::{RewardConfig, Split};
 
@@ -27,6 +28,7 @@ pub struct EnvConfig {
     pub split: Split,
     pub order: EpisodeOrder,
     pub depth: DepthConfig,
+    pub audio: AudioConfig,
     /// `None`: the paper's design for the scene.
     pub reward: Option<RewardConfig>,
     /// `None`: the scene's horizon.
@@ -49,6 +51,7 @@ impl EnvConfig {
             split: Split::Train,
             order: EpisodeOrder::Random,
             depth: DepthConfig::default(),
+            audio: AudioConfig::default(),
             reward: None,
             horizon: None,
             state: false,

@@ -27,6 +27,8 @@ pub enum EnvError {
         sensor: Sensor,
         reason: &'static str,
     },
+    #[error("audio: {0}")]
+    Acoustics(#[from] crona_acoustics::AcousticsError),
     #[error("instruction: {0}")]
     Instruction(#[from] crona_lang::LangError),
     #[error("step before reset: call reset first")]

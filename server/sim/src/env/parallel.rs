@@ -5,6 +5,7 @@
 use std::sync::Arc;
 
 use crate::sensors::Sensor;
+use crate::sensors::audio::AudioWorld;
 use crate::sensors::depth::ImageCache;
 use crate::task::EpisodeMetrics;
 
@@ -62,6 +63,7 @@ pub struct Layout {
     pub state_per_env: Vec<usize>,
     pub depth: Option<Arc<ImageCache<f32>>>,
     pub rgb: Option<Arc<ImageCache<u8>>>,
+    pub audio: Option<Arc<AudioWorld>>,
 }
 
 /// Every output buffer's rows for a run of envs.
@@ -239,12 +241,7 @@ fn process(
             if result.done() {
                 out.metrics[k] = slot.runner.metrics();
                 out.final_episode_id[k] = slot.episode_id;
-                let view = View {
-                    poses: slot.runner.poses(),
-                    t: slot.runner.t(),
-                    instructions: &slot.instructions,
-                };
-                write_rows(&mut out.finals, k, &view, slot, layout, true);
+                write_rows(&mut out.finals, k, slot, layout, true);
                 let poses = slot.runner.poses();
                 slot.final_poses[..poses.len()].copy_from_slice(poses);
                 ctx.reset(slot);
@@ -267,12 +264,7 @@ fn process(
         out.texts[k * a..(k + 1) * a].clone_from_slice(&slot.texts[..a]);
     }
     out.episode_id[k] = slot.episode_id;
-    let view = View {
-        poses: slot.runner.poses(),
-        t: slot.runner.t(),
-        instructions: &slot.instructions,
-    };
-    write_rows(&mut out.obs, k, &view, slot, layout, ended);
+    write_rows(&mut out.obs, k, slot, layout, ended);
     if !layout.state_per_env.is_empty() {
         let mut rows: [&mut [f32]; STATE_KEYS] = std::array::from_fn(|_| &mut [][..]);
         for (i, (row, buf)) in rows.iter_mut().zip(out.state.iter_mut()).enumerate() {
@@ -286,15 +278,25 @@ fn process(
 }
 
 /// Writes env `k`'s observation rows; instruction rows only when `fresh` (they change only
-/// at reset).
+/// at reset). Audio rows advance each audio agent's streams by one second: call once per step.
 fn write_rows(
     tensors: &mut [Option<Rows<'_>>; SENSORS],
     k: usize,
-    view: &View<'_>,
-    slot: &Slot,
+    slot: &mut Slot,
     layout: &Layout,
     fresh: bool,
 ) {
+    let Slot {
+        runner,
+        instructions,
+        listeners,
+        ..
+    } = slot;
+    let view = View {
+        poses: runner.poses(),
+        t: runner.t(),
+        instructions,
+    };
     for (s, rows) in tensors.iter_mut().enumerate() {
         let (Some(rows), Some(carriers)) = (rows.as_mut(), layout.carriers[s].as_deref()) else {
             continue;
@@ -303,20 +305,32 @@ fn write_rows(
         let range = k * per..(k + 1) * per;
         match (Sensor::ALL[s], rows) {
             (Sensor::Pose, Rows::F32(v)) => {
-                observe::write_pose(&slot.runner, view, carriers, &mut v[range])
+                observe::write_pose(runner, &view, carriers, &mut v[range])
             }
             (Sensor::Depth, Rows::F32(v)) => {
                 if let Some(cache) = &layout.depth {
-                    observe::write_images(cache, view, carriers, &mut v[range]);
+                    observe::write_images(cache, &view, carriers, &mut v[range]);
                 }
             }
             (Sensor::Rgb, Rows::U8(v)) => {
                 if let Some(cache) = &layout.rgb {
-                    observe::write_images(cache, view, carriers, &mut v[range]);
+                    observe::write_images(cache, &view, carriers, &mut v[range]);
+                }
+            }
+            (Sensor::Audio, Rows::F32(v)) => {
+                if let Some(audio) = &layout.audio {
+                    let mut found = [false; crate::task::runner::MAX_TARGETS];
+                    for (f, (_, done)) in found.iter_mut().zip(runner.targets()) {
+                        *f = done;
+                    }
+                    let rows = v[range].chunks_exact_mut(crate::sensors::audio::AUDIO_LEN);
+                    for (row, &a) in rows.zip(carriers) {
+                        listeners[a].observe(audio, view.poses[a], view.t, &found, row);
+                    }
                 }
             }
             (Sensor::Instruction, Rows::F32(v)) if fresh => {
-                observe::write_instructions(view, carriers, &mut v[range]);
+                observe::write_instructions(&view, carriers, &mut v[range]);
             }
             _ => {}
         }

@@ -10,6 +10,7 @@ use crona_lang::{Embedding, EmbeddingTable, Modality, Targets};
 
 use crate::rng::env_rng;
 use crate::scene::benchmark::{benchmark_scene, benchmark_world};
+use crate::sensors::audio::{AudioWorld, Listener, audio_world};
 use crate::sensors::depth::{depth_cache, rgb_cache};
 use crate::sensors::{Sensor, SensorSet};
 use crate::task::runner::{AgentPose, MAX_AGENTS, NUM_ACTIONS};
@@ -36,6 +37,8 @@ pub(super) struct Slot {
     pub(super) texts: [Arc<str>; MAX_AGENTS],
     /// The finished episode's last poses (valid when it ended on the latest step).
     pub(super) final_poses: [AgentPose; MAX_AGENTS],
+    /// Per agent: its ears (used by agents with the audio sensor).
+    pub(super) listeners: Vec<Listener>,
 }
 
 impl Slot {
@@ -101,12 +104,6 @@ impl SimVecEnv {
             if sensors.iter().next().is_none() {
                 return Err(config_error("agents", format!("agent {a} has no sensor")));
             }
-            if sensors.has(Sensor::Audio) {
-                return Err(EnvError::SensorUnavailable {
-                    sensor: Sensor::Audio,
-                    reason: "the binaural audio sensor comes with crona-acoustics' integration into the env (issue #3); choose pose, depth, rgb or instruction",
-                });
-            }
         }
         config.depth.validate()?;
         let split_episodes: Vec<ResolvedEpisode> =
@@ -151,6 +148,18 @@ impl SimVecEnv {
         let has = |s: Sensor| config.agents.iter().any(|a| a.has(s));
         let depth = has(Sensor::Depth).then(|| depth_cache(&world, &config.depth));
         let rgb = has(Sensor::Rgb).then(|| rgb_cache(&world, &config.depth));
+        let audio = if has(Sensor::Audio) {
+            // Sources: every target object the split's episodes use.
+            let mut objects: Vec<usize> = split_episodes
+                .iter()
+                .flat_map(|e| e.targets.iter().map(|&t| world.target_objects()[t].object))
+                .collect();
+            objects.sort_unstable();
+            objects.dedup();
+            Some(audio_world(&world, &objects, &config.audio)?)
+        } else {
+            None
+        };
         let n = config.num_envs;
         let observations = observe::observation_specs(n, &config.agents, &config.depth);
         let mut carriers: [Option<Vec<usize>>; 5] = std::array::from_fn(|_| None);
@@ -201,6 +210,7 @@ impl SimVecEnv {
             state_per_env: batch.state.iter().map(|t| t.spec.per_env()).collect(),
             depth,
             rgb,
+            audio,
         };
         let slots = (0..n)
             .map(|i| Slot {
@@ -211,6 +221,17 @@ impl SimVecEnv {
                 instructions: [None; MAX_AGENTS],
                 texts: std::array::from_fn(|_| empty.clone()),
                 final_poses: [AgentPose::default(); MAX_AGENTS],
+                listeners: config
+                    .agents
+                    .iter()
+                    .map(|a| {
+                        if a.has(Sensor::Audio) {
+                            Listener::default()
+                        } else {
+                            Listener::empty()
+                        }
+                    })
+                    .collect(),
             })
             .collect();
         let pool = match config.threads {
@@ -307,6 +328,8 @@ impl SimVecEnv {
             targets: &self.targets,
             order: self.order,
             num_envs: self.spec.num_envs,
+            world: &self.world,
+            audio: self.layout.audio.as_deref(),
         };
         let threads = rayon::current_num_threads().max(1);
         // A step of one env with cached cameras costs well under a microsecond, while handing
@@ -330,6 +353,8 @@ pub(super) struct ResetContext<'a> {
     targets: &'a Targets,
     order: EpisodeOrder,
     num_envs: usize,
+    world: &'a World,
+    audio: Option<&'a AudioWorld>,
 }
 
 impl ResetContext<'_> {
@@ -361,6 +386,18 @@ impl ResetContext<'_> {
         }
         slot.runner.reset(episode, &chosen[..n]);
         slot.episode_id = episode.id;
+        if let Some(audio) = self.audio {
+            let mut objects = [0usize; crate::task::runner::MAX_TARGETS];
+            let count = episode.targets.len().min(objects.len());
+            for (o, &t) in objects.iter_mut().zip(&episode.targets) {
+                *o = self.world.target_objects()[t].object;
+            }
+            for (a, sensors) in self.agents.iter().enumerate() {
+                if sensors.has(Sensor::Audio) {
+                    slot.listeners[a].reset(audio, &objects[..count], episode.seed);
+                }
+            }
+        }
         for (a, sensors) in self.agents.iter().enumerate() {
             if sensors.has(Sensor::Instruction) {
                 let instruction =

@@ -1,6 +1,7 @@
 //! Sensors, per agent: `pose`, `depth`, `rgb`, `audio`, `instruction`. Choosing them per
 //! agent is what makes a team heterogeneous; the paper's teams are [`TeamPreset`]s.
 
+pub mod audio;
 pub mod depth;
 
 use serde::{Deserialize, Serialize};

@@ -1,0 +1,146 @@
+//! The binaural audio sensor in the env: shape, determinism across thread counts, left/right,
+//! found targets falling silent.
+#![allow(clippy::unwrap_used)]
+
+use crona_sim::acoustic::acoustic_scene;
+use crona_sim::env::{EnvConfig, SimVecEnv, VecEnv};
+use crona_sim::policy::RandomPolicy;
+use crona_sim::scene::benchmark::benchmark_world;
+use crona_sim::sensors::TeamPreset;
+use crona_sim::sensors::audio::{AUDIO_LEN, AudioConfig, Listener, audio_world};
+use crona_sim::task::runner::AgentPose;
+
+fn audio_bytes(threads: usize) -> Vec<u8> {
+    let mut config = EnvConfig::new("studio", 6, TeamPreset::Crona.agents());
+    config.seed = 17;
+    config.threads = Some(threads);
+    let mut env = SimVecEnv::new(&config).unwrap();
+    let mut out = env
+        .reset(None)
+        .unwrap()
+        .observation("audio")
+        .unwrap()
+        .as_bytes()
+        .to_vec();
+    let mut policy = RandomPolicy::new(2);
+    let mut actions = vec![0u8; 12];
+    for _ in 0..25 {
+        policy.act(&mut actions);
+        let b = env.step(&actions).unwrap();
+        out.extend_from_slice(b.observation("audio").unwrap().as_bytes());
+        let finals = b
+            .final_observations
+            .iter()
+            .find(|t| t.spec.name == "audio")
+            .unwrap();
+        for i in 0..6 {
+            if b.done(i) {
+                out.extend_from_slice(
+                    &finals.as_bytes()[i * AUDIO_LEN * 4..(i + 1) * AUDIO_LEN * 4],
+                );
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn audio_observations_are_spectrograms_identical_across_thread_counts() {
+    let config = EnvConfig::new("studio", 6, TeamPreset::Crona.agents());
+    let mut env = SimVecEnv::new(&config).unwrap();
+    let batch = env.reset(None).unwrap();
+    let audio = batch.observation("audio").unwrap();
+    assert_eq!(
+        audio.spec.shape,
+        vec![6, 1, 2, 65, 26],
+        "only agent 0 of a CRONA team hears"
+    );
+    assert_eq!(audio.spec.agents, Some(vec![0]));
+    let values = audio.f32s().unwrap();
+    assert!(values.iter().all(|v| v.is_finite() && *v >= 0.0));
+    // Clips start at a per-episode offset and some seconds of a clip are quiet (the shutter
+    // clicks once in two seconds), so check the team of envs, not each one.
+    assert!(
+        values.iter().sum::<f32>() > 1.0,
+        "the envs hear their targets"
+    );
+    let one = audio_bytes(1);
+    assert!(one == audio_bytes(2), "1 vs 2 threads differ");
+    assert!(one == audio_bytes(1), "two runs differ");
+}
+
+/// Energy of the left and right halves of a spectrogram.
+fn ears(spectrogram: &[f32]) -> (f32, f32) {
+    let (l, r) = spectrogram.split_at(AUDIO_LEN / 2);
+    (l.iter().sum(), r.iter().sum())
+}
+
+#[test]
+fn a_source_on_the_left_is_louder_in_the_left_ear_and_turning_swaps_the_ears() {
+    let world = benchmark_world("studio").unwrap();
+    let picture = world.target_objects()[0].object;
+    let audio = audio_world(&world, &[picture], &AudioConfig::default()).unwrap();
+    let source =
+        crona_sim::acoustic::source_point(&acoustic_scene(&world).unwrap(), &world, picture);
+    // The node and heading that put the picture most squarely on the listener's left.
+    let mut best = (0u32, 0u8, f32::NEG_INFINITY);
+    for node in 0..world.grid().len() as u32 {
+        let [x, y] = world.grid().position_m(node);
+        let (dx, dy) = (source[0] - x, source[1] - y);
+        let d = (dx * dx + dy * dy).sqrt();
+        for h in 0..4u8 {
+            let theta = h as f32 * std::f32::consts::FRAC_PI_2;
+            // Left component in the agent frame: (−sin θ, cos θ) · (dx, dy), per metre.
+            let left = (-theta.sin() * dx + theta.cos() * dy) / d;
+            if d > 1.5 && left > best.2 {
+                best = (node, h, left);
+            }
+        }
+    }
+    let (node, heading, _) = best;
+    let hear = |heading: u8| {
+        let mut listener = Listener::default();
+        listener.reset(&audio, &[picture], 0);
+        let mut out = vec![0.0; AUDIO_LEN];
+        // Two seconds, so the second one has its tail carried in.
+        for t in 0..2 {
+            listener.observe(&audio, AgentPose { node, heading }, t, &[false], &mut out);
+        }
+        ears(&out)
+    };
+    let (l, r) = hear(heading);
+    assert!(l > r * 1.05, "source on the left: left {l} right {r}");
+    let (l2, r2) = hear((heading + 2) & 3);
+    assert!(r2 > l2 * 1.05, "turned around: left {l2} right {r2}");
+}
+
+#[test]
+fn a_found_target_falls_silent_after_its_tail() {
+    let world = benchmark_world("studio").unwrap();
+    let picture = world.target_objects()[0].object;
+    let audio = audio_world(&world, &[picture], &AudioConfig::default()).unwrap();
+    let pose = AgentPose {
+        node: 3,
+        heading: 1,
+    };
+    let mut listener = Listener::default();
+    listener.reset(&audio, &[picture], 0);
+    let mut out = vec![0.0; AUDIO_LEN];
+    let mut heard = 0.0;
+    // The whole two-second clip.
+    for t in 0..2 {
+        listener.observe(&audio, pose, t, &[false], &mut out);
+        heard += out.iter().sum::<f32>();
+    }
+    assert!(heard > 1.0, "heard {heard}");
+    // Found: the next seconds still carry the ringing tail (the IR is a little over a second
+    // long, so it reaches two blocks on); then silence.
+    listener.observe(&audio, pose, 2, &[true], &mut out);
+    assert!(out.iter().sum::<f32>() > 0.0, "the tail rings on");
+    listener.observe(&audio, pose, 3, &[true], &mut out);
+    listener.observe(&audio, pose, 4, &[true], &mut out);
+    assert!(
+        out.iter().all(|&v| v == 0.0),
+        "silent once the tail has rung out"
+    );
+}
