@@ -69,6 +69,16 @@ fn audio_observations_are_spectrograms_identical_across_thread_counts() {
     assert!(one == audio_bytes(1), "two runs differ");
 }
 
+/// A picture of the studio (its camera-shutter clip is two seconds long).
+fn picture_of(world: &crona_sim::World) -> usize {
+    world
+        .target_objects()
+        .iter()
+        .find(|t| t.category == crona_sim::scene::Category::Picture)
+        .unwrap()
+        .object
+}
+
 /// Energy of the left and right halves of a spectrogram.
 fn ears(spectrogram: &[f32]) -> (f32, f32) {
     let (l, r) = spectrogram.split_at(AUDIO_LEN / 2);
@@ -78,11 +88,13 @@ fn ears(spectrogram: &[f32]) -> (f32, f32) {
 #[test]
 fn a_source_on_the_left_is_louder_in_the_left_ear_and_turning_swaps_the_ears() {
     let world = benchmark_world("studio").unwrap();
-    let picture = world.target_objects()[0].object;
+    let picture = picture_of(&world);
     let audio = audio_world(&world, &[picture], &AudioConfig::default()).unwrap();
     let source =
         crona_sim::acoustic::source_point(&acoustic_scene(&world).unwrap(), &world, picture);
-    // The node and heading that put the picture most squarely on the listener's left.
+    // The node and heading that put the picture most squarely on the listener's left, 1.5–3 m
+    // away (farther, in a 5 × 6 m room, reflections from the wall beside the listener can
+    // balance the ears).
     let mut best = (0u32, 0u8, f32::NEG_INFINITY);
     for node in 0..world.grid().len() as u32 {
         let [x, y] = world.grid().position_m(node);
@@ -92,7 +104,7 @@ fn a_source_on_the_left_is_louder_in_the_left_ear_and_turning_swaps_the_ears() {
             let theta = h as f32 * std::f32::consts::FRAC_PI_2;
             // Left component in the agent frame: (−sin θ, cos θ) · (dx, dy), per metre.
             let left = (-theta.sin() * dx + theta.cos() * dy) / d;
-            if d > 1.5 && left > best.2 {
+            if (1.5..3.0).contains(&d) && left > best.2 {
                 best = (node, h, left);
             }
         }
@@ -115,32 +127,44 @@ fn a_source_on_the_left_is_louder_in_the_left_ear_and_turning_swaps_the_ears() {
 }
 
 #[test]
-fn a_found_target_falls_silent_after_its_tail() {
+fn a_found_target_falls_silent_and_cached_hearing_equals_computed() {
     let world = benchmark_world("studio").unwrap();
-    let picture = world.target_objects()[0].object;
-    let audio = audio_world(&world, &[picture], &AudioConfig::default()).unwrap();
+    let picture = picture_of(&world);
+    // An acoustics instance of its own (its own disk cache), so no other test fills its
+    // observation cache meanwhile.
+    let config = AudioConfig {
+        cache_dir: Some(
+            std::env::temp_dir().join(format!("crona-audio-test-{}", std::process::id())),
+        ),
+        ..AudioConfig::default()
+    };
+    let audio = audio_world(&world, &[picture], &config).unwrap();
     let pose = AgentPose {
         node: 3,
         heading: 1,
     };
     let mut listener = Listener::default();
     listener.reset(&audio, &[picture], 0);
-    let mut out = vec![0.0; AUDIO_LEN];
-    let mut heard = 0.0;
-    // The whole two-second clip.
-    for t in 0..2 {
-        listener.observe(&audio, pose, t, &[false], &mut out);
-        heard += out.iter().sum::<f32>();
+    let mut computed = [vec![0.0; AUDIO_LEN], vec![0.0; AUDIO_LEN]];
+    audio.clear_caches();
+    // The whole two-second clip, computed.
+    for (t, out) in computed.iter_mut().enumerate() {
+        listener.observe(&audio, pose, t as u32, &[false], out);
     }
+    let heard: f32 = computed.iter().flatten().sum();
     assert!(heard > 1.0, "heard {heard}");
-    // Found: the next seconds still carry the ringing tail (the IR is a little over a second
-    // long, so it reaches two blocks on); then silence.
-    listener.observe(&audio, pose, 2, &[true], &mut out);
-    assert!(out.iter().sum::<f32>() > 0.0, "the tail rings on");
-    listener.observe(&audio, pose, 3, &[true], &mut out);
-    listener.observe(&audio, pose, 4, &[true], &mut out);
+    assert_eq!(audio.cached_observations(), 2);
+    // The same (pose, clip second) again: from the cache, the same bytes; the clip loops.
+    let mut again = vec![0.0; AUDIO_LEN];
+    for t in 0..4u32 {
+        listener.observe(&audio, pose, t, &[false], &mut again);
+        assert_eq!(again, computed[t as usize % 2], "step {t}");
+    }
+    assert_eq!(audio.cached_observations(), 2);
+    // Found: silence.
+    listener.observe(&audio, pose, 4, &[true], &mut again);
     assert!(
-        out.iter().all(|&v| v == 0.0),
-        "silent once the tail has rung out"
+        again.iter().all(|&v| v == 0.0),
+        "a found target falls silent"
     );
 }

@@ -12,6 +12,21 @@ use crona_sim::sensors::parse_team;
 pub enum BenchCommand {
     /// Agent-steps per second of the in-process env, and the copy limit.
     Env(EnvArgs),
+    /// Cost of one audio observation: cold, with the IR cached, and a cache hit.
+    Audio(AudioArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct AudioArgs {
+    /// Benchmark scene.
+    #[arg(long, default_value = "ranch")]
+    scene: String,
+    /// Observations per measurement.
+    #[arg(long, default_value_t = 200)]
+    steps: usize,
+    /// Print JSON.
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(Debug, Args)]
@@ -42,6 +57,7 @@ pub struct EnvArgs {
 pub fn run(command: BenchCommand) -> anyhow::Result<()> {
     match command {
         BenchCommand::Env(a) => env(a),
+        BenchCommand::Audio(a) => audio(a),
     }
 }
 
@@ -128,4 +144,84 @@ fn copy_limit_seconds(bytes: usize, steps: usize, warmup: usize) -> f64 {
         std::hint::black_box(&mut dst);
     }
     start.elapsed().as_secs_f64()
+}
+
+fn audio(args: AudioArgs) -> anyhow::Result<()> {
+    use crona_sim::sensors::audio::{AUDIO_LEN, AudioConfig, Listener, audio_world};
+    use crona_sim::task::runner::AgentPose;
+    use rand::{Rng, SeedableRng};
+
+    anyhow::ensure!(args.steps > 0, "--steps must be > 0");
+    let world = crona_sim::scene::benchmark::benchmark_world(&args.scene)?;
+    let episodes = crona_sim::task::benchmark_episodes(&args.scene)?;
+    let episode = &episodes.episodes()[0];
+    let objects: Vec<usize> = episode
+        .targets
+        .iter()
+        .map(|&t| world.target_objects()[t].object)
+        .collect();
+    let audio = audio_world(&world, &objects, &AudioConfig::default())?;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+    let poses: Vec<AgentPose> = (0..args.steps)
+        .map(|_| AgentPose {
+            node: rng.random_range(0..world.grid().len() as u32),
+            heading: rng.random_range(0..4),
+        })
+        .collect();
+    let mut listener = Listener::default();
+    listener.reset(&audio, &objects, episode.seed);
+    let mut out = vec![0.0f32; AUDIO_LEN];
+    let found = vec![false; objects.len()];
+    let mut time = |clear_irs: bool, clear_observations: bool| {
+        let start = Instant::now();
+        for (t, &pose) in poses.iter().enumerate() {
+            if clear_irs {
+                audio.clear_irs();
+            }
+            if clear_observations {
+                audio.clear_observations();
+            }
+            listener.observe(&audio, pose, t as u32, &found, &mut out);
+        }
+        start.elapsed().as_secs_f64() / poses.len() as f64
+    };
+    let cold = time(true, true);
+    let ir_warm = time(false, true);
+    time(false, false);
+    let hit = time(false, false);
+    let copy = {
+        let src = vec![1.0f32; AUDIO_LEN];
+        let start = Instant::now();
+        for _ in 0..poses.len() {
+            out.copy_from_slice(std::hint::black_box(&src));
+        }
+        start.elapsed().as_secs_f64() / poses.len() as f64
+    };
+    let row = serde_json::json!({
+        "scene": args.scene,
+        "sources": objects.len(),
+        "observations": poses.len(),
+        "cold_ms": cold * 1e3,
+        "ir_cached_ms": ir_warm * 1e3,
+        "hit_ms": hit * 1e3,
+        "copy_ms": copy * 1e3,
+        "cold_per_s": 1.0 / cold,
+        "ir_cached_per_s": 1.0 / ir_warm,
+        "hit_per_s": 1.0 / hit,
+        "hit_ratio_to_copy": copy / hit,
+    });
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&row)?);
+    } else {
+        println!(
+            "{} ({} sources): cold {:.3} ms, IR cached {:.3} ms, cache hit {:.4} ms (copy {:.4} ms) per observation",
+            args.scene,
+            objects.len(),
+            cold * 1e3,
+            ir_warm * 1e3,
+            hit * 1e3,
+            copy * 1e3
+        );
+    }
+    Ok(())
 }

@@ -3,13 +3,17 @@
 //! Every sounding target of a scene's episodes is a source at its object's centre (lifted out
 //! of the object's box). Responses from each source to every grid node (heading-independent,
 //! crona-acoustics' propagation) are built once per scene and parameters, cached on disk, and
-//! shared by every env of the process. Per step and audio agent, each unfound target's next
-//! second (its clip looped from a per-episode offset) is convolved with the binaural IR of the
-//! agent's node and heading — FFT overlap-add carrying the previous seconds' tail, which keeps
-//! ringing with the IR it was emitted under — the sources are summed and turned into the
-//! 2×65×26 log spectrogram. A found target falls silent (its tail rings out). Nothing is cached
-//! by output, so nothing can be stale: rendered IRs are cached per (source, node, heading),
-//! which is everything an IR depends on.
+//! shared by every env of the process.
+//!
+//! What an agent hears at step t is the steady state of the looped clips at its current pose:
+//! for each unfound target, its clip's second t (looped from a per-episode offset) convolved
+//! with the binaural IR of the agent's node and heading by FFT overlap-add, carrying the tail
+//! of the previous second (convolved with the same IR); the sources are summed and turned into
+//! the 2×65×26 log spectrogram. (The IR is a little over a second long; the tail of the second
+//! before the previous one reaches only its first ~130 samples and is left out.) Found targets
+//! fall silent. The observation is therefore a function of exactly (node, heading, and for each
+//! sounding source its clip second), which is its cache key: a hit returns the same bytes the
+//! computation would.
 
 use std::collections::HashMap;
 use std::path::PathBuf;
@@ -74,7 +78,21 @@ pub struct AudioWorld {
     renderer: BinauralRenderer,
     spectrogrammer: Spectrogrammer,
     irs: Mutex<HashMap<(u32, u32, u8), Arc<BinauralIr>>>,
+    heard: Mutex<HashMap<HearKey, Arc<[f32]>>>,
 }
+
+/// Everything an audio observation depends on: the listener's node and heading, and per
+/// sounding source (sorted by source) its index + 1 and clip second (0, 0 = no source).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct HearKey {
+    pub node: u32,
+    pub heading: u8,
+    pub sources: [(u32, u32); MAX_TARGETS],
+}
+
+/// Observations kept in memory per scene (each 13.5 KB: about 270 MB when full); evicted
+/// wholesale when full.
+const HEARD_CACHE_ENTRIES: usize = 20_000;
 
 impl AudioWorld {
     /// Builds (or loads from the disk cache) the responses of every object in `objects`.
@@ -130,6 +148,7 @@ impl AudioWorld {
             renderer: BinauralRenderer::new(RenderParams::default())?,
             spectrogrammer: Spectrogrammer::new(),
             irs: Mutex::new(HashMap::new()),
+            heard: Mutex::new(HashMap::new()),
         })
     }
 
@@ -161,6 +180,45 @@ impl AudioWorld {
         }
         irs.insert(key, ir.clone());
         Ok(ir)
+    }
+
+    /// A cached observation.
+    fn heard(&self, key: &HearKey) -> Option<Arc<[f32]>> {
+        self.heard
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .get(key)
+            .cloned()
+    }
+
+    /// Caches an observation.
+    fn remember(&self, key: HearKey, spectrogram: &[f32]) {
+        let mut heard = self.heard.lock().unwrap_or_else(|e| e.into_inner());
+        if heard.len() >= HEARD_CACHE_ENTRIES {
+            heard.clear();
+        }
+        heard.insert(key, Arc::from(spectrogram));
+    }
+
+    /// Entries in the observation cache (for benchmarks).
+    pub fn cached_observations(&self) -> usize {
+        self.heard.lock().unwrap_or_else(|e| e.into_inner()).len()
+    }
+
+    /// Empties the in-memory caches (IRs and observations), e.g. to measure cold costs.
+    pub fn clear_caches(&self) {
+        self.clear_irs();
+        self.clear_observations();
+    }
+
+    /// Empties the rendered-IR cache.
+    pub fn clear_irs(&self) {
+        self.irs.lock().unwrap_or_else(|e| e.into_inner()).clear();
+    }
+
+    /// Empties the observation cache.
+    pub fn clear_observations(&self) {
+        self.heard.lock().unwrap_or_else(|e| e.into_inner()).clear();
     }
 
     /// IR length in samples.
@@ -207,6 +265,7 @@ pub struct Listener {
     /// The (node, heading) each stream's IR was set for.
     posed: [Option<(u32, u8)>; MAX_TARGETS],
     block: [Vec<f32>; 2],
+    scratch: [Vec<f32>; 2],
     wave: Vec<f32>,
 }
 
@@ -219,6 +278,10 @@ impl Default for Listener {
             offsets: [0; MAX_TARGETS],
             posed: [None; MAX_TARGETS],
             block: [
+                vec![0.0; crona_acoustics::BLOCK_LEN],
+                vec![0.0; crona_acoustics::BLOCK_LEN],
+            ],
+            scratch: [
                 vec![0.0; crona_acoustics::BLOCK_LEN],
                 vec![0.0; crona_acoustics::BLOCK_LEN],
             ],
@@ -237,6 +300,7 @@ impl Listener {
             offsets: [0; MAX_TARGETS],
             posed: [None; MAX_TARGETS],
             block: [Vec::new(), Vec::new()],
+            scratch: [Vec::new(), Vec::new()],
             wave: Vec::new(),
         }
     }
@@ -274,23 +338,53 @@ impl Listener {
         found: &[bool],
         out: &mut [f32],
     ) {
+        // The sounding slots, in source order (so that sums, and keys, are canonical).
+        let mut slots: [(u32, u32, usize); MAX_TARGETS] = [(u32::MAX, 0, 0); MAX_TARGETS];
+        let mut n = 0;
+        for k in 0..MAX_TARGETS {
+            if self.active[k]
+                && self.streams[k].is_some()
+                && !found.get(k).copied().unwrap_or(false)
+            {
+                let seconds = audio.clips[self.sources[k]].seconds().max(1) as u64;
+                let second = ((t as u64 + self.offsets[k]) % seconds) as u32;
+                slots[n] = (self.sources[k] as u32, second, k);
+                n += 1;
+            }
+        }
+        slots[..n].sort_unstable();
+        let mut key = HearKey {
+            node: pose.node,
+            heading: pose.heading & 3,
+            sources: [(0, 0); MAX_TARGETS],
+        };
+        for (entry, &(source, second, _)) in key.sources.iter_mut().zip(&slots[..n]) {
+            *entry = (source + 1, second);
+        }
+        if let Some(hit) = audio.heard(&key) {
+            out.copy_from_slice(&hit);
+            return;
+        }
         for c in &mut self.block {
             c.fill(0.0);
         }
-        for k in 0..MAX_TARGETS {
-            let (true, Some(stream)) = (self.active[k], self.streams[k].as_mut()) else {
+        for &(source, second, k) in &slots[..n] {
+            let Some(stream) = self.streams[k].as_mut() else {
                 continue;
             };
             if self.posed[k] != Some((pose.node, pose.heading))
-                && let Ok(ir) = audio.ir(self.sources[k], pose.node, pose.heading)
+                && let Ok(ir) = audio.ir(source as usize, pose.node, pose.heading)
                 && stream.set_ir(&ir).is_ok()
             {
                 self.posed[k] = Some((pose.node, pose.heading));
             }
-            stream.set_silent(found.get(k).copied().unwrap_or(false));
-            // Lengths are fixed at construction, so this cannot fail; a failure would leave
-            // the source out of this second.
-            let _ = stream.render_step_add(t as u64 + self.offsets[k], &mut self.block);
+            // The previous second leaves the tail; this second is what is heard. Lengths are
+            // fixed at construction, so these cannot fail.
+            let seconds = audio.clips[source as usize].seconds().max(1) as u64;
+            stream.reset();
+            let _ =
+                stream.render_step_add((second as u64 + seconds - 1) % seconds, &mut self.scratch);
+            let _ = stream.render_step_add(second as u64, &mut self.block);
         }
         let (left, right) = self.wave.split_at_mut(crona_acoustics::BLOCK_LEN);
         left.copy_from_slice(&self.block[0]);
@@ -298,5 +392,6 @@ impl Listener {
         if audio.spectrogrammer.compute_into(&self.wave, out).is_err() {
             out.fill(0.0);
         }
+        audio.remember(key, out);
     }
 }
