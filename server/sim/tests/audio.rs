@@ -168,3 +168,77 @@ fn a_found_target_falls_silent_and_cached_hearing_equals_computed() {
         "a found target falls silent"
     );
 }
+
+#[test]
+fn frequency_domain_hearing_equals_time_domain_streaming_convolution() {
+    use std::sync::Arc;
+
+    use crona_acoustics::{
+        BinauralRenderer, PropagationParams, RenderParams, SourceStream, propagate, spectrogram,
+    };
+
+    let world = benchmark_world("studio").unwrap();
+    // The bed's creak sounds in every second of its clip (the shutter's does not), so every
+    // comparison below is between two loud seconds.
+    let bed = world
+        .target_objects()
+        .iter()
+        .find(|t| t.category == crona_sim::scene::Category::Bed)
+        .unwrap()
+        .object;
+    let audio = audio_world(&world, &[bed], &AudioConfig::default()).unwrap();
+    let scene = acoustic_scene(&world).unwrap();
+    let source = crona_sim::acoustic::source_point(&scene, &world, bed);
+    let pose = AgentPose {
+        node: 7,
+        heading: 2,
+    };
+    let [x, y] = world.grid().position_m(pose.node);
+    let response = propagate(
+        &scene,
+        source,
+        [x, y, crona_sim::acoustic::EAR_HEIGHT_M],
+        &PropagationParams::default(),
+    )
+    .unwrap();
+    let renderer = BinauralRenderer::new(RenderParams::default()).unwrap();
+    let ir = renderer.render(&response, std::f32::consts::PI).unwrap();
+    let clip = Arc::new(
+        crona_sim::acoustic::sound_of(crona_sim::scene::Category::Bed)
+            .unwrap()
+            .synthesize(0),
+    );
+    let seconds = clip.seconds() as u64;
+    let mut listener = Listener::default();
+    listener.reset(&audio, &[bed], 0);
+    for t in 0..seconds as u32 {
+        let mut ours = vec![0.0; AUDIO_LEN];
+        listener.observe(&audio, pose, t, &[false], &mut ours);
+        assert!(ours.iter().sum::<f32>() > 1.0, "step {t} is heard");
+        // The same second by streaming convolution of the looped clip from three seconds back;
+        // the clip offset is the listener's, so compare against every second of the clip.
+        let mut best = f32::INFINITY;
+        for second in 0..seconds {
+            let mut stream = SourceStream::new(clip.clone(), ir.len()).unwrap();
+            stream.set_ir(&ir).unwrap();
+            let mut scratch = [vec![0.0; 16_000], vec![0.0; 16_000]];
+            for back in [3u64, 2, 1] {
+                stream
+                    .render_step_add(second + seconds * 4 - back, &mut scratch)
+                    .unwrap();
+            }
+            let mut block = [vec![0.0; 16_000], vec![0.0; 16_000]];
+            stream.render_step_add(second, &mut block).unwrap();
+            let mut wave = block[0].clone();
+            wave.extend_from_slice(&block[1]);
+            let theirs = spectrogram(&wave).unwrap();
+            let diff = ours
+                .iter()
+                .zip(&theirs)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0f32, f32::max);
+            best = best.min(diff);
+        }
+        assert!(best < 1e-3, "step {t}: largest difference {best}");
+    }
+}

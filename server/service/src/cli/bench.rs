@@ -186,7 +186,10 @@ fn audio(args: AudioArgs) -> anyhow::Result<()> {
         start.elapsed().as_secs_f64() / poses.len() as f64
     };
     let cold = time(true, true);
+    // Fill the IR cache, then time with it warm (observations still computed).
+    time(false, true);
     let ir_warm = time(false, true);
+    // Fill the observation cache, then time hits.
     time(false, false);
     let hit = time(false, false);
     let copy = {

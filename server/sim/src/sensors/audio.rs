@@ -7,12 +7,16 @@
 //!
 //! What an agent hears at step t is the steady state of the looped clips at its current pose:
 //! for each unfound target, its clip's second t (looped from a per-episode offset) convolved
-//! with the binaural IR of the agent's node and heading by FFT overlap-add, carrying the tail
-//! of the previous second (convolved with the same IR); the sources are summed and turned into
-//! the 2×65×26 log spectrogram. (The IR is a little over a second long; the tail of the second
-//! before the previous one reaches only its first ~130 samples and is left out.) Found targets
-//! fall silent. The observation is therefore a function of exactly (node, heading, and for each
-//! sounding source its clip second), which is its cache key: a hit returns the same bytes the
+//! with the binaural IR of the agent's node and heading, with the tail of the earlier seconds
+//! (through the same IR); the sources are summed and turned into the 2×65×26 log spectrogram.
+//! Found targets fall silent. The convolution is overlap-save in the frequency domain: the FFT
+//! of the 32768-sample window of each looped clip ending at each of its seconds is computed
+//! once per source, the IR spectra once per (source, node, heading) (cached), and an
+//! observation is one complex multiply-add per source and one inverse FFT per ear. The result
+//! is exactly the linear convolution (the window is longer than the IR plus one second).
+//!
+//! The observation is therefore a function of exactly (node, heading, and for each sounding
+//! source its clip second), which is its cache key: a hit returns the same bytes the
 //! computation would.
 
 use std::collections::HashMap;
@@ -20,9 +24,11 @@ use std::path::PathBuf;
 use std::sync::{Arc, Mutex, OnceLock};
 
 use crona_acoustics::{
-    AcousticsError, BinauralIr, BinauralRenderer, PropagationParams, RenderParams, Response,
-    ResponseCache, SPECTROGRAM_LEN, SoundClip, SourceStream, Spectrogrammer, build_responses,
+    AcousticsError, BLOCK_LEN, BinauralRenderer, PropagationParams, RenderParams, Response,
+    ResponseCache, SPECTROGRAM_LEN, Spectrogrammer, build_responses,
 };
+use realfft::num_complex::Complex32;
+use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
 
 use crate::acoustic::{EAR_HEIGHT_M, acoustic_scene, scene_hash_bytes, sound_of, source_point};
 use crate::rng::stream_seed;
@@ -31,8 +37,11 @@ use crate::world::World;
 
 /// Spectrogram values per agent (2 × 65 × 26).
 pub const AUDIO_LEN: usize = SPECTROGRAM_LEN;
-/// Rendered IRs kept in memory per scene (each ≈ 130 KB); evicted wholesale when full.
-const IR_CACHE_ENTRIES: usize = 2048;
+/// IR spectra kept in memory per scene (each 256 KB: 192 MB when full); evicted wholesale.
+const IR_CACHE_ENTRIES: usize = 768;
+/// Observations kept in memory per scene (each 13.5 KB: about 270 MB when full); evicted
+/// wholesale when full.
+const HEARD_CACHE_ENTRIES: usize = 20_000;
 
 /// Audio sensor parameters.
 #[derive(Clone, Debug, PartialEq)]
@@ -68,19 +77,6 @@ pub fn default_cache_dir() -> PathBuf {
         .unwrap_or_else(|| PathBuf::from(".crona-cache"))
 }
 
-/// A scene's acoustics: sources, responses to every node, the renderer, clips, IR cache.
-pub struct AudioWorld {
-    /// Scene object index of each source.
-    objects: Vec<usize>,
-    /// `[source][node]`.
-    responses: Vec<Vec<Response>>,
-    clips: Vec<Arc<SoundClip>>,
-    renderer: BinauralRenderer,
-    spectrogrammer: Spectrogrammer,
-    irs: Mutex<HashMap<(u32, u32, u8), Arc<BinauralIr>>>,
-    heard: Mutex<HashMap<HearKey, Arc<[f32]>>>,
-}
-
 /// Everything an audio observation depends on: the listener's node and heading, and per
 /// sounding source (sorted by source) its index + 1 and clip second (0, 0 = no source).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -90,9 +86,29 @@ pub struct HearKey {
     pub sources: [(u32, u32); MAX_TARGETS],
 }
 
-/// Observations kept in memory per scene (each 13.5 KB: about 270 MB when full); evicted
-/// wholesale when full.
-const HEARD_CACHE_ENTRIES: usize = 20_000;
+/// The two ears' spectra of an IR, zero-padded to the FFT length.
+type IrSpectra = [Vec<Complex32>; 2];
+
+/// A scene's acoustics: sources, responses to every node, the renderer, clip spectra, caches.
+pub struct AudioWorld {
+    /// Scene object index of each source.
+    objects: Vec<usize>,
+    /// `[source][node]`.
+    responses: Vec<Vec<Response>>,
+    /// `[source][second]`: spectrum of the looped clip's window ending with that second.
+    windows: Vec<Vec<Vec<Complex32>>>,
+    renderer: BinauralRenderer,
+    spectrogrammer: Spectrogrammer,
+    forward: Arc<dyn RealToComplex<f32>>,
+    inverse: Arc<dyn ComplexToReal<f32>>,
+    irs: Mutex<HashMap<(u32, u32, u8), Arc<IrSpectra>>>,
+    heard: Mutex<HashMap<HearKey, Arc<[f32]>>>,
+}
+
+/// FFT length of the overlap-save window: one second plus the IR, rounded up.
+fn fft_len(ir_len: usize) -> usize {
+    (BLOCK_LEN + ir_len - 1).next_power_of_two()
+}
 
 impl AudioWorld {
     /// Builds (or loads from the disk cache) the responses of every object in `objects`.
@@ -133,20 +149,40 @@ impl AudioWorld {
             Some(&cache),
             true,
         )?;
-        let clips = objects
-            .iter()
-            .map(|&o| {
-                Ok(Arc::new(
-                    sound_of(world.scene().file().objects[o].category)?.synthesize(0),
-                ))
-            })
-            .collect::<Result<Vec<_>, AcousticsError>>()?;
+        let renderer = BinauralRenderer::new(RenderParams::default())?;
+        let n = fft_len(renderer.ir_len());
+        let mut planner = RealFftPlanner::<f32>::new();
+        let forward = planner.plan_fft_forward(n);
+        let inverse = planner.plan_fft_inverse(n);
+        let mut windows = Vec::with_capacity(objects.len());
+        for &o in objects {
+            let clip = sound_of(world.scene().file().objects[o].category)?.synthesize(0);
+            let samples = clip.samples();
+            let len = samples.len();
+            let per_second = (0..clip.seconds().max(1))
+                .map(|second| {
+                    // The n samples ending with this second, from the looped clip.
+                    let end = (second + 1) * BLOCK_LEN;
+                    let mut window: Vec<f32> = (0..n)
+                        .map(|i| samples[(end + len * n - n + i) % len])
+                        .collect();
+                    let mut spectrum = forward.make_output_vec();
+                    forward
+                        .process(&mut window, &mut spectrum)
+                        .map_err(|e| fft_error(&e))?;
+                    Ok(spectrum)
+                })
+                .collect::<Result<Vec<_>, AcousticsError>>()?;
+            windows.push(per_second);
+        }
         Ok(AudioWorld {
             objects: objects.to_vec(),
             responses,
-            clips,
-            renderer: BinauralRenderer::new(RenderParams::default())?,
+            windows,
+            renderer,
             spectrogrammer: Spectrogrammer::new(),
+            forward,
+            inverse,
             irs: Mutex::new(HashMap::new()),
             heard: Mutex::new(HashMap::new()),
         })
@@ -157,29 +193,44 @@ impl AudioWorld {
         self.objects.iter().position(|&o| o == object)
     }
 
-    /// The binaural IR from `source` to a listener at `node` facing heading index `heading`.
-    pub fn ir(
+    /// Seconds in source `source`'s clip.
+    fn seconds(&self, source: usize) -> usize {
+        self.windows[source].len()
+    }
+
+    /// The ears' spectra of the IR from `source` to a listener at `node` facing `heading`.
+    fn ir_spectra(
         &self,
         source: usize,
         node: u32,
         heading: u8,
-    ) -> Result<Arc<BinauralIr>, AcousticsError> {
+    ) -> Result<Arc<IrSpectra>, AcousticsError> {
         let key = (source as u32, node, heading & 3);
         // A poisoned lock only means another thread panicked mid-insert of a whole value.
         if let Some(ir) = self.irs.lock().unwrap_or_else(|e| e.into_inner()).get(&key) {
             return Ok(ir.clone());
         }
         let theta = (heading & 3) as f32 * std::f32::consts::FRAC_PI_2;
-        let ir = Arc::new(
-            self.renderer
-                .render(&self.responses[source][node as usize], theta)?,
-        );
+        let ir = self
+            .renderer
+            .render(&self.responses[source][node as usize], theta)?;
+        let n = self.forward.len();
+        let spectrum = |ear: &[f32]| -> Result<Vec<Complex32>, AcousticsError> {
+            let mut padded = vec![0.0f32; n];
+            padded[..ear.len().min(n)].copy_from_slice(&ear[..ear.len().min(n)]);
+            let mut out = self.forward.make_output_vec();
+            self.forward
+                .process(&mut padded, &mut out)
+                .map_err(|e| fft_error(&e))?;
+            Ok(out)
+        };
+        let spectra = Arc::new([spectrum(&ir.left)?, spectrum(&ir.right)?]);
         let mut irs = self.irs.lock().unwrap_or_else(|e| e.into_inner());
         if irs.len() >= IR_CACHE_ENTRIES {
             irs.clear();
         }
-        irs.insert(key, ir.clone());
-        Ok(ir)
+        irs.insert(key, spectra.clone());
+        Ok(spectra)
     }
 
     /// A cached observation.
@@ -211,7 +262,7 @@ impl AudioWorld {
         self.clear_observations();
     }
 
-    /// Empties the rendered-IR cache.
+    /// Empties the IR-spectrum cache.
     pub fn clear_irs(&self) {
         self.irs.lock().unwrap_or_else(|e| e.into_inner()).clear();
     }
@@ -220,10 +271,17 @@ impl AudioWorld {
     pub fn clear_observations(&self) {
         self.heard.lock().unwrap_or_else(|e| e.into_inner()).clear();
     }
+}
 
-    /// IR length in samples.
-    pub fn ir_len(&self) -> usize {
-        self.renderer.ir_len()
+fn fft_error(e: &dyn std::fmt::Display) -> AcousticsError {
+    AcousticsError::InvalidParameter {
+        name: "fft buffers",
+        value: f64::NAN,
+        allowed: if e.to_string().is_empty() {
+            "matching lengths"
+        } else {
+            "matching lengths (FFT plan)"
+        },
     }
 }
 
@@ -254,77 +312,62 @@ pub fn audio_world(
     Ok(made)
 }
 
-/// One audio agent's ears: a stream per target slot.
+/// One audio agent's ears: which source sounds in each target slot, and work buffers.
 pub struct Listener {
-    streams: [Option<SourceStream>; MAX_TARGETS],
     sources: [usize; MAX_TARGETS],
     /// Whether each slot holds a target this episode.
     active: [bool; MAX_TARGETS],
     /// Clip offset of each slot, seconds.
     offsets: [u64; MAX_TARGETS],
-    /// The (node, heading) each stream's IR was set for.
-    posed: [Option<(u32, u8)>; MAX_TARGETS],
-    block: [Vec<f32>; 2],
-    scratch: [Vec<f32>; 2],
+    /// Per ear: the summed spectrum.
+    sum: [Vec<Complex32>; 2],
+    /// Inverse-FFT output, and the binaural second `[left, right]`.
+    output: Vec<f32>,
     wave: Vec<f32>,
+    scratch: Vec<Complex32>,
 }
 
 impl Default for Listener {
     fn default() -> Self {
-        Listener {
-            streams: std::array::from_fn(|_| None),
-            sources: [0; MAX_TARGETS],
-            active: [false; MAX_TARGETS],
-            offsets: [0; MAX_TARGETS],
-            posed: [None; MAX_TARGETS],
-            block: [
-                vec![0.0; crona_acoustics::BLOCK_LEN],
-                vec![0.0; crona_acoustics::BLOCK_LEN],
-            ],
-            scratch: [
-                vec![0.0; crona_acoustics::BLOCK_LEN],
-                vec![0.0; crona_acoustics::BLOCK_LEN],
-            ],
-            wave: vec![0.0; 2 * crona_acoustics::BLOCK_LEN],
-        }
+        Listener::empty()
     }
 }
 
 impl Listener {
-    /// A listener for an agent without ears (holds no buffers).
+    /// A listener; its buffers are sized on the first [`Self::reset`].
     pub fn empty() -> Listener {
         Listener {
-            streams: std::array::from_fn(|_| None),
             sources: [0; MAX_TARGETS],
             active: [false; MAX_TARGETS],
             offsets: [0; MAX_TARGETS],
-            posed: [None; MAX_TARGETS],
-            block: [Vec::new(), Vec::new()],
-            scratch: [Vec::new(), Vec::new()],
+            sum: [Vec::new(), Vec::new()],
+            output: Vec::new(),
             wave: Vec::new(),
+            scratch: Vec::new(),
         }
     }
 
-    /// Starts an episode: one fresh stream per target object; clip offsets from `episode_seed`.
+    /// Starts an episode: the sources of the target objects; clip offsets from `episode_seed`.
     pub fn reset(&mut self, audio: &AudioWorld, target_objects: &[usize], episode_seed: u64) {
+        let n = audio.forward.len();
+        if self.output.len() != n {
+            self.sum = [
+                audio.forward.make_output_vec(),
+                audio.forward.make_output_vec(),
+            ];
+            self.output = vec![0.0; n];
+            self.wave = vec![0.0; 2 * BLOCK_LEN];
+            self.scratch = audio.inverse.make_scratch_vec();
+        }
         for k in 0..MAX_TARGETS {
-            self.posed[k] = None;
-            let Some(source) = target_objects.get(k).and_then(|&o| audio.source_of(o)) else {
-                // No target in this slot: keep the stream (and its FFT plans) for later.
-                if let Some(stream) = self.streams[k].as_mut() {
-                    stream.set_silent(true);
+            match target_objects.get(k).and_then(|&o| audio.source_of(o)) {
+                Some(source) => {
+                    self.sources[k] = source;
+                    self.active[k] = true;
+                    self.offsets[k] =
+                        stream_seed(episode_seed, k as u64) % audio.seconds(source) as u64;
                 }
-                self.active[k] = false;
-                continue;
-            };
-            self.sources[k] = source;
-            self.active[k] = true;
-            let clip = audio.clips[source].clone();
-            let seconds = clip.seconds().max(1) as u64;
-            self.offsets[k] = stream_seed(episode_seed, k as u64) % seconds;
-            match self.streams[k].as_mut() {
-                Some(stream) => stream.set_clip(clip),
-                None => self.streams[k] = SourceStream::new(clip, audio.ir_len()).ok(),
+                None => self.active[k] = false,
             }
         }
     }
@@ -339,16 +382,15 @@ impl Listener {
         out: &mut [f32],
     ) {
         // The sounding slots, in source order (so that sums, and keys, are canonical).
-        let mut slots: [(u32, u32, usize); MAX_TARGETS] = [(u32::MAX, 0, 0); MAX_TARGETS];
+        let mut slots: [(u32, u32); MAX_TARGETS] = [(u32::MAX, 0); MAX_TARGETS];
         let mut n = 0;
         for k in 0..MAX_TARGETS {
-            if self.active[k]
-                && self.streams[k].is_some()
-                && !found.get(k).copied().unwrap_or(false)
-            {
-                let seconds = audio.clips[self.sources[k]].seconds().max(1) as u64;
-                let second = ((t as u64 + self.offsets[k]) % seconds) as u32;
-                slots[n] = (self.sources[k] as u32, second, k);
+            if self.active[k] && !found.get(k).copied().unwrap_or(false) {
+                let seconds = audio.seconds(self.sources[k]) as u64;
+                slots[n] = (
+                    self.sources[k] as u32,
+                    ((t as u64 + self.offsets[k]) % seconds) as u32,
+                );
                 n += 1;
             }
         }
@@ -358,40 +400,60 @@ impl Listener {
             heading: pose.heading & 3,
             sources: [(0, 0); MAX_TARGETS],
         };
-        for (entry, &(source, second, _)) in key.sources.iter_mut().zip(&slots[..n]) {
+        for (entry, &(source, second)) in key.sources.iter_mut().zip(&slots[..n]) {
             *entry = (source + 1, second);
         }
         if let Some(hit) = audio.heard(&key) {
             out.copy_from_slice(&hit);
             return;
         }
-        for c in &mut self.block {
-            c.fill(0.0);
-        }
-        for &(source, second, k) in &slots[..n] {
-            let Some(stream) = self.streams[k].as_mut() else {
-                continue;
-            };
-            if self.posed[k] != Some((pose.node, pose.heading))
-                && let Ok(ir) = audio.ir(source as usize, pose.node, pose.heading)
-                && stream.set_ir(&ir).is_ok()
-            {
-                self.posed[k] = Some((pose.node, pose.heading));
-            }
-            // The previous second leaves the tail; this second is what is heard. Lengths are
-            // fixed at construction, so these cannot fail.
-            let seconds = audio.clips[source as usize].seconds().max(1) as u64;
-            stream.reset();
-            let _ =
-                stream.render_step_add((second as u64 + seconds - 1) % seconds, &mut self.scratch);
-            let _ = stream.render_step_add(second as u64, &mut self.block);
-        }
-        let (left, right) = self.wave.split_at_mut(crona_acoustics::BLOCK_LEN);
-        left.copy_from_slice(&self.block[0]);
-        right.copy_from_slice(&self.block[1]);
-        if audio.spectrogrammer.compute_into(&self.wave, out).is_err() {
+        if self.hear(audio, pose, &slots[..n]).is_err()
+            || audio.spectrogrammer.compute_into(&self.wave, out).is_err()
+        {
+            // Buffers are sized at reset and IRs fit the FFT, so this does not happen; if it
+            // did, the agent would hear silence this step, and nothing is cached.
             out.fill(0.0);
+            return;
         }
         audio.remember(key, out);
+    }
+
+    /// Renders the binaural second of `slots` ((source, clip second), sorted) into `wave`.
+    fn hear(
+        &mut self,
+        audio: &AudioWorld,
+        pose: AgentPose,
+        slots: &[(u32, u32)],
+    ) -> Result<(), AcousticsError> {
+        for ear in &mut self.sum {
+            ear.fill(Complex32::new(0.0, 0.0));
+        }
+        for &(source, second) in slots {
+            let ir = audio.ir_spectra(source as usize, pose.node, pose.heading)?;
+            let x = &audio.windows[source as usize][second as usize];
+            for (sum, h) in self.sum.iter_mut().zip(ir.iter()) {
+                for ((acc, a), b) in sum.iter_mut().zip(x).zip(h) {
+                    *acc += a * b;
+                }
+            }
+        }
+        let n = self.output.len();
+        let scale = 1.0 / n as f32;
+        for (ear, sum) in self.sum.iter_mut().enumerate() {
+            audio
+                .inverse
+                .process_with_scratch(sum, &mut self.output, &mut self.scratch)
+                .map_err(|e| fft_error(&e))?;
+            // The last second of the window: its samples are past the IR's reach of the
+            // window's start, so the circular convolution equals the linear one there.
+            let second = &self.output[n - BLOCK_LEN..];
+            for (w, y) in self.wave[ear * BLOCK_LEN..(ear + 1) * BLOCK_LEN]
+                .iter_mut()
+                .zip(second)
+            {
+                *w = y * scale;
+            }
+        }
+        Ok(())
     }
 }
