@@ -242,3 +242,30 @@ fn frequency_domain_hearing_equals_time_domain_streaming_convolution() {
         assert!(best < 1e-3, "step {t}: largest difference {best}");
     }
 }
+
+#[test]
+fn the_raw_waveform_is_the_second_the_spectrogram_was_made_from() {
+    let team = crona_sim::sensors::parse_team("pose+audio+audio_wave,pose+depth").unwrap();
+    let mut config = EnvConfig::new("studio", 3, team);
+    config.seed = 4;
+    let mut env = SimVecEnv::new(&config).unwrap();
+    env.reset(None).unwrap();
+    let mut policy = RandomPolicy::new(5);
+    let mut actions = vec![0u8; 6];
+    for step in 0..6 {
+        policy.act(&mut actions);
+        let b = env.step(&actions).unwrap();
+        let wave = b.observation("audio_wave").unwrap();
+        assert_eq!(wave.spec.shape, vec![3, 1, 2, 16_000]);
+        let spec = b.observation("audio").unwrap().f32s().unwrap();
+        for i in 0..3 {
+            let w = &wave.f32s().unwrap()[i * 32_000..(i + 1) * 32_000];
+            let again = crona_acoustics::spectrogram(w).unwrap();
+            assert_eq!(
+                &spec[i * AUDIO_LEN..(i + 1) * AUDIO_LEN],
+                &again[..],
+                "step {step}, env {i}"
+            );
+        }
+    }
+}

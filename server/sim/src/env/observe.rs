@@ -59,6 +59,13 @@ pub fn observation_specs(
                     f32::MAX,
                     "binaural log1p magnitude spectrogram (left, right)",
                 ),
+                Sensor::AudioWave => (
+                    DType::F32,
+                    vec![2, crona_acoustics::BLOCK_LEN],
+                    f32::MIN,
+                    f32::MAX,
+                    "binaural waveform of the step's second (left, right), 16 kHz",
+                ),
                 Sensor::Instruction => (
                     DType::F32,
                     vec![INSTRUCTION_DIM],

@@ -64,6 +64,8 @@ pub struct Layout {
     pub depth: Option<Arc<ImageCache<f32>>>,
     pub rgb: Option<Arc<ImageCache<u8>>>,
     pub audio: Option<Arc<AudioWorld>>,
+    /// Per agent: whether it hears (carries `audio` or `audio_wave`).
+    pub hearing: Vec<bool>,
 }
 
 /// Every output buffer's rows for a run of envs.
@@ -297,6 +299,27 @@ fn write_rows(
         t: runner.t(),
         instructions,
     };
+    // Hearing first: once per step and hearing agent, feeding both audio keys.
+    if let Some(audio) = &layout.audio {
+        let mut found = [false; crate::task::runner::MAX_TARGETS];
+        for (f, (_, done)) in found.iter_mut().zip(runner.targets()) {
+            *f = done;
+        }
+        let wave_agents = layout.carriers[Sensor::AudioWave as usize]
+            .as_deref()
+            .unwrap_or(&[]);
+        for (a, listener) in listeners.iter_mut().enumerate() {
+            if layout.hearing[a] {
+                listener.step(
+                    audio,
+                    view.poses[a],
+                    view.t,
+                    &found,
+                    wave_agents.contains(&a),
+                );
+            }
+        }
+    }
     for (s, rows) in tensors.iter_mut().enumerate() {
         let (Some(rows), Some(carriers)) = (rows.as_mut(), layout.carriers[s].as_deref()) else {
             continue;
@@ -318,15 +341,15 @@ fn write_rows(
                 }
             }
             (Sensor::Audio, Rows::F32(v)) => {
-                if let Some(audio) = &layout.audio {
-                    let mut found = [false; crate::task::runner::MAX_TARGETS];
-                    for (f, (_, done)) in found.iter_mut().zip(runner.targets()) {
-                        *f = done;
-                    }
-                    let rows = v[range].chunks_exact_mut(crate::sensors::audio::AUDIO_LEN);
-                    for (row, &a) in rows.zip(carriers) {
-                        listeners[a].observe(audio, view.poses[a], view.t, &found, row);
-                    }
+                let rows = v[range].chunks_exact_mut(crate::sensors::audio::AUDIO_LEN);
+                for (row, &a) in rows.zip(carriers) {
+                    row.copy_from_slice(listeners[a].spectrogram());
+                }
+            }
+            (Sensor::AudioWave, Rows::F32(v)) => {
+                let rows = v[range].chunks_exact_mut(2 * crona_acoustics::BLOCK_LEN);
+                for (row, &a) in rows.zip(carriers) {
+                    row.copy_from_slice(listeners[a].waveform());
                 }
             }
             (Sensor::Instruction, Rows::F32(v)) if fresh => {

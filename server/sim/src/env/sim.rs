@@ -148,7 +148,7 @@ impl SimVecEnv {
         let has = |s: Sensor| config.agents.iter().any(|a| a.has(s));
         let depth = has(Sensor::Depth).then(|| depth_cache(&world, &config.depth));
         let rgb = has(Sensor::Rgb).then(|| rgb_cache(&world, &config.depth));
-        let audio = if has(Sensor::Audio) {
+        let audio = if config.agents.iter().any(|a| a.has_hearing()) {
             // Sources: every target object the split's episodes use.
             let mut objects: Vec<usize> = split_episodes
                 .iter()
@@ -162,8 +162,8 @@ impl SimVecEnv {
         };
         let n = config.num_envs;
         let observations = observe::observation_specs(n, &config.agents, &config.depth);
-        let mut carriers: [Option<Vec<usize>>; 5] = std::array::from_fn(|_| None);
-        let mut per_env = [0usize; 5];
+        let mut carriers: [Option<Vec<usize>>; Sensor::ALL.len()] = std::array::from_fn(|_| None);
+        let mut per_env = [0usize; Sensor::ALL.len()];
         for spec in &observations {
             if let Some(s) = Sensor::from_name(&spec.name) {
                 carriers[s as usize] = spec.agents.clone();
@@ -211,6 +211,7 @@ impl SimVecEnv {
             depth,
             rgb,
             audio,
+            hearing: config.agents.iter().map(|a| a.has_hearing()).collect(),
         };
         let slots = (0..n)
             .map(|i| Slot {
@@ -225,7 +226,7 @@ impl SimVecEnv {
                     .agents
                     .iter()
                     .map(|a| {
-                        if a.has(Sensor::Audio) {
+                        if a.has_hearing() {
                             Listener::default()
                         } else {
                             Listener::empty()
@@ -393,7 +394,7 @@ impl ResetContext<'_> {
                 *o = self.world.target_objects()[t].object;
             }
             for (a, sensors) in self.agents.iter().enumerate() {
-                if sensors.has(Sensor::Audio) {
+                if sensors.has_hearing() {
                     slot.listeners[a].reset(audio, &objects[..count], episode.seed);
                 }
             }
@@ -412,7 +413,7 @@ impl ResetContext<'_> {
 
 /// The language modality of an agent: its instruction family follows its senses.
 fn modality(sensors: SensorSet) -> Modality {
-    match (sensors.has(Sensor::Audio), sensors.has_vision()) {
+    match (sensors.has_hearing(), sensors.has_vision()) {
         (true, false) => Modality::Audio,
         (false, true) => Modality::Vision,
         // Both senses, or neither: every family.

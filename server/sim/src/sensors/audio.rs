@@ -324,6 +324,7 @@ pub struct Listener {
     /// Inverse-FFT output, and the binaural second `[left, right]`.
     output: Vec<f32>,
     wave: Vec<f32>,
+    spectrogram: Vec<f32>,
     scratch: Vec<Complex32>,
 }
 
@@ -343,6 +344,7 @@ impl Listener {
             sum: [Vec::new(), Vec::new()],
             output: Vec::new(),
             wave: Vec::new(),
+            spectrogram: Vec::new(),
             scratch: Vec::new(),
         }
     }
@@ -357,6 +359,7 @@ impl Listener {
             ];
             self.output = vec![0.0; n];
             self.wave = vec![0.0; 2 * BLOCK_LEN];
+            self.spectrogram = vec![0.0; AUDIO_LEN];
             self.scratch = audio.inverse.make_scratch_vec();
         }
         for k in 0..MAX_TARGETS {
@@ -381,6 +384,31 @@ impl Listener {
         found: &[bool],
         out: &mut [f32],
     ) {
+        self.step(audio, pose, t, found, false);
+        out.copy_from_slice(&self.spectrogram);
+    }
+
+    /// The last step's spectrogram (2×65×26).
+    pub fn spectrogram(&self) -> &[f32] {
+        &self.spectrogram
+    }
+
+    /// The last step's binaural waveform `[left 16000, right 16000]` (valid after a step
+    /// that asked for it).
+    pub fn waveform(&self) -> &[f32] {
+        &self.wave
+    }
+
+    /// Hears step `t`: fills [`Self::spectrogram`], and [`Self::waveform`] when `wave` (the
+    /// spectrogram cache cannot give the waveform, so then it is always computed).
+    pub fn step(
+        &mut self,
+        audio: &AudioWorld,
+        pose: AgentPose,
+        t: u32,
+        found: &[bool],
+        wave: bool,
+    ) {
         // The sounding slots, in source order (so that sums, and keys, are canonical).
         let mut slots: [(u32, u32); MAX_TARGETS] = [(u32::MAX, 0); MAX_TARGETS];
         let mut n = 0;
@@ -403,19 +431,23 @@ impl Listener {
         for (entry, &(source, second)) in key.sources.iter_mut().zip(&slots[..n]) {
             *entry = (source + 1, second);
         }
-        if let Some(hit) = audio.heard(&key) {
-            out.copy_from_slice(&hit);
+        if !wave && let Some(hit) = audio.heard(&key) {
+            self.spectrogram.copy_from_slice(&hit);
             return;
         }
         if self.hear(audio, pose, &slots[..n]).is_err()
-            || audio.spectrogrammer.compute_into(&self.wave, out).is_err()
+            || audio
+                .spectrogrammer
+                .compute_into(&self.wave, &mut self.spectrogram)
+                .is_err()
         {
             // Buffers are sized at reset and IRs fit the FFT, so this does not happen; if it
             // did, the agent would hear silence this step, and nothing is cached.
-            out.fill(0.0);
+            self.wave.fill(0.0);
+            self.spectrogram.fill(0.0);
             return;
         }
-        audio.remember(key, out);
+        audio.remember(key, &self.spectrogram);
     }
 
     /// Renders the binaural second of `slots` ((source, clip second), sorted) into `wave`.

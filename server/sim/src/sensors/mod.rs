@@ -18,17 +18,20 @@ pub enum Sensor {
     Rgb,
     /// Binaural 2×65×26 log spectrogram (crona-acoustics).
     Audio,
+    /// The raw binaural waveform of the same second, 2×16000 at 16 kHz.
+    AudioWave,
     /// The instruction text and its 384-d all-MiniLM-L6-v2 embedding (crona-lang).
     Instruction,
 }
 
 impl Sensor {
     /// Every sensor, in observation-key order.
-    pub const ALL: [Sensor; 5] = [
+    pub const ALL: [Sensor; 6] = [
         Sensor::Pose,
         Sensor::Depth,
         Sensor::Rgb,
         Sensor::Audio,
+        Sensor::AudioWave,
         Sensor::Instruction,
     ];
 
@@ -39,6 +42,7 @@ impl Sensor {
             Sensor::Depth => "depth",
             Sensor::Rgb => "rgb",
             Sensor::Audio => "audio",
+            Sensor::AudioWave => "audio_wave",
             Sensor::Instruction => "instruction",
         }
     }
@@ -71,6 +75,11 @@ impl SensorSet {
     /// The sensors, in [`Sensor::ALL`] order.
     pub fn iter(self) -> impl Iterator<Item = Sensor> {
         Sensor::ALL.into_iter().filter(move |s| self.has(*s))
+    }
+
+    /// Whether the agent hears (audio spectrogram or waveform).
+    pub fn has_hearing(self) -> bool {
+        self.has(Sensor::Audio) || self.has(Sensor::AudioWave)
     }
 
     /// Whether the agent sees (depth or rgb).
