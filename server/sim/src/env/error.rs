@@ -1,7 +1,6 @@
 //! Errors of building and stepping environments.
 
 use crate::scene::SceneError;
-use crate::sensors::Sensor;
 use crate::sensors::depth::DepthConfigError;
 use crate::task::{BenchmarkError, EpisodeError};
 
@@ -21,11 +20,6 @@ pub enum EnvError {
     Config {
         field: &'static str,
         problem: String,
-    },
-    #[error("sensor `{}` is not available: {reason}", sensor.name())]
-    SensorUnavailable {
-        sensor: Sensor,
-        reason: &'static str,
     },
     #[error("audio: {0}")]
     Acoustics(#[from] crona_acoustics::AcousticsError),
