@@ -139,11 +139,14 @@ fn render(args: RenderArgs) -> anyhow::Result<()> {
     write_wav(&args.out, &[&left, &right])?;
     let energy = |x: &[f32]| x.iter().map(|v| v * v).sum::<f32>();
     let (el, er) = (energy(&left), energy(&right));
+    let db = |e: f32| 10.0 * (e.max(1e-20) / left.len() as f32).log10();
     println!(
-        "wrote {} ({:.1} s stereo): {} arrivals, left/right level {:+.1} dB",
+        "wrote {} ({:.1} s stereo): {} arrivals, level left {:.1} dB, right {:.1} dB (re full scale), left/right level {:+.1} dB",
         args.out.display(),
         left.len() as f32 / 16_000.0,
         response.arrivals.len(),
+        db(el),
+        db(er),
         10.0 * (el.max(1e-20) / er.max(1e-20)).log10()
     );
     if let (Some(path), Some(wave)) = (&args.png, first) {
