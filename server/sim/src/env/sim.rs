@@ -106,6 +106,19 @@ impl SimVecEnv {
             }
         }
         config.depth.validate()?;
+        if episodes.file().scene_hash != world.scene().content_hash() {
+            return Err(EnvError::Episodes(
+                crate::task::EpisodeError::SceneVersion {
+                    scene: episodes.file().scene.clone(),
+                    file_hash: episodes.file().scene_hash.clone(),
+                    scene_hash: format!(
+                        "{} ({})",
+                        world.scene().content_hash(),
+                        world.scene().name()
+                    ),
+                },
+            ));
+        }
         let split_episodes: Vec<ResolvedEpisode> =
             episodes.split(config.split).into_iter().cloned().collect();
         if split_episodes.is_empty() {
