@@ -5,7 +5,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::env::SimVecEnv;
-use crate::task::metrics::optimal_team_path_m;
+use crate::task::metrics::optimal_team_plan;
 use crate::task::runner::{MAX_TARGETS, MOVE_FORWARD, NUM_ACTIONS, STOP, TURN_LEFT, TURN_RIGHT};
 use crate::world::World;
 
@@ -135,84 +135,22 @@ fn team_plan(world: &World, env: &SimVecEnv, i: usize) -> Vec<Vec<usize>> {
     let objects = world.target_objects();
     let slots: Vec<(usize, bool)> = runner.targets().collect();
     let open: Vec<usize> = (0..slots.len()).filter(|&k| !slots[k].1).collect();
-    let start: Vec<Vec<f32>> = poses
-        .iter()
-        .map(|p| {
-            open.iter()
-                .map(|&k| objects[slots[k].0].distance[p.node as usize] as f32)
-                .collect()
-        })
-        .collect();
-    let between: Vec<Vec<f32>> = open
-        .iter()
-        .map(|&s| {
-            open.iter()
-                .map(|&t| {
-                    world
-                        .target_distance_m(slots[s].0, slots[t].0)
-                        .unwrap_or(0.0)
-                })
-                .collect()
-        })
-        .collect();
-    let mut start_rows = vec![[0.0f32; MAX_TARGETS]; poses.len()];
-    let mut between_rows = [[0.0f32; MAX_TARGETS]; MAX_TARGETS];
-    for (a, row) in start.iter().enumerate() {
-        start_rows[a][..row.len()].copy_from_slice(row);
-    }
-    for (s, row) in between.iter().enumerate() {
-        between_rows[s][..row.len()].copy_from_slice(row);
-    }
-    let best = optimal_team_path_m(&start_rows, &between_rows, open.len());
-    // Recover the plan achieving it: try assignments in the same order.
-    let agents = poses.len();
-    let targets = open.len();
-    for code in 0..agents.pow(targets as u32) {
-        let mut owner = vec![0usize; targets];
-        let mut c = code;
-        for o in owner.iter_mut() {
-            *o = c % agents;
-            c /= agents;
-        }
-        let mut plan = vec![Vec::new(); agents];
-        let mut total = 0.0;
-        for (a, queue) in plan.iter_mut().enumerate() {
-            let mine: Vec<usize> = (0..targets).filter(|&t| owner[t] == a).collect();
-            let (cost, order) = best_order(&start[a], &between, &mine);
-            total += cost;
-            *queue = order.into_iter().map(|t| open[t]).collect();
-        }
-        if total <= best + 1e-3 {
-            return plan;
+    let mut start = vec![[0.0f32; MAX_TARGETS]; poses.len()];
+    let mut between = [[0.0f32; MAX_TARGETS]; MAX_TARGETS];
+    for (row, p) in start.iter_mut().zip(poses) {
+        for (cell, &k) in row.iter_mut().zip(&open) {
+            *cell = objects[slots[k].0].distance[p.node as usize] as f32;
         }
     }
-    vec![open.clone(); agents]
-}
-
-fn best_order(start: &[f32], between: &[Vec<f32>], targets: &[usize]) -> (f32, Vec<usize>) {
-    let mut best = (f32::INFINITY, targets.to_vec());
-    let mut order = targets.to_vec();
-    permutations(&mut order, 0, &mut |o| {
-        let cost = o.first().map_or(0.0, |&f| start[f])
-            + o.windows(2).map(|w| between[w[0]][w[1]]).sum::<f32>();
-        if cost < best.0 {
-            best = (cost, o.to_vec());
+    for (row, &s) in between.iter_mut().zip(&open) {
+        for (cell, &t) in row.iter_mut().zip(&open) {
+            *cell = world
+                .target_distance_m(slots[s].0, slots[t].0)
+                .unwrap_or(0.0);
         }
-    });
-    if targets.is_empty() {
-        best.0 = 0.0;
     }
-    best
-}
-
-fn permutations(items: &mut [usize], k: usize, visit: &mut impl FnMut(&[usize])) {
-    if k == items.len() {
-        visit(items);
-        return;
-    }
-    for i in k..items.len() {
-        items.swap(k, i);
-        permutations(items, k + 1, visit);
-        items.swap(k, i);
-    }
+    let plan = optimal_team_plan(&start, &between, open.len());
+    (0..poses.len())
+        .map(|a| plan.route(a).iter().map(|&t| open[t]).collect())
+        .collect()
 }

@@ -7,6 +7,7 @@ use crona_sim::scene::benchmark::benchmark_world;
 use crona_sim::sensors::audio::{AudioConfig, audio_world, default_cache_dir};
 use crona_sim::sensors::depth::{DepthConfig, depth_cache};
 use crona_sim::task::benchmark_episodes;
+use crona_sim::task::episode::sounding_objects;
 
 pub fn run(name: &str, rays: u32) -> anyhow::Result<()> {
     let world = benchmark_world(name)?;
@@ -21,13 +22,7 @@ pub fn run(name: &str, rays: u32) -> anyhow::Result<()> {
     );
     // Every target object of every episode, train and val.
     let episodes = benchmark_episodes(name)?;
-    let mut objects: Vec<usize> = episodes
-        .episodes()
-        .iter()
-        .flat_map(|e| e.targets.iter().map(|&t| world.target_objects()[t].object))
-        .collect();
-    objects.sort_unstable();
-    objects.dedup();
+    let objects = sounding_objects(episodes.episodes(), &world);
     let config = AudioConfig {
         rays,
         ..AudioConfig::default()

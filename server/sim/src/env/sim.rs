@@ -163,12 +163,7 @@ impl SimVecEnv {
         let rgb = has(Sensor::Rgb).then(|| rgb_cache(&world, &config.depth));
         let audio = if config.agents.iter().any(|a| a.has_hearing()) {
             // Sources: every target object the split's episodes use.
-            let mut objects: Vec<usize> = split_episodes
-                .iter()
-                .flat_map(|e| e.targets.iter().map(|&t| world.target_objects()[t].object))
-                .collect();
-            objects.sort_unstable();
-            objects.dedup();
+            let objects = crate::task::episode::sounding_objects(&split_episodes, &world);
             Some(audio_world(&world, &objects, &config.audio)?)
         } else {
             None

@@ -273,15 +273,13 @@ impl AudioWorld {
     }
 }
 
-fn fft_error(e: &dyn std::fmt::Display) -> AcousticsError {
+/// An FFT call refused its buffers. They are all made by the plans themselves, so this is
+/// an internal error, reported rather than panicking.
+fn fft_error(_: &dyn std::fmt::Display) -> AcousticsError {
     AcousticsError::InvalidParameter {
         name: "fft buffers",
         value: f64::NAN,
-        allowed: if e.to_string().is_empty() {
-            "matching lengths"
-        } else {
-            "matching lengths (FFT plan)"
-        },
+        allowed: "buffers of the plan's lengths",
     }
 }
 

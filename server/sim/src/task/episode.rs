@@ -323,6 +323,21 @@ fn resolve(episode: &Episode, world: &World) -> Result<ResolvedEpisode, (String,
     })
 }
 
+/// The scene objects (sorted, distinct) that sound in any of `episodes`: the acoustic sources
+/// an env over them needs.
+pub fn sounding_objects<'a>(
+    episodes: impl IntoIterator<Item = &'a ResolvedEpisode>,
+    world: &World,
+) -> Vec<usize> {
+    let mut objects: Vec<usize> = episodes
+        .into_iter()
+        .flat_map(|e| e.targets.iter().map(|&t| world.target_objects()[t].object))
+        .collect();
+    objects.sort_unstable();
+    objects.dedup();
+    objects
+}
+
 /// Checks an episode against a dataset spec; `Err((field, problem))`.
 pub fn check_constraints(
     episode: &ResolvedEpisode,

@@ -14,7 +14,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::runner::MAX_TARGETS;
+use super::runner::{MAX_AGENTS, MAX_TARGETS};
 
 /// Metric names, in [`EpisodeMetrics::values`] order.
 pub const METRIC_NAMES: [&str; 8] = [
@@ -57,20 +57,43 @@ impl EpisodeMetrics {
     }
 }
 
-/// Shortest total team walk (metres) that finds every target: the best assignment of targets
-/// to agents and order per agent. `start[a][t]`: agent a's start distance to target t;
-/// `between[s][t]`: distance from target s's goal region to target t's; `targets` ≤ 3 of the
-/// columns are used. Allocation-free (it runs at every reset).
-pub fn optimal_team_path_m(
+/// The best way for a team to find every target: which targets each agent visits, in which
+/// order, and the total walk.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TeamPlan {
+    /// Total metres all agents walk.
+    pub length_m: f32,
+    /// Per agent: the target indices it visits, in order (`visits[a][..counts[a]]`).
+    pub visits: [[usize; MAX_TARGETS]; MAX_AGENTS],
+    pub counts: [usize; MAX_AGENTS],
+}
+
+impl TeamPlan {
+    /// Agent `a`'s targets, in visiting order.
+    pub fn route(&self, a: usize) -> &[usize] {
+        &self.visits[a][..self.counts[a]]
+    }
+}
+
+/// The shortest total team walk that finds every target: the best assignment of targets to
+/// agents and order per agent. `start[a][t]`: agent a's start distance to target t (at most
+/// [`MAX_AGENTS`] agents); `between[s][t]`: distance from target s's goal region to target
+/// t's; `targets` ≤ 3 of the columns are used. Allocation-free (it runs at every reset).
+pub fn optimal_team_plan(
     start: &[[f32; MAX_TARGETS]],
     between: &[[f32; MAX_TARGETS]; MAX_TARGETS],
     targets: usize,
-) -> f32 {
-    let agents = start.len();
+) -> TeamPlan {
+    let agents = start.len().min(MAX_AGENTS);
+    let mut best = TeamPlan {
+        length_m: 0.0,
+        visits: [[0; MAX_TARGETS]; MAX_AGENTS],
+        counts: [0; MAX_AGENTS],
+    };
     if targets == 0 || agents == 0 {
-        return 0.0;
+        return best;
     }
-    let mut best = f32::INFINITY;
+    best.length_m = f32::INFINITY;
     // Each target's agent: agents^targets assignments (≤ 4³).
     for code in 0..agents.pow(targets as u32) {
         let mut owner = [0usize; MAX_TARGETS];
@@ -79,8 +102,12 @@ pub fn optimal_team_path_m(
             *o = c % agents;
             c /= agents;
         }
-        let mut total = 0.0;
-        for (a, row) in start.iter().enumerate() {
+        let mut plan = TeamPlan {
+            length_m: 0.0,
+            visits: [[0; MAX_TARGETS]; MAX_AGENTS],
+            counts: [0; MAX_AGENTS],
+        };
+        for (a, row) in start.iter().enumerate().take(agents) {
             let mut mine = [0usize; MAX_TARGETS];
             let mut n = 0;
             for (t, _) in owner
@@ -92,19 +119,33 @@ pub fn optimal_team_path_m(
                 mine[n] = t;
                 n += 1;
             }
-            total += best_order_m(row, between, &mine[..n]);
+            let (cost, order) = best_order(row, between, &mine[..n]);
+            plan.length_m += cost;
+            plan.visits[a] = order;
+            plan.counts[a] = n;
         }
-        best = best.min(total);
+        if plan.length_m < best.length_m {
+            best = plan;
+        }
     }
     best
 }
 
-/// Shortest walk from a start through `targets` in the best order (≤ 3 targets).
-fn best_order_m(
+/// The length of [`optimal_team_plan`], metres.
+pub fn optimal_team_path_m(
+    start: &[[f32; MAX_TARGETS]],
+    between: &[[f32; MAX_TARGETS]; MAX_TARGETS],
+    targets: usize,
+) -> f32 {
+    optimal_team_plan(start, between, targets).length_m
+}
+
+/// Shortest walk from a start through `targets` (≤ 3) in the best order, and that order.
+fn best_order(
     start: &[f32; MAX_TARGETS],
     between: &[[f32; MAX_TARGETS]; MAX_TARGETS],
     targets: &[usize],
-) -> f32 {
+) -> (f32, [usize; MAX_TARGETS]) {
     const ORDERS: [[usize; 3]; 6] = [
         [0, 1, 2],
         [0, 2, 1],
@@ -114,26 +155,27 @@ fn best_order_m(
         [2, 1, 0],
     ];
     let n = targets.len();
+    let mut best = (0.0, [0usize; MAX_TARGETS]);
     if n == 0 {
-        return 0.0;
+        return best;
     }
-    ORDERS
-        .iter()
-        .filter(|o| o[..n].iter().all(|&i| i < n))
-        .map(|o| {
-            let seq = o[..n].iter().map(|&i| targets[i]);
-            let mut cost = 0.0;
-            let mut prev: Option<usize> = None;
-            for t in seq {
-                cost += match prev {
-                    None => start[t],
-                    Some(p) => between[p][t],
-                };
-                prev = Some(t);
-            }
-            cost
-        })
-        .fold(f32::INFINITY, f32::min)
+    best.0 = f32::INFINITY;
+    for o in ORDERS.iter().filter(|o| o[..n].iter().all(|&i| i < n)) {
+        let mut order = [0usize; MAX_TARGETS];
+        let mut cost = 0.0;
+        for (k, &i) in o[..n].iter().enumerate() {
+            order[k] = targets[i];
+            cost += if k == 0 {
+                start[order[0]]
+            } else {
+                between[order[k - 1]][order[k]]
+            };
+        }
+        if cost < best.0 {
+            best = (cost, order);
+        }
+    }
+    best
 }
 
 #[cfg(test)]
@@ -151,5 +193,9 @@ mod tests {
         // Three targets, one agent: 1 → 0 → 2 beats every other order.
         let between3 = [[0.0, 2.0, 1.0], [2.0, 0.0, 9.0], [1.0, 9.0, 0.0]];
         assert_eq!(optimal_team_path_m(&[[5.0, 1.0, 9.0]], &between3, 3), 4.0);
+        let plan = optimal_team_plan(&[[5.0, 1.0, 9.0]], &between3, 3);
+        assert_eq!(plan.route(0), &[1, 0, 2]);
+        let split = optimal_team_plan(&start, &between, 2);
+        assert_eq!((split.route(0), split.route(1)), (&[0][..], &[1][..]));
     }
 }
