@@ -74,6 +74,54 @@ fn same_seed_gives_identical_bytes_across_runs_and_thread_counts() {
 }
 
 #[test]
+fn shards_play_exactly_the_episodes_of_the_whole() {
+    // Two shards (envs 0..3 and 3..5 of 5) step like one vectorized env of 5, in both orders.
+    for order in [EpisodeOrder::Random, EpisodeOrder::Sequential] {
+        let mut whole = EnvConfig::new("studio", 5, depth_team());
+        whole.seed = 9;
+        whole.order = order;
+        let mut envs: Vec<SimVecEnv> = [(0, 3), (3, 2)]
+            .into_iter()
+            .map(|(first, n)| {
+                let mut c = whole.clone();
+                c.num_envs = n;
+                c.first_env = first;
+                c.total_envs = Some(5);
+                SimVecEnv::new(&c).unwrap()
+            })
+            .collect();
+        let mut one = SimVecEnv::new(&whole).unwrap();
+        let ids = |b: &crona_sim::env::Batch| b.episode_id.clone();
+        let mut got: Vec<u32> = envs
+            .iter_mut()
+            .flat_map(|e| ids(e.reset(None).unwrap()))
+            .collect();
+        assert_eq!(got, ids(one.reset(None).unwrap()));
+        let mut policy = RandomPolicy::new(4);
+        let mut actions = vec![0u8; 10];
+        for _ in 0..60 {
+            policy.act(&mut actions);
+            let b = one.step(&actions).unwrap();
+            let want: Vec<u8> = b.observations[1].as_bytes().to_vec();
+            let want_ids = ids(b);
+            let first = envs[0].step(&actions[..6]).unwrap();
+            let mut bytes = first.observations[1].as_bytes().to_vec();
+            got = ids(first);
+            let second = envs[1].step(&actions[6..]).unwrap();
+            bytes.extend_from_slice(second.observations[1].as_bytes());
+            got.extend(ids(second));
+            assert_eq!(got, want_ids, "{order:?}");
+            assert!(bytes == want, "{order:?}: shard observations differ");
+        }
+    }
+    let mut bad = EnvConfig::new("studio", 4, depth_team());
+    bad.first_env = 2;
+    bad.total_envs = Some(5);
+    let err = SimVecEnv::new(&bad).err().unwrap().to_string();
+    assert!(err.contains("total_envs") && err.contains("6"), "{err}");
+}
+
+#[test]
 fn reset_with_a_seed_restarts_the_stream() {
     let mut config = EnvConfig::new("apartment", 8, depth_team());
     config.seed = 5;

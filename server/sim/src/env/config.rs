@@ -35,8 +35,14 @@ pub struct EnvConfig {
     pub horizon: Option<u32>,
     /// Expose the centralized-training `state` group (never part of an agent's observation).
     pub state: bool,
-    /// Base seed: env i's episode stream follows from (seed, i).
+    /// Base seed: env i's episode stream follows from (seed, first_env + i).
     pub seed: u64,
+    /// Global index of this batch's first env when it is one shard of a larger vectorized env
+    /// (spread across servers, say); 0 otherwise.
+    pub first_env: usize,
+    /// Envs in the whole vectorized env this batch is a shard of (`None`: `num_envs`). The
+    /// sequential order strides by it, so shards play exactly the episodes the whole would.
+    pub total_envs: Option<usize>,
     /// Worker threads for stepping; `None`: rayon's global pool.
     pub threads: Option<usize>,
 }
@@ -56,6 +62,8 @@ impl EnvConfig {
             horizon: None,
             state: false,
             seed: 0,
+            first_env: 0,
+            total_envs: None,
             threads: None,
         }
     }

@@ -252,7 +252,7 @@ fn process(
         }
         Pass::Reset(seed) => {
             if let Some(seed) = seed {
-                slot.reseed(seed, env);
+                slot.reseed(seed);
             }
             ctx.reset(slot);
             out.reward[k] = 0.0;

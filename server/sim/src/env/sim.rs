@@ -29,6 +29,8 @@ use super::{Batch, EnvSpec, VecEnv};
 /// One env's state beside its episode runner.
 pub(super) struct Slot {
     pub(super) runner: EpisodeRunner,
+    /// The env's global index (its position in the whole vectorized env, across shards).
+    global: usize,
     rng: ChaCha8Rng,
     /// Next index into the split for sequential order.
     cursor: usize,
@@ -42,10 +44,10 @@ pub(super) struct Slot {
 }
 
 impl Slot {
-    /// Restarts env `env`'s episode stream from base seed `seed`.
-    pub(super) fn reseed(&mut self, seed: u64, env: usize) {
-        self.rng = env_rng(seed, env);
-        self.cursor = env;
+    /// Restarts the env's episode stream from base seed `seed`.
+    pub(super) fn reseed(&mut self, seed: u64) {
+        self.rng = env_rng(seed, self.global);
+        self.cursor = self.global;
     }
 }
 
@@ -61,6 +63,8 @@ pub struct SimVecEnv {
     layout: Layout,
     pool: Option<rayon::ThreadPool>,
     order: EpisodeOrder,
+    /// Envs of the whole vectorized env this one is a shard of.
+    total_envs: usize,
     started: bool,
 }
 
@@ -91,6 +95,16 @@ impl SimVecEnv {
             return Err(config_error(
                 "num_envs",
                 format!("is {}, must be in 1..={MAX_ENVS}", config.num_envs),
+            ));
+        }
+        let total_envs = config.total_envs.unwrap_or(config.num_envs);
+        if config.first_env + config.num_envs > total_envs || total_envs > MAX_ENVS {
+            return Err(config_error(
+                "total_envs",
+                format!(
+                    "is {total_envs}, must be in first_env + num_envs ({})..={MAX_ENVS}",
+                    config.first_env + config.num_envs
+                ),
             ));
         }
         let num_agents = config.agents.len();
@@ -224,8 +238,9 @@ impl SimVecEnv {
         let slots = (0..n)
             .map(|i| Slot {
                 runner: EpisodeRunner::new(world.clone(), reward, horizon, num_agents),
-                rng: env_rng(config.seed, i),
-                cursor: i,
+                global: config.first_env + i,
+                rng: env_rng(config.seed, config.first_env + i),
+                cursor: config.first_env + i,
                 episode_id: 0,
                 instructions: [None; MAX_AGENTS],
                 texts: std::array::from_fn(|_| empty.clone()),
@@ -269,6 +284,7 @@ impl SimVecEnv {
             layout,
             pool,
             order: config.order,
+            total_envs,
             started: false,
         })
     }
@@ -336,7 +352,7 @@ impl SimVecEnv {
             agents: &self.agents,
             targets: &self.targets,
             order: self.order,
-            num_envs: self.spec.num_envs,
+            num_envs: self.total_envs,
             world: &self.world,
             audio: self.layout.audio.as_deref(),
         };
@@ -361,6 +377,7 @@ pub(super) struct ResetContext<'a> {
     agents: &'a [SensorSet],
     targets: &'a Targets,
     order: EpisodeOrder,
+    /// Envs of the whole vectorized env (the sequential order's stride).
     num_envs: usize,
     world: &'a World,
     audio: Option<&'a AudioWorld>,
