@@ -1,0 +1,61 @@
+"""Type stubs of the native module ``crona._native`` (PyO3, over crona-sim)."""
+
+from collections.abc import Sequence
+from typing import Any, Final
+
+import numpy as np
+import numpy.typing as npt
+
+NUM_ACTIONS: Final[int]
+METRIC_NAMES: Final[list[str]]
+SCENES: Final[list[str]]
+
+class CronaError(Exception):
+    """Root of every error crona raises."""
+
+class ConfigError(CronaError):
+    """The env could not be built from these options."""
+
+class ActionError(CronaError):
+    """The actions passed to step have the wrong type, shape or values."""
+
+class StateError(CronaError):
+    """Step before reset, a closed env, or an env in use by another thread."""
+
+class SimulationError(CronaError):
+    """The simulator failed while resetting or stepping (an internal error)."""
+
+class NativeVecEnv:
+    """``num_envs`` in-process envs of a team in one benchmark scene.
+
+    ``reset`` and ``step`` return a fresh dict (see ``crona.backend``): ``observations``,
+    ``final_observations`` (dict[str, ndarray]), ``reward`` (float32 [N]), ``terminated``,
+    ``truncated`` (bool [N]), ``collided`` (bool [N, A]), ``metrics`` (dict[str, float32 [N]]),
+    ``episode_id``, ``final_episode_id`` (uint32 [N]), ``instruction`` (list[list[str]]),
+    ``state`` (dict[str, ndarray])."""
+
+    def __init__(
+        self,
+        scene: str,
+        num_envs: int,
+        team: str | Sequence[str | Sequence[str]] | None = None,
+        *,
+        split: str = "train",
+        seed: int = 0,
+        horizon: int | None = None,
+        state: bool = False,
+        order: str = "random",
+        depth_resolution: int = 16,
+        threads: int | None = None,
+    ) -> None: ...
+    @property
+    def spec(self) -> dict[str, Any]: ...
+    @property
+    def num_envs(self) -> int: ...
+    @property
+    def num_agents(self) -> int: ...
+    @property
+    def closed(self) -> bool: ...
+    def reset(self, seed: int | None = None) -> dict[str, Any]: ...
+    def step(self, actions: npt.NDArray[np.integer[Any]]) -> dict[str, Any]: ...
+    def close(self) -> None: ...

@@ -1,0 +1,124 @@
+"""The backend interface: what the native and the remote vectorized env both provide.
+
+Every adapter (Gymnasium, PettingZoo, SB3, rsl-rl) talks to a :class:`Backend` only, so a backend
+plugs in without changing any adapter. A backend:
+
+- is built from the same options (:func:`make_backend`) and validates them,
+- is picklable: pickling keeps the options, never a live env or connection; the copy builds (or
+  connects) lazily on first use, so SuperSuit and subprocess vector envs work,
+- returns a fresh :class:`Batch` dict from ``reset`` and ``step`` (arrays never reused across calls).
+
+Batch keys (``N`` = num_envs, ``A`` = num_agents; every array is a fresh, C-contiguous numpy array):
+
+==================== ============================ =====================================================
+key                  type                         meaning
+==================== ============================ =====================================================
+observations         dict[str, ndarray]           per ``spec.observations`` key: ``spec.shape`` and
+                                                  ``spec.dtype`` (``[N, carriers, ...]``); after any
+                                                  same-step reset
+final_observations   dict[str, ndarray]           same keys and shapes: the last observation of the
+                                                  episode that ended this step, rows valid where
+                                                  ``terminated | truncated`` (zeros elsewhere)
+reward               ndarray float32 [N]          team reward
+terminated           ndarray bool [N]             success, or every agent called STOP
+truncated            ndarray bool [N]             the horizon was reached
+collided             ndarray bool [N, A]          MOVE_FORWARD found no edge
+metrics              dict[str, ndarray float32]   per ``spec.metrics`` name, ``[N]``, valid where done
+episode_id           ndarray uint32 [N]           episode in play (after any reset)
+final_episode_id     ndarray uint32 [N]           episode that ended, valid where done (0 elsewhere)
+instruction          list[list[str]]              ``[N][A]`` instruction text ("" for agents without
+                                                  the instruction sensor)
+state                dict[str, ndarray]           per ``spec.state`` key (empty unless ``state=True``)
+==================== ============================ =====================================================
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Sequence
+from typing import Any, Protocol, TypedDict, runtime_checkable
+
+import numpy as np
+import numpy.typing as npt
+
+from crona.errors import BackendUnavailableError
+from crona.spec import EnvSpec
+
+#: A team: preset name (``single``, ``vla``, ``ala``, ``avla``, ``crona``), a string like
+#: ``"depth+pose,audio+pose"``, or one entry per agent (a ``"depth+pose"`` string or a list of sensor names).
+Team = str | Sequence[str | Sequence[str]]
+
+
+class Batch(TypedDict):
+    """One reset's or step's output (see the module docs for shapes and dtypes)."""
+
+    observations: dict[str, npt.NDArray[Any]]
+    final_observations: dict[str, npt.NDArray[Any]]
+    reward: npt.NDArray[np.float32]
+    terminated: npt.NDArray[np.bool_]
+    truncated: npt.NDArray[np.bool_]
+    collided: npt.NDArray[np.bool_]
+    metrics: dict[str, npt.NDArray[np.float32]]
+    episode_id: npt.NDArray[np.uint32]
+    final_episode_id: npt.NDArray[np.uint32]
+    instruction: list[list[str]]
+    state: dict[str, npt.NDArray[np.float32]]
+
+
+@runtime_checkable
+class Backend(Protocol):
+    """A batch of ``num_envs`` envs of one team, stepped together."""
+
+    @property
+    def spec(self) -> EnvSpec:
+        """Static facts: scene, counts, sensors, horizon, tensor specs."""
+        ...
+
+    @property
+    def num_envs(self) -> int: ...
+
+    @property
+    def num_agents(self) -> int: ...
+
+    def reset(self, seed: int | None = None) -> Batch:
+        """Starts every env on a new episode; ``seed`` reseeds every env's stream from (seed, env index)."""
+        ...
+
+    def step(self, actions: npt.ArrayLike) -> Batch:
+        """One integer action per (env, agent), shaped ``[num_envs, num_agents]`` or flat.
+
+        Raises :class:`crona.ActionError` on a wrong dtype, shape or value, :class:`crona.StateError`
+        before the first reset."""
+        ...
+
+    def close(self) -> None:
+        """Frees the envs (or the remote session). Idempotent."""
+        ...
+
+
+#: Backend names and the class each resolves to (module, attribute).
+BACKENDS = {"native": ("crona.native", "NativeBackend"), "remote": ("crona.remote", "RemoteBackend")}
+
+
+def make_backend(
+    scene: str,
+    num_envs: int,
+    team: Team = "crona",
+    *,
+    backend: str = "native",
+    seed: int = 0,
+    **options: Any,
+) -> Backend:
+    """Builds a backend by name (``"native"``: in-process; ``"remote"``: a crona server over Zenoh).
+
+    ``options`` go to the backend: ``split``, ``horizon``, ``state``, ``order``, ``depth_resolution``,
+    ``threads`` (native), and for the remote backend its connection options."""
+    try:
+        module_name, attr = BACKENDS[backend]
+    except KeyError:
+        raise BackendUnavailableError(
+            f"backend: unknown backend {backend!r}; allowed: {', '.join(BACKENDS)}"
+        ) from None
+    cls = getattr(importlib.import_module(module_name), attr)
+    made: Backend = cls(scene, num_envs, team, seed=seed, **options)
+    return made

@@ -1,0 +1,561 @@
+//! `crona._native`: the in-process vectorized env for Python.
+//!
+//! Every output is a fresh numpy array (never a view of a buffer the next step rewrites), the
+//! GIL is released while the envs step, and every failure is a subclass of `crona.CronaError`
+//! (a panic inside the simulator too: it is caught and raised as `SimulationError`).
+
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::sync::Arc;
+
+use numpy::ndarray::{ArrayD, IxDyn};
+use numpy::{
+    Element, PyArray, PyArrayDescrMethods, PyArrayDyn, PyArrayMethods, PyUntypedArray,
+    PyUntypedArrayMethods,
+};
+use pyo3::create_exception;
+use pyo3::exceptions::PyException;
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList, PyString};
+
+use crona_sim::env::{Batch, EnvError, EnvSpec, SimVecEnv, Tensor, TensorData, TensorSpec, VecEnv};
+use crona_sim::task::METRIC_NAMES;
+use crona_sim::task::runner::NUM_ACTIONS;
+
+use crate::{Options, Team, env_config, numpy_dtype};
+
+create_exception!(
+    crona,
+    CronaError,
+    PyException,
+    "Root of every error crona raises."
+);
+create_exception!(
+    crona,
+    ConfigError,
+    CronaError,
+    "The env could not be built from these options (scene, team, num_envs, split, horizon, ...)."
+);
+create_exception!(
+    crona,
+    ActionError,
+    CronaError,
+    "The actions passed to step have the wrong type, shape or values."
+);
+create_exception!(
+    crona,
+    StateError,
+    CronaError,
+    "The call does not fit the env's state: step before reset, a closed env, or an env in use by another thread."
+);
+create_exception!(
+    crona,
+    SimulationError,
+    CronaError,
+    "The simulator failed while resetting or stepping (an internal error: please report it)."
+);
+
+fn env_error(e: EnvError) -> PyErr {
+    match e {
+        EnvError::NotReset => StateError::new_err(e.to_string()),
+        EnvError::ActionCount { .. } | EnvError::ActionOutOfRange { .. } => {
+            ActionError::new_err(e.to_string())
+        }
+        EnvError::Acoustics(_) => SimulationError::new_err(e.to_string()),
+        _ => ConfigError::new_err(e.to_string()),
+    }
+}
+
+fn panic_error(what: &str, payload: Box<dyn std::any::Any + Send>) -> PyErr {
+    let message = payload
+        .downcast_ref::<&str>()
+        .map(|s| s.to_string())
+        .or_else(|| payload.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "unknown panic".into());
+    SimulationError::new_err(format!("internal error while {what}: {message}"))
+}
+
+/// A fresh numpy array holding a copy of `data`, shaped `shape`.
+fn array<'py, T: Element + Copy>(
+    py: Python<'py>,
+    data: &[T],
+    shape: &[usize],
+) -> PyResult<Bound<'py, PyAny>> {
+    owned(py, data.to_vec(), shape)
+}
+
+fn owned<'py, T: Element>(
+    py: Python<'py>,
+    data: Vec<T>,
+    shape: &[usize],
+) -> PyResult<Bound<'py, PyAny>> {
+    let a = ArrayD::from_shape_vec(IxDyn(shape), data)
+        .map_err(|e| SimulationError::new_err(format!("internal error: array shape: {e}")))?;
+    Ok(PyArray::from_owned_array(py, a).into_any())
+}
+
+fn bools<'py>(py: Python<'py>, flags: &[u8], shape: &[usize]) -> PyResult<Bound<'py, PyAny>> {
+    owned(py, flags.iter().map(|&f| f != 0).collect::<Vec<bool>>(), shape)
+}
+
+fn tensor_array<'py>(py: Python<'py>, t: &Tensor) -> PyResult<Bound<'py, PyAny>> {
+    match &t.data {
+        TensorData::F32(v) => array(py, v, &t.spec.shape),
+        TensorData::U8(v) => array(py, v, &t.spec.shape),
+        TensorData::U32(v) => array(py, v, &t.spec.shape),
+    }
+}
+
+/// Rows `i` of `data` (`per` elements each) where `done[i]`, zero elsewhere.
+fn rows_where<T: Copy + Default>(data: &[T], per: usize, done: &[bool]) -> Vec<T> {
+    let mut out = vec![T::default(); data.len()];
+    for (i, _) in done.iter().enumerate().filter(|(_, d)| **d) {
+        out[i * per..(i + 1) * per].copy_from_slice(&data[i * per..(i + 1) * per]);
+    }
+    out
+}
+
+fn final_array<'py>(py: Python<'py>, t: &Tensor, done: &[bool]) -> PyResult<Bound<'py, PyAny>> {
+    let per = t.spec.per_env();
+    let shape = &t.spec.shape;
+    match &t.data {
+        TensorData::F32(v) => owned(py, rows_where(v, per, done), shape),
+        TensorData::U8(v) => owned(py, rows_where(v, per, done), shape),
+        TensorData::U32(v) => owned(py, rows_where(v, per, done), shape),
+    }
+}
+
+fn spec_tensor<'py>(py: Python<'py>, t: &TensorSpec) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("name", &t.name)?;
+    d.set_item("dtype", numpy_dtype(t.dtype))?;
+    d.set_item("shape", t.shape.clone())?;
+    d.set_item("agents", t.agents.clone())?;
+    d.set_item("low", t.low)?;
+    d.set_item("high", t.high)?;
+    d.set_item("description", &t.description)?;
+    Ok(d)
+}
+
+fn spec_dict<'py>(py: Python<'py>, spec: &EnvSpec) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("scene", &spec.scene)?;
+    d.set_item("scene_hash", &spec.scene_hash)?;
+    d.set_item("num_envs", spec.num_envs)?;
+    d.set_item("num_agents", spec.num_agents)?;
+    let sensors: Vec<Vec<&str>> = spec
+        .agent_sensors
+        .iter()
+        .map(|s| s.iter().map(|x| x.name()).collect())
+        .collect();
+    d.set_item("agent_sensors", sensors)?;
+    d.set_item("num_actions", spec.num_actions)?;
+    d.set_item("horizon", spec.horizon)?;
+    d.set_item("split", spec.split.name())?;
+    d.set_item("episodes", spec.episodes)?;
+    let r = &spec.reward;
+    let reward = PyDict::new(py);
+    reward.set_item(
+        "design",
+        match r.design {
+            crona_sim::task::RewardDesign::SingleObject => "single_object",
+            crona_sim::task::RewardDesign::MultiObject => "multi_object",
+        },
+    )?;
+    reward.set_item("slack", r.slack)?;
+    reward.set_item("success_reward", r.success_reward)?;
+    reward.set_item("success_scale", r.success_scale)?;
+    reward.set_item("distance_scale", r.distance_scale)?;
+    reward.set_item("progressive_distance_scale", r.progressive_distance_scale)?;
+    reward.set_item("stop_penalty", r.stop_penalty)?;
+    d.set_item("reward", reward)?;
+    let obs = PyList::empty(py);
+    for t in &spec.observations {
+        obs.append(spec_tensor(py, t)?)?;
+    }
+    d.set_item("observations", obs)?;
+    let state = PyList::empty(py);
+    for t in &spec.state {
+        state.append(spec_tensor(py, t)?)?;
+    }
+    d.set_item("state", state)?;
+    d.set_item("metrics", METRIC_NAMES.to_vec())?;
+    Ok(d)
+}
+
+/// Parses `team`: a string (`"crona"`, `"depth+pose,audio+pose"`) or one entry per agent, each
+/// a `"depth+pose"` string or a list of sensor names.
+fn parse_team_arg(team: &Bound<'_, PyAny>) -> PyResult<Team> {
+    if let Ok(s) = team.cast::<PyString>() {
+        return Ok(Team::Text(s.to_str()?.to_string()));
+    }
+    let bad = || {
+        ConfigError::new_err(
+            "team: must be a preset name (single, vla, ala, avla, crona), a string like \
+             'depth+pose,audio+pose', or one list of sensor names per agent",
+        )
+    };
+    let mut agents = Vec::new();
+    for item in team.try_iter().map_err(|_| bad())? {
+        let item = item?;
+        if let Ok(s) = item.cast::<PyString>() {
+            agents.push(s.to_str()?.split('+').map(str::to_string).collect());
+        } else {
+            let mut names = Vec::new();
+            for name in item.try_iter().map_err(|_| bad())? {
+                names.push(name?.extract::<String>().map_err(|_| bad())?);
+            }
+            agents.push(names);
+        }
+    }
+    Ok(Team::Agents(agents))
+}
+
+/// Copies an integer action array into `out` (checking dtype, shape and range).
+fn read_actions(
+    actions: &Bound<'_, PyAny>,
+    num_envs: usize,
+    num_agents: usize,
+    out: &mut Vec<u8>,
+) -> PyResult<()> {
+    let array = actions.cast::<PyUntypedArray>().map_err(|_| {
+        ActionError::new_err(format!(
+            "actions: expected a numpy integer array shaped [{num_envs}, {num_agents}] or [{}], got {}",
+            num_envs * num_agents,
+            actions
+                .get_type()
+                .name()
+                .map(|n| n.to_string())
+                .unwrap_or_default()
+        ))
+    })?;
+    let shape = array.shape();
+    let expected = num_envs * num_agents;
+    let ok = match shape {
+        [n] => *n == expected,
+        [n, a] => *n == num_envs && *a == num_agents,
+        _ => false,
+    };
+    if !ok {
+        return Err(ActionError::new_err(format!(
+            "actions: shape {shape:?}, expected [{num_envs}, {num_agents}] (num_envs, num_agents) or [{expected}]"
+        )));
+    }
+    let dtype = array.dtype();
+    let kind = dtype.kind();
+    if kind != b'i' && kind != b'u' {
+        return Err(ActionError::new_err(format!(
+            "actions: dtype {}, expected an integer dtype (values 0 STOP, 1 MOVE_FORWARD, 2 TURN_LEFT, 3 TURN_RIGHT)",
+            dtype.str().map(|s| s.to_string()).unwrap_or_default()
+        )));
+    }
+    out.clear();
+    macro_rules! copy_as {
+        ($($t:ty),*) => {
+            $(
+                if let Ok(a) = array.cast::<PyArrayDyn<$t>>() {
+                    let r = a.readonly();
+                    let mut push = |i: usize, v: $t| -> PyResult<()> {
+                        #[allow(unused_comparisons)]
+                        let in_range = v >= 0 && (v as u64) < NUM_ACTIONS as u64;
+                        if !in_range {
+                            return Err(ActionError::new_err(format!(
+                                "actions[{i}] (env {}, agent {}) is {v}; allowed: 0 STOP, 1 MOVE_FORWARD, 2 TURN_LEFT, 3 TURN_RIGHT",
+                                i / num_agents, i % num_agents
+                            )));
+                        }
+                        out.push(v as u8);
+                        Ok(())
+                    };
+                    match r.as_slice() {
+                        Ok(s) => for (i, &v) in s.iter().enumerate() { push(i, v)?; },
+                        Err(_) => for (i, &v) in r.as_array().iter().enumerate() { push(i, v)?; },
+                    }
+                    return Ok(());
+                }
+            )*
+        };
+    }
+    copy_as!(u8, i64, i32, u32, u64, i8, i16, u16);
+    Err(ActionError::new_err(format!(
+        "actions: unsupported integer dtype {}",
+        dtype.str().map(|s| s.to_string()).unwrap_or_default()
+    )))
+}
+
+/// One batch as the dict every backend returns (see `_native.pyi`).
+fn batch_dict<'py>(
+    py: Python<'py>,
+    batch: &Batch,
+    text_cache: &mut [Option<(Arc<str>, Py<PyString>)>],
+    n: usize,
+    a: usize,
+) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    let done: Vec<bool> = (0..n).map(|i| batch.done(i)).collect();
+    let any_done = done.iter().any(|&x| x);
+    let obs = PyDict::new(py);
+    for t in &batch.observations {
+        obs.set_item(&t.spec.name, tensor_array(py, t)?)?;
+    }
+    d.set_item(pyo3::intern!(py, "observations"), obs)?;
+    let fin = PyDict::new(py);
+    for t in &batch.final_observations {
+        fin.set_item(&t.spec.name, final_array(py, t, &done)?)?;
+    }
+    d.set_item(pyo3::intern!(py, "final_observations"), fin)?;
+    d.set_item(pyo3::intern!(py, "reward"), array(py, &batch.reward, &[n])?)?;
+    d.set_item(
+        pyo3::intern!(py, "terminated"),
+        bools(py, &batch.terminated, &[n])?,
+    )?;
+    d.set_item(
+        pyo3::intern!(py, "truncated"),
+        bools(py, &batch.truncated, &[n])?,
+    )?;
+    d.set_item(
+        pyo3::intern!(py, "collided"),
+        bools(py, &batch.collided, &[n, a])?,
+    )?;
+    let metrics = PyDict::new(py);
+    for (k, name) in METRIC_NAMES.iter().enumerate() {
+        let values: Vec<f32> = batch
+            .metrics
+            .iter()
+            .zip(&done)
+            .map(|(m, &d)| if d { m.values()[k] } else { 0.0 })
+            .collect();
+        metrics.set_item(*name, owned(py, values, &[n])?)?;
+    }
+    d.set_item(pyo3::intern!(py, "metrics"), metrics)?;
+    d.set_item(
+        pyo3::intern!(py, "episode_id"),
+        array(py, &batch.episode_id, &[n])?,
+    )?;
+    let final_ids: Vec<u32> = if any_done {
+        batch
+            .final_episode_id
+            .iter()
+            .zip(&done)
+            .map(|(&id, &d)| if d { id } else { 0 })
+            .collect()
+    } else {
+        vec![0; n]
+    };
+    d.set_item(
+        pyo3::intern!(py, "final_episode_id"),
+        owned(py, final_ids, &[n])?,
+    )?;
+    let texts = PyList::empty(py);
+    for i in 0..n {
+        let row = PyList::empty(py);
+        for j in 0..a {
+            let text = &batch.instruction_text[i * a + j];
+            let slot = &mut text_cache[i * a + j];
+            let reuse = matches!(slot, Some((cached, _)) if Arc::ptr_eq(cached, text));
+            if !reuse {
+                *slot = Some((text.clone(), PyString::new(py, text).unbind()));
+            }
+            if let Some((_, s)) = slot {
+                row.append(s.bind(py))?;
+            }
+        }
+        texts.append(row)?;
+    }
+    d.set_item(pyo3::intern!(py, "instruction"), texts)?;
+    let state = PyDict::new(py);
+    for t in &batch.state {
+        state.set_item(&t.spec.name, tensor_array(py, t)?)?;
+    }
+    d.set_item(pyo3::intern!(py, "state"), state)?;
+    Ok(d)
+}
+
+/// The in-process vectorized env: `num_envs` envs of a team of agents in one benchmark scene.
+#[pyclass(module = "crona._native", name = "NativeVecEnv")]
+pub struct NativeVecEnv {
+    env: Option<SimVecEnv>,
+    num_envs: usize,
+    num_agents: usize,
+    actions: Vec<u8>,
+    /// Per (env, agent): the last instruction text and its Python string (reused while the
+    /// episode lasts: the text only changes at reset).
+    texts: Vec<Option<(Arc<str>, Py<PyString>)>>,
+}
+
+impl NativeVecEnv {
+    fn env(&mut self) -> PyResult<&mut SimVecEnv> {
+        self.env
+            .as_mut()
+            .ok_or_else(|| StateError::new_err("the env is closed"))
+    }
+
+    /// Runs `f` on the env without the GIL (catching panics), then converts its batch.
+    fn run<'py>(
+        slf: &Bound<'py, Self>,
+        what: &str,
+        f: impl for<'e> FnOnce(&'e mut SimVecEnv, &[u8]) -> Result<&'e Batch, EnvError> + Send,
+        actions: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let py = slf.py();
+        let mut this = slf
+            .try_borrow_mut()
+            .map_err(|_| StateError::new_err("the env is in use by another thread"))?;
+        let this = &mut *this;
+        let (n, a) = (this.num_envs, this.num_agents);
+        if let Some(actions) = actions {
+            read_actions(actions, n, a, &mut this.actions)?;
+        }
+        let env = this
+            .env
+            .as_mut()
+            .ok_or_else(|| StateError::new_err("the env is closed"))?;
+        let acts = &this.actions;
+        let batch = py
+            .detach(|| catch_unwind(AssertUnwindSafe(|| f(env, acts))))
+            .map_err(|p| panic_error(what, p))?
+            .map_err(env_error)?;
+        batch_dict(py, batch, &mut this.texts, n, a)
+    }
+}
+
+#[pymethods]
+impl NativeVecEnv {
+    /// Builds `num_envs` envs of `team` in benchmark scene `scene` (see `crona.make_vec`).
+    #[new]
+    #[pyo3(signature = (
+        scene, num_envs, team = None, *, split = "train", seed = 0, horizon = None,
+        state = false, order = "random", depth_resolution = 16, threads = None
+    ))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        py: Python<'_>,
+        scene: &str,
+        num_envs: i64,
+        team: Option<&Bound<'_, PyAny>>,
+        split: &str,
+        seed: i64,
+        horizon: Option<i64>,
+        state: bool,
+        order: &str,
+        depth_resolution: i64,
+        threads: Option<i64>,
+    ) -> PyResult<NativeVecEnv> {
+        let count = |field: &str, v: i64| -> PyResult<usize> {
+            usize::try_from(v)
+                .map_err(|_| ConfigError::new_err(format!("{field}: is {v}, must be >= 0")))
+        };
+        let mut options = Options::new(scene, count("num_envs", num_envs)?);
+        if let Some(team) = team {
+            options.team = parse_team_arg(team)?;
+        }
+        options.split = split.to_string();
+        options.seed = u64::try_from(seed)
+            .map_err(|_| ConfigError::new_err(format!("seed: is {seed}, must be >= 0")))?;
+        options.horizon = match horizon {
+            None => None,
+            Some(h) => Some(u32::try_from(h).map_err(|_| {
+                ConfigError::new_err(format!("horizon: is {h}, must be in 1..=4294967295"))
+            })?),
+        };
+        options.state = state;
+        options.order = order.to_string();
+        options.depth_resolution = count("depth_resolution", depth_resolution)?;
+        options.threads = threads.map(|t| count("threads", t)).transpose()?;
+        let config = env_config(&options).map_err(|e| ConfigError::new_err(e.to_string()))?;
+        // Building may cast rays and load acoustics for seconds: without the GIL.
+        let env = py
+            .detach(|| catch_unwind(AssertUnwindSafe(|| SimVecEnv::new(&config))))
+            .map_err(|p| panic_error("building the env", p))?
+            .map_err(env_error)?;
+        let spec = env.spec();
+        let (n, a) = (spec.num_envs, spec.num_agents);
+        Ok(NativeVecEnv {
+            env: Some(env),
+            num_envs: n,
+            num_agents: a,
+            actions: Vec::with_capacity(n * a),
+            texts: (0..n * a).map(|_| None).collect(),
+        })
+    }
+
+    /// Static facts as a dict: scene, counts, sensors, horizon, reward, and the name, dtype,
+    /// shape (with the env axis), agents, bounds and description of every tensor.
+    #[getter]
+    fn spec<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let spec = self.env()?.spec().clone();
+        spec_dict(py, &spec)
+    }
+
+    #[getter]
+    fn num_envs(&self) -> usize {
+        self.num_envs
+    }
+
+    #[getter]
+    fn num_agents(&self) -> usize {
+        self.num_agents
+    }
+
+    #[getter]
+    fn closed(&self) -> bool {
+        self.env.is_none()
+    }
+
+    /// Starts every env on a new episode; `seed` reseeds every env's episode stream from
+    /// (seed, env index) first. Returns the batch dict (see the stubs).
+    #[pyo3(signature = (seed = None))]
+    fn reset<'py>(slf: &Bound<'py, Self>, seed: Option<i64>) -> PyResult<Bound<'py, PyDict>> {
+        let seed = seed
+            .map(|s| {
+                u64::try_from(s)
+                    .map_err(|_| ConfigError::new_err(format!("seed: is {s}, must be >= 0")))
+            })
+            .transpose()?;
+        Self::run(slf, "resetting", move |env, _| env.reset(seed), None)
+    }
+
+    /// Steps every env with one action per (env, agent): an integer array shaped
+    /// `[num_envs, num_agents]` or flat. Returns the batch dict.
+    fn step<'py>(slf: &Bound<'py, Self>, actions: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyDict>> {
+        Self::run(slf, "stepping", |env, acts| env.step(acts), Some(actions))
+    }
+
+    /// Frees the envs; later calls raise `StateError`.
+    fn close(&mut self) {
+        self.env = None;
+    }
+
+    fn __repr__(&mut self) -> String {
+        match &self.env {
+            Some(env) => {
+                let s = env.spec();
+                format!(
+                    "NativeVecEnv(scene={:?}, num_envs={}, num_agents={}, split={:?})",
+                    s.scene,
+                    s.num_envs,
+                    s.num_agents,
+                    s.split.name()
+                )
+            }
+            None => "NativeVecEnv(closed)".into(),
+        }
+    }
+}
+
+/// The native module.
+#[pymodule]
+#[pyo3(name = "_native")]
+fn native(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    let py = m.py();
+    m.add_class::<NativeVecEnv>()?;
+    m.add("CronaError", py.get_type::<CronaError>())?;
+    m.add("ConfigError", py.get_type::<ConfigError>())?;
+    m.add("ActionError", py.get_type::<ActionError>())?;
+    m.add("StateError", py.get_type::<StateError>())?;
+    m.add("SimulationError", py.get_type::<SimulationError>())?;
+    m.add("NUM_ACTIONS", NUM_ACTIONS)?;
+    m.add("METRIC_NAMES", METRIC_NAMES.to_vec())?;
+    let scenes: Vec<&str> = crona_sim::scene::benchmark::scene_names();
+    m.add("SCENES", scenes)?;
+    Ok(())
+}
