@@ -1,0 +1,282 @@
+//! The training configuration: one TOML (or JSON) file per run. Every default is the paper's
+//! (appendix "Hyperparameters" and "Architecture"); where the paper is ambiguous the choice is
+//! documented in README.md and on the field.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+/// A whole run.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrainConfig {
+    /// Free-form name (the method / table cell).
+    pub name: String,
+    pub env: EnvSection,
+    pub model: ModelConfig,
+    pub ppo: PpoConfig,
+    pub run: RunSection,
+}
+
+impl Default for TrainConfig {
+    fn default() -> Self {
+        TrainConfig {
+            name: "crona".into(),
+            env: EnvSection::default(),
+            model: ModelConfig::default(),
+            ppo: PpoConfig::default(),
+            run: RunSection::default(),
+        }
+    }
+}
+
+/// Which environments to train on.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EnvSection {
+    /// Benchmark scene.
+    pub scene: String,
+    /// A team preset (single, vla, ala, avla, crona) or per-agent sensors (`pose+depth,pose+audio`).
+    pub team: String,
+    /// Parallel environments.
+    pub num_envs: usize,
+    /// Depth camera resolution (the paper's ablation: 4, 8, 16, 32).
+    pub depth_resolution: usize,
+    /// Episode horizon override (`None`: the scene's).
+    pub horizon: Option<u32>,
+    /// Remote endpoint for `--backend remote`.
+    pub endpoint: Option<String>,
+}
+
+impl Default for EnvSection {
+    fn default() -> Self {
+        EnvSection {
+            scene: "studio".into(),
+            team: "crona".into(),
+            num_envs: 16,
+            depth_resolution: 16,
+            horizon: None,
+            endpoint: None,
+        }
+    }
+}
+
+/// The network.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ModelConfig {
+    /// Observation embedding size = transformer model width (the paper's "embedding size",
+    /// ablated 60/100/140/180; 100 is the pivot).
+    pub embed_size: i64,
+    /// Attention heads (the paper: 8). Head width is ceil(embed_size / heads).
+    pub heads: i64,
+    /// Transformer feed-forward width (the paper's "transformer hidden size").
+    pub transformer_ff: i64,
+    /// Previous steps the history transformer attends to (the paper: 150).
+    pub cache_len: i64,
+    /// Depth images are resized to this square before the ResNet (the paper: 64).
+    pub depth_input: i64,
+    /// Depth ResNet output (the paper: Linear(128·8·8, 64)).
+    pub depth_out: i64,
+    /// Channels of the four ResNet stages (the paper: 16, 32, 64, 128; first conv has the first).
+    pub resnet_channels: [i64; 4],
+    /// GroupNorm groups in the ResNets (the paper does not say; 8).
+    pub groupnorm_groups: i64,
+    /// Audio CNN projection after the flatten (the paper's "audio encoder hidden size" 128; 0: none).
+    pub audio_hidden: i64,
+    /// Instruction embedding projection (the paper: 384 → 24).
+    pub instruction_out: i64,
+    /// Relative-pose encoder width (the paper: Linear(5, 16)).
+    pub pose_out: i64,
+    /// Previous-action encoder width (the paper: Linear(|A|, 16)).
+    pub action_out: i64,
+    /// Belief predictor for audio agents: location belief.
+    pub location_belief: bool,
+    /// Belief predictor for audio agents: category belief.
+    pub category_belief: bool,
+    /// EMA coefficient α of the beliefs (the paper: 0.5).
+    pub belief_alpha: f64,
+    /// Weight of the belief loss in the total loss (the paper does not say; 1).
+    pub belief_coef: f64,
+    /// Critic sees the state group (ablation "critic without state": false).
+    pub critic_state: bool,
+    /// Critic MLP width.
+    pub critic_hidden: i64,
+    /// Homogeneous teams: one set of weights for every agent (default: separate per agent).
+    pub share_agents: bool,
+    /// Positions in the state and pose features are divided by this (m).
+    pub position_scale: f64,
+}
+
+impl Default for ModelConfig {
+    fn default() -> Self {
+        ModelConfig {
+            embed_size: 100,
+            heads: 8,
+            transformer_ff: 256,
+            cache_len: 150,
+            depth_input: 64,
+            depth_out: 64,
+            resnet_channels: [16, 32, 64, 128],
+            groupnorm_groups: 8,
+            audio_hidden: 128,
+            instruction_out: 24,
+            pose_out: 16,
+            action_out: 16,
+            location_belief: true,
+            category_belief: true,
+            belief_alpha: 0.5,
+            belief_coef: 1.0,
+            critic_state: true,
+            critic_hidden: 256,
+            share_agents: false,
+            position_scale: 10.0,
+        }
+    }
+}
+
+/// PPO (the paper's table).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PpoConfig {
+    pub actor_lr: f64,
+    pub critic_lr: f64,
+    pub adam_eps: f64,
+    pub epochs: usize,
+    pub minibatches: usize,
+    /// Steps per env per update.
+    pub rollout_steps: usize,
+    /// Policy ratio clip ε.
+    pub clip: f64,
+    /// Value clip ξ.
+    pub value_clip: f64,
+    /// Policy/value weight μ: loss = −μ Σ_i J_i + (1 − μ)/n · L_value.
+    pub mu: f64,
+    /// Entropy coefficient β.
+    pub entropy: f64,
+    pub gamma: f64,
+    pub gae_lambda: f64,
+    /// Global gradient-norm clip.
+    pub max_grad_norm: f64,
+    pub normalize_advantage: bool,
+}
+
+impl Default for PpoConfig {
+    fn default() -> Self {
+        PpoConfig {
+            actor_lr: 2.5e-4,
+            critic_lr: 2e-4,
+            adam_eps: 1e-5,
+            epochs: 2,
+            minibatches: 1,
+            rollout_steps: 150,
+            clip: 0.2,
+            value_clip: 0.25,
+            mu: 0.67,
+            entropy: 0.05,
+            gamma: 0.99,
+            gae_lambda: 0.95,
+            max_grad_norm: 0.2,
+            normalize_advantage: false,
+        }
+    }
+}
+
+/// Length, logging, checkpoints.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RunSection {
+    /// Total env steps (summed over envs). The paper states 8000 updates and, in its figures,
+    /// 500 k steps; crona counts env steps (see README).
+    pub total_steps: u64,
+    pub seed: u64,
+    /// Updates between checkpoints (0: only at the end).
+    pub checkpoint_every: usize,
+    /// Torch intra-op threads (0: torch's default).
+    pub threads: usize,
+}
+
+impl Default for RunSection {
+    fn default() -> Self {
+        RunSection {
+            total_steps: 500_000,
+            seed: 0,
+            checkpoint_every: 20,
+            threads: 0,
+        }
+    }
+}
+
+/// A config error: the file, and what was wrong.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    #[error("cannot read config {path}: {source}")]
+    Read {
+        path: String,
+        source: std::io::Error,
+    },
+    #[error("config {path}: {message}")]
+    Parse { path: String, message: String },
+    #[error("config: {0}")]
+    Invalid(String),
+}
+
+impl TrainConfig {
+    /// Reads a `.toml` or `.json` file.
+    pub fn load(path: &Path) -> Result<TrainConfig, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+            path: path.display().to_string(),
+            source,
+        })?;
+        let config: TrainConfig = if path.extension().is_some_and(|e| e == "json") {
+            serde_json::from_str(&text).map_err(|e| ConfigError::Parse {
+                path: path.display().to_string(),
+                message: e.to_string(),
+            })?
+        } else {
+            toml::from_str(&text).map_err(|e| ConfigError::Parse {
+                path: path.display().to_string(),
+                message: e.to_string(),
+            })?
+        };
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// Checks ranges.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let bad = |m: &str| Err(ConfigError::Invalid(m.to_string()));
+        let m = &self.model;
+        if m.embed_size < 1 || m.heads < 1 || m.transformer_ff < 1 {
+            return bad("model.embed_size, heads and transformer_ff must be ≥ 1");
+        }
+        if m.cache_len < 0 {
+            return bad("model.cache_len must be ≥ 0");
+        }
+        if m.depth_input < 8 || m.depth_input % 8 != 0 {
+            return bad("model.depth_input must be a positive multiple of 8");
+        }
+        if m.resnet_channels.iter().any(|&c| c < 1 || c % m.groupnorm_groups != 0) {
+            return bad("model.resnet_channels must be positive multiples of groupnorm_groups");
+        }
+        if !(0.0..=1.0).contains(&m.belief_alpha) {
+            return bad("model.belief_alpha must be in [0, 1]");
+        }
+        let p = &self.ppo;
+        if p.epochs < 1 || p.minibatches < 1 || p.rollout_steps < 1 {
+            return bad("ppo.epochs, minibatches and rollout_steps must be ≥ 1");
+        }
+        if self.env.num_envs % p.minibatches != 0 {
+            return bad("env.num_envs must be divisible by ppo.minibatches (mini-batches split envs)");
+        }
+        if !(0.0..=1.0).contains(&p.mu) {
+            return bad("ppo.mu must be in [0, 1]");
+        }
+        Ok(())
+    }
+
+    /// The config as TOML (written beside checkpoints).
+    pub fn to_toml(&self) -> String {
+        toml::to_string_pretty(self).unwrap_or_default()
+    }
+}

@@ -1,0 +1,38 @@
+//! crona-train: trains crona teams — CRONA (belief predictor, history transformer,
+//! centralized critic, MAPPO), the paper's Single-Agent / VLA- / ALA- / AVLA-Collab baselines and
+//! its ablations — from one code path on tch-rs, through any `crona_sim::env::VecEnv`
+//! (in-process or remote), and plots training curves.
+//!
+//! One responsibility: turn a training config into checkpoints and metrics. The networks are in
+//! [`model`], the PPO pieces in [`ppo`], rollouts and updates in [`trainer`], backends in
+//! [`env`], curves in [`plot`].
+
+pub mod config;
+pub mod dump;
+pub mod env;
+pub mod model;
+pub mod plot;
+pub mod ppo;
+pub mod trainer;
+
+pub use config::TrainConfig;
+pub use trainer::{RunOptions, Trainer, UpdateStats};
+
+/// Parses `cpu`, `cuda` or `cuda:N`.
+pub fn parse_device(text: &str) -> anyhow::Result<tch::Device> {
+    match text {
+        "cpu" => Ok(tch::Device::Cpu),
+        "cuda" | "cuda:0" if tch::Cuda::is_available() => Ok(tch::Device::Cuda(0)),
+        t if t.starts_with("cuda") => {
+            if !tch::Cuda::is_available() {
+                anyhow::bail!("--device {t}: CUDA is not available (torch sees no GPU)");
+            }
+            let i: usize = t
+                .strip_prefix("cuda:")
+                .and_then(|s| s.parse().ok())
+                .ok_or_else(|| anyhow::anyhow!("--device {t}: use cpu, cuda or cuda:N"))?;
+            Ok(tch::Device::Cuda(i))
+        }
+        t => anyhow::bail!("--device {t}: use cpu, cuda or cuda:N"),
+    }
+}

@@ -1,0 +1,164 @@
+//! `crona-train`: train a crona team, or plot training curves.
+
+use std::path::PathBuf;
+
+use anyhow::Result;
+use clap::{Parser, Subcommand};
+use crona_train::env::Backend;
+use crona_train::{RunOptions, TrainConfig, Trainer};
+
+#[derive(Parser)]
+#[command(name = "crona-train", version, about = "Train CRONA and the paper's baselines on crona; plot curves")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Train from a config (TOML or JSON; see baselines/configs/).
+    Train {
+        /// Config file.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        #[arg(long, value_enum, default_value = "local")]
+        backend: Backend,
+        /// Overrides run.seed.
+        #[arg(long)]
+        seed: Option<u64>,
+        /// cpu, cuda or cuda:N.
+        #[arg(long, default_value = "cpu")]
+        device: String,
+        /// Run directory (metrics.jsonl, checkpoint.safetensors, config.toml, state.json).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Resume the run in this directory (its config.toml wins over --config).
+        #[arg(long)]
+        resume: Option<PathBuf>,
+        /// Overrides run.total_steps.
+        #[arg(long)]
+        steps: Option<u64>,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Write one real rollout, the weights, losses and gradients (safetensors) and time full
+    /// train steps: the input of the PyTorch parity test and benchmark.
+    #[command(hide = true)]
+    DumpStep {
+        #[arg(long)]
+        config: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long, default_value = "cpu")]
+        device: String,
+        #[arg(long, default_value_t = 0)]
+        warmup: usize,
+        #[arg(long, default_value_t = 0)]
+        iters: usize,
+        #[arg(long)]
+        seed: Option<u64>,
+    },
+    /// Success rate, return and SPL of the uniform random policy on a config's env.
+    Random {
+        #[arg(long)]
+        config: PathBuf,
+        #[arg(long, default_value_t = 500)]
+        episodes: usize,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+    },
+    /// Plot return and success curves of run directories (several seeds of a method share a
+    /// label: the run config's name) into a PNG.
+    Plot {
+        #[arg(required = true)]
+        runs: Vec<PathBuf>,
+        #[arg(long)]
+        out: PathBuf,
+        /// EMA smoothing weight of the previous value.
+        #[arg(long, default_value_t = 0.9)]
+        smooth: f64,
+    },
+}
+
+fn main() -> Result<()> {
+    match Cli::parse().command {
+        Command::Train {
+            config,
+            backend,
+            seed,
+            device,
+            out,
+            resume,
+            steps,
+            quiet,
+        } => {
+            let (mut cfg, out, resume) = match resume {
+                Some(dir) => (TrainConfig::load(&dir.join("config.toml"))?, dir, true),
+                None => {
+                    let cfg = match &config {
+                        Some(p) => TrainConfig::load(p)?,
+                        None => TrainConfig::default(),
+                    };
+                    let out = out.unwrap_or_else(|| PathBuf::from("runs").join(format!("{}-s{}", cfg.name, seed.unwrap_or(cfg.run.seed))));
+                    (cfg, out, false)
+                }
+            };
+            if let Some(s) = seed {
+                cfg.run.seed = s;
+            }
+            if let Some(s) = steps {
+                cfg.run.total_steps = s;
+            }
+            cfg.validate()?;
+            if cfg.run.threads > 0 {
+                tch::set_num_threads(cfg.run.threads as i32);
+            }
+            let device = crona_train::parse_device(&device)?;
+            let env = crona_train::env::open(&cfg.env, backend, cfg.run.seed)?;
+            let seed = cfg.run.seed;
+            let trainer = Trainer::new(cfg, env, device, seed)?;
+            eprintln!("crona-train: {} → {}", trainer.config.name, out.display());
+            let stats = crona_train::trainer::run(
+                trainer,
+                &RunOptions {
+                    out: out.clone(),
+                    progress: !quiet,
+                    resume,
+                },
+            )?;
+            if let Some(last) = stats.last() {
+                eprintln!(
+                    "done: {} steps, {} episodes, {:.0} s",
+                    last.step, last.episodes, last.wall_s
+                );
+            }
+            Ok(())
+        }
+        Command::DumpStep { config, out, device, warmup, iters, seed } => {
+            let mut cfg = TrainConfig::load(&config)?;
+            if let Some(s) = seed {
+                cfg.run.seed = s;
+            }
+            if cfg.run.threads > 0 {
+                tch::set_num_threads(cfg.run.threads as i32);
+            }
+            let device = crona_train::parse_device(&device)?;
+            let env = crona_train::env::open(&cfg.env, Backend::Local, cfg.run.seed)?;
+            let seed = cfg.run.seed;
+            let mut trainer = Trainer::new(cfg, env, device, seed)?;
+            let v = crona_train::dump::dump_step(&mut trainer, &out, warmup, iters)?;
+            println!("{}", serde_json::to_string(&serde_json::json!({
+                "losses": v["losses"], "step_ms_median": v["step_ms_median"], "rollout_s": v["rollout_s"], "rollout_env_s": v["rollout_env_s"]
+            }))?);
+            Ok(())
+        }
+        Command::Random { config, episodes, seed } => {
+            let cfg = TrainConfig::load(&config)?;
+            let r = crona_train::trainer::random_policy(&cfg, episodes, seed)?;
+            println!("{}", serde_json::to_string(&r)?);
+            Ok(())
+        }
+        Command::Plot { runs, out, smooth } => crona_train::plot::plot_runs(&runs, &out, smooth),
+    }
+}

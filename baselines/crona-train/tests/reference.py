@@ -1,0 +1,291 @@
+"""PyTorch reference of crona-train's networks and PPO loss (same parameter names, same
+safetensors), used by the parity test and the train-step benchmark.
+
+The history transformer uses torch.nn.TransformerEncoderLayer / TransformerDecoderLayer
+themselves (post-norm, ReLU, batch_first), so the Rust layers are checked against PyTorch's.
+"""
+
+import math
+
+import torch
+import torch.nn as nn
+import torch.nn.functional as F
+
+NUM_ACTIONS = 4
+NUM_CATEGORIES = 7
+AUDIO_SHAPE = (2, 65, 26)
+
+
+def down(n):
+    return (n - 1) // 2 + 1
+
+
+class ResidualBlock(nn.Module):
+    def __init__(self, i, o, stride, groups):
+        super().__init__()
+        self.conv1 = nn.Conv2d(i, o, 3, stride, 1, bias=False)
+        self.norm1 = nn.GroupNorm(groups, o)
+        self.conv2 = nn.Conv2d(o, o, 3, 1, 1, bias=False)
+        self.norm2 = nn.GroupNorm(groups, o)
+        self.has_down = stride != 1 or i != o
+        if self.has_down:
+            self.down = nn.Conv2d(i, o, 1, stride, 0, bias=False)
+            self.down_norm = nn.GroupNorm(groups, o)
+
+    def forward(self, x):
+        h = F.relu(self.norm1(self.conv1(x)))
+        h = self.norm2(self.conv2(h))
+        s = self.down_norm(self.down(x)) if self.has_down else x
+        return F.relu(h + s)
+
+
+class ResNet(nn.Module):
+    def __init__(self, cin, channels, groups):
+        super().__init__()
+        self.stem = nn.Conv2d(cin, channels[0], 7, 1, 3, bias=False)
+        self.stem_norm = nn.GroupNorm(groups, channels[0])
+        c = channels[0]
+        self.nblocks = 0
+        for s, o in enumerate(channels):
+            stride = 1 if s == 0 else 2
+            for b in range(2):
+                setattr(self, f"block{s * 2 + b}", ResidualBlock(c, o, stride if b == 0 else 1, groups))
+                c = o
+                self.nblocks += 1
+
+    def forward(self, x):
+        h = F.relu(self.stem_norm(self.stem(x)))
+        for i in range(self.nblocks):
+            h = getattr(self, f"block{i}")(h)
+        return h.flatten(1)
+
+
+class DepthEncoder(nn.Module):
+    def __init__(self, m):
+        super().__init__()
+        self.size = m["depth_input"]
+        s = down(down(down(self.size)))
+        ch = m["resnet_channels"]
+        self.resnet = ResNet(1, ch, m["groupnorm_groups"])
+        self.fc = nn.Linear(ch[3] * s * s, m["depth_out"])
+
+    def forward(self, d):
+        x = F.interpolate(d.unsqueeze(1), size=(self.size, self.size), mode="bilinear", align_corners=False)
+        return self.fc(self.resnet(x))
+
+
+class AudioEncoder(nn.Module):
+    def __init__(self, m):
+        super().__init__()
+        _, h, w = AUDIO_SHAPE
+        h1, w1 = (h - 5) // 2 + 1, (w - 5) // 2 + 1
+        h2, w2 = (h1 - 3) // 2 + 1, (w1 - 3) // 2 + 1
+        flat = 64 * (h2 - 2) * (w2 - 2)
+        self.conv1 = nn.Conv2d(2, 32, 5, 2)
+        self.conv2 = nn.Conv2d(32, 64, 3, 2)
+        self.conv3 = nn.Conv2d(64, 64, 3, 1)
+        self.has_fc = m["audio_hidden"] > 0
+        if self.has_fc:
+            self.fc = nn.Linear(flat, m["audio_hidden"])
+
+    def forward(self, a):
+        h = self.conv3(F.relu(self.conv2(F.relu(self.conv1(a))))).flatten(1)
+        return F.relu(self.fc(h)) if self.has_fc else h
+
+
+class BeliefPredictor(nn.Module):
+    def __init__(self, m):
+        super().__init__()
+        _, h, w = AUDIO_SHAPE
+        ch = m["resnet_channels"]
+        flat = ch[3] * down(down(down(h))) * down(down(down(w)))
+        self.resnet = ResNet(2, ch, m["groupnorm_groups"])
+        self.loc = nn.Linear(flat, 2)
+        self.cat = nn.Linear(flat, NUM_CATEGORIES)
+
+    def forward(self, a):
+        f = self.resnet(a)
+        return self.loc(f), self.cat(f)
+
+
+def step_encoding(t, e):
+    half = (e + 1) // 2
+    freq = torch.exp(torch.arange(half, dtype=torch.float32, device=t.device) * (-math.log(10000.0) * 2.0 / e))
+    ang = t.float().unsqueeze(-1) * freq
+    return torch.stack([ang.sin(), ang.cos()], -1).flatten(-2)[..., :e]
+
+
+def history_mask(qpos, kpos, qep, kep, window):
+    diff = qpos[:, None] - kpos[None, :]
+    time_ok = (diff >= 0) & (diff <= window)
+    ok = (qep[:, :, None] == kep[:, None, :]) & time_ok[None]
+    return torch.zeros(ok.shape, device=ok.device).masked_fill(~ok, float("-inf"))
+
+
+class AgentNet(nn.Module):
+    def __init__(self, kind, m):
+        super().__init__()
+        e = m["embed_size"]
+        self.kind = kind
+        self.heads = m["heads"]
+        self.embed = e
+        d_in = m["pose_out"] + m["action_out"]
+        if kind["depth"]:
+            self.depth = DepthEncoder(m)
+            d_in += m["depth_out"]
+        if kind["audio"]:
+            self.audio = AudioEncoder(m)
+            d_in += m["audio_hidden"] if m["audio_hidden"] > 0 else 2496
+        self.belief_dim = 0
+        if kind["audio"]:
+            self.belief_dim = 2 * int(m["location_belief"]) + NUM_CATEGORIES * int(m["category_belief"])
+            if m["location_belief"] or m["category_belief"]:
+                self.belief = BeliefPredictor(m)
+        if kind["instruction"]:
+            self.instruction = nn.Linear(384, m["instruction_out"])
+            d_in += m["instruction_out"]
+        self.pose = nn.Linear(5, m["pose_out"])
+        self.action = nn.Linear(NUM_ACTIONS, m["action_out"])
+        self.fuse1 = nn.Linear(d_in, e)
+        self.fuse2 = nn.Linear(e, e)
+        assert e % m["heads"] == 0, "the reference uses torch's layers: embed_size must divide by heads"
+        self.encoder = nn.TransformerEncoderLayer(e, m["heads"], m["transformer_ff"], dropout=0.0, batch_first=True)
+        self.decoder = nn.TransformerDecoderLayer(e, m["heads"], m["transformer_ff"], dropout=0.0, batch_first=True)
+        self.policy = nn.Linear(e + self.belief_dim, NUM_ACTIONS)
+
+    def embed_obs(self, depth, audio, instruction, pose, prev):
+        parts = []
+        if self.kind["depth"]:
+            parts.append(self.depth(depth))
+        if self.kind["audio"]:
+            parts.append(self.audio(audio))
+        if self.kind["instruction"]:
+            parts.append(F.relu(self.instruction(instruction)))
+        parts.append(F.relu(self.pose(pose)))
+        onehot = F.one_hot(prev, NUM_ACTIONS + 1)[..., :NUM_ACTIONS].float()
+        parts.append(F.relu(self.action(onehot)))
+        return self.fuse2(F.relu(self.fuse1(torch.cat(parts, -1))))
+
+    def history(self, tokens, ep, t, window):
+        b, l, _ = tokens.shape
+        pos = torch.arange(l, device=tokens.device)
+        mask = history_mask(pos, pos, ep, ep, window).repeat_interleave(self.heads, 0)
+        enc = self.encoder(tokens, src_mask=mask)
+        dec = self.decoder(tokens, enc, tgt_mask=mask, memory_mask=mask)
+        return dec[:, l - t :]
+
+    def logits(self, zh, belief):
+        if self.belief_dim > 0:
+            return self.policy(torch.cat([zh, belief], -1))
+        return self.policy(zh)
+
+
+class Critic(nn.Module):
+    def __init__(self, d_in, hidden):
+        super().__init__()
+        self.l1 = nn.Linear(d_in, hidden)
+        self.l2 = nn.Linear(hidden, 1)
+
+    def forward(self, x):
+        return self.l2(F.relu(self.l1(x))).squeeze(-1)
+
+
+def state_dim(agents):
+    return agents * 4 + 3 * (2 + NUM_CATEGORIES + 2) + 1
+
+
+class TeamNet(nn.Module):
+    def __init__(self, agents, m):
+        """agents: list of {depth, audio, instruction, net} as crona-train's step.json writes."""
+        super().__init__()
+        self.m = m
+        self.agent_net = [a["net"] for a in agents]
+        self.nets = []
+        for i, a in enumerate(agents):
+            if a["net"] == len(self.nets):
+                net = AgentNet(a, m)
+                setattr(self, f"agent{i}", net)
+                self.nets.append(net)
+        n = len(agents)
+        belief = sum(self.nets[i].belief_dim for i in self.agent_net)
+        d_in = n * m["embed_size"] + belief + (state_dim(n) if m["critic_state"] else 0)
+        self.critic = Critic(d_in, m["critic_hidden"])
+
+    def agent(self, a):
+        return self.nets[self.agent_net[a]]
+
+    def value(self, zhs, beliefs, state):
+        parts = []
+        for a, z in enumerate(zhs):
+            parts.append(z)
+            if beliefs[a] is not None and self.agent(a).belief_dim > 0:
+                parts.append(beliefs[a])
+        if self.m["critic_state"]:
+            parts.append(state)
+        return self.critic(torch.cat(parts, -1))
+
+
+def surrogate(logp, old, adv, clip):
+    ratio = (logp - old).exp()
+    return torch.minimum(ratio * adv, ratio.clamp(1 - clip, 1 + clip) * adv).mean()
+
+
+def value_loss(v, old, ret, clip):
+    clipped = old + (v - old).clamp(-clip, clip)
+    return torch.maximum((v - ret) ** 2, (clipped - ret) ** 2).mean()
+
+
+def entropy(logits):
+    logp = logits.log_softmax(-1)
+    return -(logp.exp() * logp).sum(-1)
+
+
+def belief_loss(goal, cat, valid):
+    per = torch.zeros_like(valid)
+    if goal is not None:
+        per = per + ((goal[0] - goal[1]) ** 2).sum(-1)
+    if cat is not None:
+        per = per + F.binary_cross_entropy_with_logits(cat[0], cat[1], reduction="none").sum(-1)
+    return (per * valid).sum() / valid.sum().clamp_min(1.0)
+
+
+def losses(net, ro, m, p, window):
+    """The same loss as crona-train's Trainer::losses on a whole rollout (dict of tensors)."""
+    n, t = ro["adv"].shape
+    adv = ro["adv"]
+    if p["normalize_advantage"]:
+        adv = (adv - adv.mean()) / (adv.std() + 1e-8)
+    zhs, bs = [], []
+    j = ent_sum = bel = 0.0
+    agents = len(net.agent_net)
+    for a in range(agents):
+        an = net.agent(a)
+        g = lambda k: ro.get(f"a{a}.{k}")
+        fl = lambda x: None if x is None else x.flatten(0, 1)
+        tok = an.embed_obs(fl(g("depth")), fl(g("audio")), fl(g("instruction")), fl(g("pose")), fl(g("prev_action")))
+        tok = (tok + step_encoding(fl(g("steps")), m["embed_size"])).view(n, t, -1)
+        seq = torch.cat([g("prefix"), tok], 1)
+        ep = torch.cat([ro["prefix_ep"], ro["ep"]], 1)
+        zh = an.history(seq, ep, t, window)
+        belief = g("belief")
+        logits = an.logits(zh, belief)
+        logp = logits.log_softmax(-1).gather(-1, g("action").unsqueeze(-1)).squeeze(-1)
+        ent = entropy(logits).mean()
+        j = j + surrogate(logp, g("logp"), adv, p["clip"]) + ent * p["entropy"]
+        ent_sum = ent_sum + ent
+        if hasattr(an, "belief"):
+            goal, cat = an.belief(fl(g("audio")))
+            gl = ro["goal_label"].flatten(0, 1)[:, a]
+            cl = ro["cat_label"].flatten(0, 1)[:, a]
+            valid = ro["label_valid"].flatten(0, 1)[:, a]
+            bel = bel + belief_loss(
+                (goal, gl) if m["location_belief"] else None,
+                (cat, cl) if m["category_belief"] else None,
+                valid,
+            )
+        zhs.append(zh)
+        bs.append(belief)
+    v = net.value(zhs, bs, ro["state"])
+    lv = value_loss(v, ro["value"], ro["ret"], p["value_clip"])
+    total = -p["mu"] * j + (1 - p["mu"]) / agents * lv + m["belief_coef"] * bel
+    return {"total": total, "policy": -j, "value": lv, "belief": bel, "entropy": ent_sum / agents}
