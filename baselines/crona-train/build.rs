@@ -28,7 +28,9 @@ fn main() {
     println!("cargo:rerun-if-env-changed=PYTHON_SYS_EXECUTABLE");
     println!("cargo:rerun-if-changed=build.rs");
     let Some(lib) = torch_lib_dir() else {
-        println!("cargo:warning=crona-train: torch/lib not found; set LIBTORCH_USE_PYTORCH=1 with the venv's python on PATH");
+        println!(
+            "cargo:warning=crona-train: torch/lib not found; set LIBTORCH_USE_PYTORCH=1 with the venv's python on PATH"
+        );
         return;
     };
     println!("cargo:rustc-link-search=native={}", lib.display());

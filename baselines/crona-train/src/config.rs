@@ -53,7 +53,7 @@ impl Default for EnvSection {
         EnvSection {
             scene: "studio".into(),
             team: "crona".into(),
-            num_envs: 16,
+            num_envs: 8,
             depth_resolution: 16,
             horizon: None,
             endpoint: None,
@@ -106,6 +106,8 @@ pub struct ModelConfig {
     pub share_agents: bool,
     /// Positions in the state and pose features are divided by this (m).
     pub position_scale: f64,
+    /// Policy head weights start uniform in ±scale/√fan_in (0.01: near-uniform first policy).
+    pub policy_init_scale: f64,
 }
 
 impl Default for ModelConfig {
@@ -131,6 +133,7 @@ impl Default for ModelConfig {
             critic_hidden: 256,
             share_agents: false,
             position_scale: 10.0,
+            policy_init_scale: 0.01,
         }
     }
 }
@@ -256,7 +259,10 @@ impl TrainConfig {
         if m.depth_input < 8 || m.depth_input % 8 != 0 {
             return bad("model.depth_input must be a positive multiple of 8");
         }
-        if m.resnet_channels.iter().any(|&c| c < 1 || c % m.groupnorm_groups != 0) {
+        if m.resnet_channels
+            .iter()
+            .any(|&c| c < 1 || c % m.groupnorm_groups != 0)
+        {
             return bad("model.resnet_channels must be positive multiples of groupnorm_groups");
         }
         if !(0.0..=1.0).contains(&m.belief_alpha) {
@@ -267,7 +273,9 @@ impl TrainConfig {
             return bad("ppo.epochs, minibatches and rollout_steps must be ≥ 1");
         }
         if self.env.num_envs % p.minibatches != 0 {
-            return bad("env.num_envs must be divisible by ppo.minibatches (mini-batches split envs)");
+            return bad(
+                "env.num_envs must be divisible by ppo.minibatches (mini-batches split envs)",
+            );
         }
         if !(0.0..=1.0).contains(&p.mu) {
             return bad("ppo.mu must be in [0, 1]");

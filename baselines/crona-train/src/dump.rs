@@ -12,7 +12,12 @@ use crate::trainer::Trainer;
 
 /// Writes `weights.safetensors`, `rollout.safetensors`, `grads.safetensors` and `step.json`
 /// (config, losses, step times in ms over `iters` timed steps after `warmup`) into `dir`.
-pub fn dump_step(trainer: &mut Trainer, dir: &Path, warmup: usize, iters: usize) -> Result<serde_json::Value> {
+pub fn dump_step(
+    trainer: &mut Trainer,
+    dir: &Path,
+    warmup: usize,
+    iters: usize,
+) -> Result<serde_json::Value> {
     std::fs::create_dir_all(dir)?;
     // A first rollout fills the history cache, so the dumped one has a prefix.
     trainer.collect_rollout()?;

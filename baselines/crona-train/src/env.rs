@@ -6,7 +6,9 @@ use crona_sim::sensors::{Sensor, SensorSet, parse_team};
 use crate::config::EnvSection;
 
 /// Where the env runs.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize, serde::Deserialize,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum Backend {
     /// In-process `crona_sim::env::SimVecEnv`.
@@ -20,9 +22,13 @@ pub enum Backend {
 pub enum BackendError {
     #[error("env.team: {0}")]
     Team(String),
-    #[error("env.team: agent {agent} carries `{sensors}`; crona-train needs `pose` on every agent and reads depth, audio and instruction (not rgb or audio_wave)")]
+    #[error(
+        "env.team: agent {agent} carries `{sensors}`; crona-train needs `pose` on every agent and reads depth, audio and instruction (not rgb or audio_wave)"
+    )]
     Sensors { agent: usize, sensors: String },
-    #[error("remote backend not built yet: crona-client (clients/rust) is not wired into crona-train; use --backend local")]
+    #[error(
+        "remote backend not built yet: crona-client (clients/rust) is not wired into crona-train; use --backend local"
+    )]
     RemoteNotBuilt,
     #[error(transparent)]
     Env(#[from] crona_sim::env::EnvError),
@@ -53,7 +59,11 @@ pub fn env_config(section: &EnvSection, seed: u64) -> Result<EnvConfig, BackendE
 }
 
 /// Opens the env on `backend`.
-pub fn open(section: &EnvSection, backend: Backend, seed: u64) -> Result<Box<dyn VecEnv>, BackendError> {
+pub fn open(
+    section: &EnvSection,
+    backend: Backend,
+    seed: u64,
+) -> Result<Box<dyn VecEnv>, BackendError> {
     let config = env_config(section, seed)?;
     match backend {
         Backend::Local => Ok(Box::new(SimVecEnv::new(&config)?)),
@@ -62,6 +72,9 @@ pub fn open(section: &EnvSection, backend: Backend, seed: u64) -> Result<Box<dyn
 }
 
 /// The remote backend: fill in with `crona_client::RemoteVecEnv` once clients/rust exists.
-pub fn open_remote(_config: &EnvConfig, _endpoint: Option<&str>) -> Result<Box<dyn VecEnv>, BackendError> {
+pub fn open_remote(
+    _config: &EnvConfig,
+    _endpoint: Option<&str>,
+) -> Result<Box<dyn VecEnv>, BackendError> {
     Err(BackendError::RemoteNotBuilt)
 }

@@ -8,7 +8,11 @@ use crona_train::env::Backend;
 use crona_train::{RunOptions, TrainConfig, Trainer};
 
 #[derive(Parser)]
-#[command(name = "crona-train", version, about = "Train CRONA and the paper's baselines on crona; plot curves")]
+#[command(
+    name = "crona-train",
+    version,
+    about = "Train CRONA and the paper's baselines on crona; plot curves"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -100,7 +104,13 @@ fn main() -> Result<()> {
                         Some(p) => TrainConfig::load(p)?,
                         None => TrainConfig::default(),
                     };
-                    let out = out.unwrap_or_else(|| PathBuf::from("runs").join(format!("{}-s{}", cfg.name, seed.unwrap_or(cfg.run.seed))));
+                    let out = out.unwrap_or_else(|| {
+                        PathBuf::from("runs").join(format!(
+                            "{}-s{}",
+                            cfg.name,
+                            seed.unwrap_or(cfg.run.seed)
+                        ))
+                    });
                     (cfg, out, false)
                 }
             };
@@ -117,7 +127,8 @@ fn main() -> Result<()> {
             let device = crona_train::parse_device(&device)?;
             let env = crona_train::env::open(&cfg.env, backend, cfg.run.seed)?;
             let seed = cfg.run.seed;
-            let trainer = Trainer::new(cfg, env, device, seed)?;
+            let mut trainer = Trainer::new(cfg, env, device, seed)?;
+            trainer.backend = format!("{backend:?}").to_lowercase();
             eprintln!("crona-train: {} → {}", trainer.config.name, out.display());
             let stats = crona_train::trainer::run(
                 trainer,
@@ -135,7 +146,14 @@ fn main() -> Result<()> {
             }
             Ok(())
         }
-        Command::DumpStep { config, out, device, warmup, iters, seed } => {
+        Command::DumpStep {
+            config,
+            out,
+            device,
+            warmup,
+            iters,
+            seed,
+        } => {
             let mut cfg = TrainConfig::load(&config)?;
             if let Some(s) = seed {
                 cfg.run.seed = s;
@@ -148,12 +166,19 @@ fn main() -> Result<()> {
             let seed = cfg.run.seed;
             let mut trainer = Trainer::new(cfg, env, device, seed)?;
             let v = crona_train::dump::dump_step(&mut trainer, &out, warmup, iters)?;
-            println!("{}", serde_json::to_string(&serde_json::json!({
-                "losses": v["losses"], "step_ms_median": v["step_ms_median"], "rollout_s": v["rollout_s"], "rollout_env_s": v["rollout_env_s"]
-            }))?);
+            println!(
+                "{}",
+                serde_json::to_string(&serde_json::json!({
+                    "losses": v["losses"], "step_ms_median": v["step_ms_median"], "rollout_s": v["rollout_s"], "rollout_env_s": v["rollout_env_s"]
+                }))?
+            );
             Ok(())
         }
-        Command::Random { config, episodes, seed } => {
+        Command::Random {
+            config,
+            episodes,
+            seed,
+        } => {
             let cfg = TrainConfig::load(&config)?;
             let r = crona_train::trainer::random_policy(&cfg, episodes, seed)?;
             println!("{}", serde_json::to_string(&r)?);

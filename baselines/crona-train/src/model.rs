@@ -98,11 +98,21 @@ impl ResNet {
             let stride = if s == 0 { 1 } else { 2 };
             for b in 0..2 {
                 let st = if b == 0 { stride } else { 1 };
-                blocks.push(ResidualBlock::new(&p / format!("block{}", s * 2 + b), c, o, st, groups));
+                blocks.push(ResidualBlock::new(
+                    &p / format!("block{}", s * 2 + b),
+                    c,
+                    o,
+                    st,
+                    groups,
+                ));
                 c = o;
             }
         }
-        ResNet { stem, stem_norm, blocks }
+        ResNet {
+            stem,
+            stem_norm,
+            blocks,
+        }
     }
 
     /// `[B, C, H, W]` → `[B, C4·H/8·W/8]` (rounded up per stride).
@@ -134,7 +144,12 @@ impl DepthEncoder {
         DepthEncoder {
             size: m.depth_input,
             resnet: ResNet::new(&p / "resnet", 1, m.resnet_channels, m.groupnorm_groups),
-            fc: nn::linear(&p / "fc", m.resnet_channels[3] * s * s, m.depth_out, Default::default()),
+            fc: nn::linear(
+                &p / "fc",
+                m.resnet_channels[3] * s * s,
+                m.depth_out,
+                Default::default(),
+            ),
         }
     }
 
@@ -170,13 +185,22 @@ impl AudioEncoder {
             c1: conv(&p / "conv1", 2, 32, 5, 2, 0, true),
             c2: conv(&p / "conv2", 32, 64, 3, 2, 0, true),
             c3: conv(&p / "conv3", 64, 64, 3, 1, 0, true),
-            out: if m.audio_hidden > 0 { m.audio_hidden } else { flat },
+            out: if m.audio_hidden > 0 {
+                m.audio_hidden
+            } else {
+                flat
+            },
             fc,
         }
     }
 
     pub fn forward(&self, spec: &Tensor) -> Tensor {
-        let h = spec.apply(&self.c1).relu().apply(&self.c2).relu().apply(&self.c3);
+        let h = spec
+            .apply(&self.c1)
+            .relu()
+            .apply(&self.c2)
+            .relu()
+            .apply(&self.c3);
         let h = h.flatten(1, -1);
         match &self.fc {
             Some(fc) => h.apply(fc).relu(),
@@ -238,7 +262,14 @@ impl Attention {
         let inner = head_dim * heads;
         let bound = (6.0 / (e + 3 * inner) as f64).sqrt();
         Attention {
-            in_proj_weight: p.var("in_proj_weight", &[3 * inner, e], nn::Init::Uniform { lo: -bound, up: bound }),
+            in_proj_weight: p.var(
+                "in_proj_weight",
+                &[3 * inner, e],
+                nn::Init::Uniform {
+                    lo: -bound,
+                    up: bound,
+                },
+            ),
             in_proj_bias: p.zeros("in_proj_bias", &[3 * inner]),
             out_proj: nn::linear(&p / "out_proj", inner, e, Default::default()),
             heads,
@@ -257,7 +288,8 @@ impl Attention {
         let qh = heads(q.linear(&w[0], Some(&b[0])), nq);
         let kh = heads(kv.linear(&w[1], Some(&b[1])), nk);
         let vh = heads(kv.linear(&w[2], Some(&b[2])), nk);
-        let scores = qh.matmul(&kh.transpose(-2, -1)) / (self.head_dim as f64).sqrt() + mask.unsqueeze(1);
+        let scores =
+            qh.matmul(&kh.transpose(-2, -1)) / (self.head_dim as f64).sqrt() + mask.unsqueeze(1);
         let attn = scores.softmax(-1, Kind::Float);
         let out = attn.matmul(&vh).transpose(1, 2).reshape([bsz, nq, inner]);
         out.apply(&self.out_proj)
@@ -326,7 +358,9 @@ impl DecoderLayer {
 /// Sinusoidal encoding of the episode step, `[..] → [.., E]`.
 pub fn step_encoding(t: &Tensor, e: i64) -> Tensor {
     let half = (e + 1) / 2;
-    let freq = (Tensor::arange(half, (Kind::Float, t.device())) * (-(10000f64.ln()) * 2.0 / e as f64)).exp();
+    let freq = (Tensor::arange(half, (Kind::Float, t.device()))
+        * (-(10000f64.ln()) * 2.0 / e as f64))
+        .exp();
     let ang = t.to_kind(Kind::Float).unsqueeze(-1) * freq;
     Tensor::cat(&[ang.sin().unsqueeze(-1), ang.cos().unsqueeze(-1)], -1)
         .flatten(-2, -1)
@@ -335,12 +369,19 @@ pub fn step_encoding(t: &Tensor, e: i64) -> Tensor {
 
 /// Additive attention mask: key k is visible from query q iff k ≤ q, q − k ≤ window and both
 /// belong to the same episode. `qpos [Q]`, `kpos [K]` positions; `qep [B, Q]`, `kep [B, K]`.
-pub fn history_mask(qpos: &Tensor, kpos: &Tensor, qep: &Tensor, kep: &Tensor, window: i64) -> Tensor {
+pub fn history_mask(
+    qpos: &Tensor,
+    kpos: &Tensor,
+    qep: &Tensor,
+    kep: &Tensor,
+    window: i64,
+) -> Tensor {
     let diff = qpos.unsqueeze(1) - kpos.unsqueeze(0); // [Q, K]
     let time_ok = diff.ge(0).logical_and(&diff.le(window));
     let same = qep.unsqueeze(2).eq_tensor(&kep.unsqueeze(1)); // [B, Q, K]
     let ok = same.logical_and(&time_ok.unsqueeze(0));
-    Tensor::zeros(ok.size(), (Kind::Float, qpos.device())).masked_fill(&ok.logical_not(), f64::NEG_INFINITY)
+    Tensor::zeros(ok.size(), (Kind::Float, qpos.device()))
+        .masked_fill(&ok.logical_not(), f64::NEG_INFINITY)
 }
 
 /// What one agent carries, as the network sees it.
@@ -396,9 +437,14 @@ impl AgentNet {
         } else {
             0
         };
-        let instruction = kind
-            .instruction
-            .then(|| nn::linear(&p / "instruction", INSTRUCTION_DIM, m.instruction_out, Default::default()));
+        let instruction = kind.instruction.then(|| {
+            nn::linear(
+                &p / "instruction",
+                INSTRUCTION_DIM,
+                m.instruction_out,
+                Default::default(),
+            )
+        });
         let d_in = depth.as_ref().map_or(0, |_| m.depth_out)
             + audio.as_ref().map_or(0, |a| a.out)
             + instruction.as_ref().map_or(0, |_| m.instruction_out)
@@ -416,7 +462,20 @@ impl AgentNet {
             fuse2: nn::linear(&p / "fuse2", e, e, Default::default()),
             encoder: EncoderLayer::new(&p / "encoder", e, m.heads, m.transformer_ff),
             decoder: DecoderLayer::new(&p / "decoder", e, m.heads, m.transformer_ff),
-            policy: nn::linear(&p / "policy", e + belief_dim, NUM_ACTIONS, Default::default()),
+            // Small initial logits: a near-uniform first policy (the usual PPO practice).
+            policy: nn::linear(
+                &p / "policy",
+                e + belief_dim,
+                NUM_ACTIONS,
+                nn::LinearConfig {
+                    ws_init: nn::Init::Uniform {
+                        lo: -m.policy_init_scale / ((e + belief_dim) as f64).sqrt(),
+                        up: m.policy_init_scale / ((e + belief_dim) as f64).sqrt(),
+                    },
+                    bs_init: Some(nn::Init::Const(0.0)),
+                    bias: true,
+                },
+            ),
             belief_dim,
             embed: e,
         }
@@ -436,9 +495,16 @@ impl AgentNet {
         }
         parts.push(o.pose.apply(&self.pose).relu());
         // One-hot previous action; index NUM_ACTIONS (none) gives the zero vector.
-        let onehot = o.prev_action.onehot(NUM_ACTIONS + 1).narrow(-1, 0, NUM_ACTIONS).to_kind(Kind::Float);
+        let onehot = o
+            .prev_action
+            .onehot(NUM_ACTIONS + 1)
+            .narrow(-1, 0, NUM_ACTIONS)
+            .to_kind(Kind::Float);
         parts.push(onehot.apply(&self.action).relu());
-        Tensor::cat(&parts, -1).apply(&self.fuse1).relu().apply(&self.fuse2)
+        Tensor::cat(&parts, -1)
+            .apply(&self.fuse1)
+            .relu()
+            .apply(&self.fuse2)
     }
 
     /// Policy logits from the history embedding and the belief.
@@ -539,7 +605,13 @@ impl TeamNet {
 
 /// Runs one agent's history transformer over a whole sequence: `tokens [B, L, E]` (step
 /// encoding added), queries the last `T` positions. Returns `z_h [B, T, E]`.
-pub fn history_sequence(net: &AgentNet, tokens: &Tensor, ep: &Tensor, t: i64, window: i64) -> Tensor {
+pub fn history_sequence(
+    net: &AgentNet,
+    tokens: &Tensor,
+    ep: &Tensor,
+    t: i64,
+    window: i64,
+) -> Tensor {
     let l = tokens.size()[1];
     let dev = tokens.device();
     let pos = Tensor::arange(l, (Kind::Int64, dev));

@@ -1,8 +1,416 @@
-//! Training curves: return and success against env steps, EMA-smoothed, mean over seeds with a
-//! 90 % bootstrap band, as PNG.
+//! Training curves: return and success rate against env steps, like the paper's figures — each
+//! run's series EMA-smoothed, runs of one method (same config `name`) averaged over seeds on a
+//! common step grid, with a 90 % bootstrap band over seeds. Reads `metrics.jsonl` (the format
+//! the Python baselines write too) and draws a PNG with tiny-skia.
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-pub fn plot_runs(_runs: &[PathBuf], _out: &Path, _smooth: f64) -> anyhow::Result<()> {
-    anyhow::bail!("plot: not yet")
+use anyhow::{Context, Result, bail};
+use crona_sim::render::colour::Rgb;
+use crona_sim::render::text::{self, Align, TextStyle, Weight};
+use rand::{Rng, SeedableRng};
+use tiny_skia::{Color, FillRule, Paint, PathBuilder, Pixmap, Stroke, Transform};
+
+/// One run's series: steps and the metric (None where no episode finished).
+#[derive(Clone, Debug, Default)]
+pub struct Series {
+    pub step: Vec<f64>,
+    pub ret: Vec<Option<f64>>,
+    pub success: Vec<Option<f64>>,
+}
+
+/// Reads `DIR/metrics.jsonl` (or a `.jsonl` file) and the run's label (config `name`, else the
+/// directory name without a trailing `-sN` seed suffix).
+pub fn read_run(path: &Path) -> Result<(String, Series)> {
+    let (file, dir) = if path.is_dir() {
+        (path.join("metrics.jsonl"), path.to_path_buf())
+    } else {
+        (
+            path.to_path_buf(),
+            path.parent().map(Path::to_path_buf).unwrap_or_default(),
+        )
+    };
+    let text =
+        std::fs::read_to_string(&file).with_context(|| format!("reading {}", file.display()))?;
+    let mut s = Series::default();
+    for (i, line) in text.lines().enumerate() {
+        if line.trim().is_empty() {
+            continue;
+        }
+        let v: serde_json::Value = serde_json::from_str(line)
+            .with_context(|| format!("{} line {}", file.display(), i + 1))?;
+        let step = v["step"]
+            .as_f64()
+            .with_context(|| format!("{} line {}: no `step`", file.display(), i + 1))?;
+        s.step.push(step);
+        s.ret.push(v["return_mean"].as_f64());
+        s.success.push(v["success_rate"].as_f64());
+    }
+    let label = std::fs::read_to_string(dir.join("config.toml"))
+        .ok()
+        .and_then(|t| t.parse::<toml::Table>().ok())
+        .and_then(|t| t.get("name").and_then(|n| n.as_str()).map(str::to_string))
+        .unwrap_or_else(|| {
+            let n = dir
+                .file_name()
+                .map(|n| n.to_string_lossy().to_string())
+                .unwrap_or_default();
+            match n.rsplit_once("-s") {
+                Some((head, tail)) if tail.chars().all(|c| c.is_ascii_digit()) => head.to_string(),
+                _ => n,
+            }
+        });
+    Ok((label, s))
+}
+
+/// EMA over the defined values (`w` weight of the previous value), carried over gaps.
+pub fn ema(xs: &[Option<f64>], w: f64) -> Vec<Option<f64>> {
+    let mut acc: Option<f64> = None;
+    xs.iter()
+        .map(|x| {
+            if let Some(x) = x {
+                acc = Some(match acc {
+                    Some(a) => w * a + (1.0 - w) * x,
+                    None => *x,
+                });
+            }
+            acc
+        })
+        .collect()
+}
+
+/// Linear interpolation of a smoothed series at `at` (None outside its defined range).
+fn interp(step: &[f64], ys: &[Option<f64>], at: f64) -> Option<f64> {
+    let pts: Vec<(f64, f64)> = step
+        .iter()
+        .zip(ys)
+        .filter_map(|(s, y)| y.map(|y| (*s, y)))
+        .collect();
+    let first = pts.first()?;
+    let last = pts.last()?;
+    if at < first.0 || at > last.0 {
+        return None;
+    }
+    let k = pts.partition_point(|p| p.0 < at);
+    if k == 0 {
+        return Some(first.1);
+    }
+    let (a, b) = (pts[k - 1], pts[k.min(pts.len() - 1)]);
+    if b.0 == a.0 {
+        return Some(b.1);
+    }
+    Some(a.1 + (b.1 - a.1) * (at - a.0) / (b.0 - a.0))
+}
+
+/// Mean and 90 % bootstrap interval of the mean (2000 resamples, fixed seed).
+pub fn bootstrap(xs: &[f64]) -> (f64, f64, f64) {
+    let n = xs.len();
+    let mean = xs.iter().sum::<f64>() / n as f64;
+    if n < 2 {
+        return (mean, mean, mean);
+    }
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+    let mut means: Vec<f64> = (0..2000)
+        .map(|_| (0..n).map(|_| xs[rng.random_range(0..n)]).sum::<f64>() / n as f64)
+        .collect();
+    means.sort_by(|a, b| a.total_cmp(b));
+    (mean, means[100], means[1899])
+}
+
+/// A method's curve: grid steps with mean, low, high.
+pub struct Curve {
+    pub label: String,
+    pub seeds: usize,
+    pub points: Vec<(f64, f64, f64, f64)>,
+}
+
+/// Curves of one metric for every method.
+pub fn curves(
+    runs: &[(String, Series)],
+    metric: fn(&Series) -> &Vec<Option<f64>>,
+    smooth: f64,
+) -> Vec<Curve> {
+    let mut groups: BTreeMap<String, Vec<&Series>> = BTreeMap::new();
+    for (label, s) in runs {
+        groups.entry(label.clone()).or_default().push(s);
+    }
+    let mut out = Vec::new();
+    for (label, series) in groups {
+        let smoothed: Vec<(Vec<f64>, Vec<Option<f64>>)> = series
+            .iter()
+            .map(|s| (s.step.clone(), ema(metric(s), smooth)))
+            .collect();
+        let max_step = series
+            .iter()
+            .filter_map(|s| s.step.last().copied())
+            .fold(0.0, f64::max);
+        let grid = 100;
+        let mut points = Vec::new();
+        for g in 0..=grid {
+            let at = max_step * g as f64 / grid as f64;
+            let ys: Vec<f64> = smoothed
+                .iter()
+                .filter_map(|(st, y)| interp(st, y, at))
+                .collect();
+            if ys.is_empty() {
+                continue;
+            }
+            let (m, lo, hi) = bootstrap(&ys);
+            points.push((at, m, lo, hi));
+        }
+        out.push(Curve {
+            label,
+            seeds: series.len(),
+            points,
+        });
+    }
+    out
+}
+
+const PALETTE: [(u8, u8, u8); 6] = [
+    (214, 63, 52),
+    (46, 110, 200),
+    (60, 160, 90),
+    (230, 150, 30),
+    (140, 80, 180),
+    (90, 90, 90),
+];
+
+struct Panel {
+    x0: f32,
+    y0: f32,
+    w: f32,
+    h: f32,
+    xmax: f64,
+    ymin: f64,
+    ymax: f64,
+}
+
+impl Panel {
+    fn px(&self, x: f64, y: f64) -> (f32, f32) {
+        let fx = (x / self.xmax.max(1e-9)) as f32;
+        let fy = ((y - self.ymin) / (self.ymax - self.ymin).max(1e-9)) as f32;
+        (self.x0 + fx * self.w, self.y0 + (1.0 - fy) * self.h)
+    }
+}
+
+fn paint(c: (u8, u8, u8), alpha: u8) -> Paint<'static> {
+    let mut p = Paint::default();
+    p.set_color(Color::from_rgba8(c.0, c.1, c.2, alpha));
+    p.anti_alias = true;
+    p
+}
+
+fn draw_panel(pix: &mut Pixmap, panel: &Panel, curves: &[Curve], title: &str) -> Result<()> {
+    let ink = Rgb(30, 32, 38);
+    let style = TextStyle::new(13.0, Weight::Regular, ink);
+    let bold = TextStyle::new(15.0, Weight::Bold, ink);
+    let axis = paint((30, 32, 38), 255);
+    let grid = paint((210, 212, 218), 255);
+    let stroke = Stroke {
+        width: 1.0,
+        ..Default::default()
+    };
+    for k in 0..=4 {
+        let y = panel.ymin + (panel.ymax - panel.ymin) * k as f64 / 4.0;
+        let (_, py) = panel.px(0.0, y);
+        let mut pb = PathBuilder::new();
+        pb.move_to(panel.x0, py);
+        pb.line_to(panel.x0 + panel.w, py);
+        if let Some(p) = pb.finish() {
+            pix.stroke_path(&p, &grid, &stroke, Transform::identity(), None);
+        }
+        text::draw(
+            pix,
+            &format!("{y:.2}"),
+            panel.x0 - 6.0,
+            py + 4.0,
+            Align::Right,
+            &style,
+        )?;
+        let x = panel.xmax * k as f64 / 4.0;
+        let (px, _) = panel.px(x, panel.ymin);
+        let label = if panel.xmax >= 1e6 {
+            format!("{:.1}M", x / 1e6)
+        } else {
+            format!("{:.0}k", x / 1e3)
+        };
+        text::draw(
+            pix,
+            &label,
+            px,
+            panel.y0 + panel.h + 18.0,
+            Align::Centre,
+            &style,
+        )?;
+    }
+    let mut pb = PathBuilder::new();
+    pb.move_to(panel.x0, panel.y0);
+    pb.line_to(panel.x0, panel.y0 + panel.h);
+    pb.line_to(panel.x0 + panel.w, panel.y0 + panel.h);
+    if let Some(p) = pb.finish() {
+        pix.stroke_path(&p, &axis, &stroke, Transform::identity(), None);
+    }
+    text::draw(
+        pix,
+        title,
+        panel.x0 + panel.w / 2.0,
+        panel.y0 - 10.0,
+        Align::Centre,
+        &bold,
+    )?;
+    text::draw(
+        pix,
+        "env steps",
+        panel.x0 + panel.w / 2.0,
+        panel.y0 + panel.h + 36.0,
+        Align::Centre,
+        &style,
+    )?;
+    for (i, c) in curves.iter().enumerate() {
+        let col = PALETTE[i % PALETTE.len()];
+        if c.points.len() < 2 {
+            continue;
+        }
+        let mut band = PathBuilder::new();
+        let (x, y) = panel.px(c.points[0].0, c.points[0].3);
+        band.move_to(x, y);
+        for p in &c.points[1..] {
+            let (x, y) = panel.px(p.0, p.3);
+            band.line_to(x, y);
+        }
+        for p in c.points.iter().rev() {
+            let (x, y) = panel.px(p.0, p.2);
+            band.line_to(x, y);
+        }
+        band.close();
+        if let Some(p) = band.finish() {
+            pix.fill_path(
+                &p,
+                &paint(col, 60),
+                FillRule::Winding,
+                Transform::identity(),
+                None,
+            );
+        }
+        let mut line = PathBuilder::new();
+        let (x, y) = panel.px(c.points[0].0, c.points[0].1);
+        line.move_to(x, y);
+        for p in &c.points[1..] {
+            let (x, y) = panel.px(p.0, p.1);
+            line.line_to(x, y);
+        }
+        if let Some(p) = line.finish() {
+            let s = Stroke {
+                width: 2.0,
+                ..Default::default()
+            };
+            pix.stroke_path(&p, &paint(col, 255), &s, Transform::identity(), None);
+        }
+    }
+    Ok(())
+}
+
+/// Plots return and success curves of `runs` into `out` (PNG).
+pub fn plot_runs(runs: &[PathBuf], out: &Path, smooth: f64) -> Result<()> {
+    if !(0.0..1.0).contains(&smooth) {
+        bail!("--smooth must be in [0, 1)");
+    }
+    let data: Vec<(String, Series)> = runs.iter().map(|r| read_run(r)).collect::<Result<_>>()?;
+    let ret = curves(&data, |s| &s.ret, smooth);
+    let succ = curves(&data, |s| &s.success, smooth);
+    let xmax = data
+        .iter()
+        .filter_map(|(_, s)| s.step.last().copied())
+        .fold(1.0, f64::max);
+    let (lo, hi) = ret
+        .iter()
+        .flat_map(|c| c.points.iter())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
+            (lo.min(p.2), hi.max(p.3))
+        });
+    let (lo, hi) = if lo.is_finite() {
+        (lo, hi.max(lo + 1e-3))
+    } else {
+        (0.0, 1.0)
+    };
+    let pad = 0.05 * (hi - lo);
+    let (w, h) = (1100u32, 460u32);
+    let mut pix = Pixmap::new(w, h).context("pixmap")?;
+    pix.fill(Color::WHITE);
+    let p1 = Panel {
+        x0: 80.0,
+        y0: 40.0,
+        w: 400.0,
+        h: 320.0,
+        xmax,
+        ymin: lo - pad,
+        ymax: hi + pad,
+    };
+    let p2 = Panel {
+        x0: 600.0,
+        y0: 40.0,
+        w: 400.0,
+        h: 320.0,
+        xmax,
+        ymin: 0.0,
+        ymax: 1.0,
+    };
+    draw_panel(&mut pix, &p1, &ret, "episode return")?;
+    draw_panel(&mut pix, &p2, &succ, "success rate")?;
+    let style = TextStyle::new(13.0, Weight::Regular, Rgb(30, 32, 38));
+    for (i, c) in ret.iter().enumerate() {
+        let col = PALETTE[i % PALETTE.len()];
+        let y = 420.0 + 0.0 * i as f32;
+        let x = 80.0 + 260.0 * i as f32;
+        let rect = tiny_skia::Rect::from_xywh(x, y - 10.0, 18.0, 4.0).context("rect")?;
+        pix.fill_rect(rect, &paint(col, 255), Transform::identity(), None);
+        text::draw(
+            &mut pix,
+            &format!(
+                "{} ({} seed{})",
+                c.label,
+                c.seeds,
+                if c.seeds == 1 { "" } else { "s" }
+            ),
+            x + 24.0,
+            y - 3.0,
+            Align::Left,
+            &style,
+        )?;
+    }
+    text::draw(
+        &mut pix,
+        &format!("EMA {smooth}, mean over seeds, 90% bootstrap band"),
+        1020.0,
+        452.0,
+        Align::Right,
+        &TextStyle::new(11.0, Weight::Regular, Rgb(96, 100, 110)),
+    )?;
+    if let Some(parent) = out.parent() {
+        std::fs::create_dir_all(parent).ok();
+    }
+    pix.save_png(out)
+        .with_context(|| format!("writing {}", out.display()))?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ema_carries_over_gaps() {
+        let e = ema(&[None, Some(1.0), None, Some(0.0)], 0.5);
+        assert_eq!(e, vec![None, Some(1.0), Some(1.0), Some(0.5)]);
+    }
+
+    #[test]
+    fn bootstrap_band_holds_the_mean() {
+        let (m, lo, hi) = bootstrap(&[0.0, 1.0, 2.0, 3.0, 4.0]);
+        assert!((m - 2.0).abs() < 1e-12);
+        assert!(lo < m && m < hi && lo >= 0.0 && hi <= 4.0);
+        assert_eq!(bootstrap(&[3.0]), (3.0, 3.0, 3.0));
+    }
 }

@@ -21,7 +21,11 @@ pub fn gae(
     for t in (0..t_len).rev() {
         for i in 0..n {
             let k = t * n + i;
-            let next_v = if t + 1 == t_len { last_value[i] } else { values[k + n] };
+            let next_v = if t + 1 == t_len {
+                last_value[i]
+            } else {
+                values[k + n]
+            };
             let keep = 1.0 - dones[k];
             let delta = rewards[k] + gamma * keep * next_v - values[k];
             next_adv[i] = delta + gamma * lambda * keep * next_adv[i];
@@ -63,7 +67,9 @@ pub fn belief_loss(
 ) -> Tensor {
     let mut per = Tensor::zeros(valid.size(), (Kind::Float, valid.device()));
     if let Some((pred, label)) = goal {
-        per += (pred - label).square().sum_dim_intlist(-1, false, Kind::Float);
+        per += (pred - label)
+            .square()
+            .sum_dim_intlist(-1, false, Kind::Float);
     }
     if let Some((logits, label)) = cat {
         // −[y log σ(x) + (1 − y) log(1 − σ(x))], in the stable form.
@@ -127,7 +133,8 @@ mod tests {
     fn surrogate_clips_at_the_bounds() {
         let old = Tensor::from_slice(&[0.0f32, 0.0, 0.0, 0.0]);
         // ratios 1.5, 0.5, 1.1, 0.9
-        let logp = Tensor::from_slice(&[1.5f32.ln(), 0.5f32.ln(), 1.1f32.ln(), 0.9f32.ln()]).set_requires_grad(true);
+        let logp = Tensor::from_slice(&[1.5f32.ln(), 0.5f32.ln(), 1.1f32.ln(), 0.9f32.ln()])
+            .set_requires_grad(true);
         let adv = Tensor::from_slice(&[1.0f32, -1.0, 1.0, -1.0]);
         let j = surrogate(&logp, &old, &adv, 0.2);
         // min(1.5, 1.2) = 1.2; min(-0.5, -0.8) = -0.8; 1.1; -0.9.
@@ -142,7 +149,12 @@ mod tests {
         assert!((g[3] + 0.9 / 4.0).abs() < 1e-6);
         // Exactly at the bound: still the same value from both branches.
         let at = Tensor::from_slice(&[1.2f32.ln()]);
-        let j = surrogate(&at, &Tensor::from_slice(&[0.0f32]), &Tensor::from_slice(&[2.0f32]), 0.2);
+        let j = surrogate(
+            &at,
+            &Tensor::from_slice(&[0.0f32]),
+            &Tensor::from_slice(&[2.0f32]),
+            0.2,
+        );
         assert!((f64::try_from(&j).unwrap() - 2.4).abs() < 1e-5);
     }
 

@@ -19,16 +19,32 @@ use crate::ppo;
 /// Statistics of one update (one JSONL line).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct UpdateStats {
+    pub trainer: String,
+    pub scene: String,
+    pub team: String,
+    pub backend: String,
+    pub seed: u64,
+    /// Updates so far (the format's `iteration`).
+    #[serde(rename = "iteration")]
     pub update: usize,
     /// Env steps so far (summed over envs).
     pub step: u64,
+    /// Env steps × agents.
+    pub agent_steps: u64,
     /// Episodes finished so far.
     pub episodes: u64,
+    /// Episodes finished in this update (the window of the means below).
+    pub window_episodes: u64,
     /// Mean return of the episodes finished in this update (None: none finished).
     pub return_mean: Option<f64>,
     pub success_rate: Option<f64>,
     pub spl: Option<f64>,
+    pub soft_spl: Option<f64>,
+    pub detect_rate: Option<f64>,
+    pub episode_length_mean: Option<f64>,
     pub wall_s: f64,
+    pub agent_steps_per_s: f64,
+    /// Env steps per second of this update.
     pub fps: f64,
     /// Share of this update's wall time spent in `VecEnv::step`/`reset`.
     pub env_share: f64,
@@ -98,7 +114,9 @@ fn tensor_of(t: &crona_sim::env::Tensor) -> Tensor {
     let shape: Vec<i64> = t.spec.shape.iter().map(|&s| s as i64).collect();
     match &t.data {
         TensorData::F32(v) => Tensor::from_slice(v).view(shape.as_slice()),
-        TensorData::U8(v) => Tensor::from_slice(v).view(shape.as_slice()).to_kind(Kind::Float),
+        TensorData::U8(v) => Tensor::from_slice(v)
+            .view(shape.as_slice())
+            .to_kind(Kind::Float),
         TensorData::U32(v) => {
             let w: Vec<i64> = v.iter().map(|&x| x as i64).collect();
             Tensor::from_slice(&w).view(shape.as_slice())
@@ -113,7 +131,10 @@ impl StepObs {
             .iter()
             .map(|t| {
                 let agents = t.spec.agents.clone().unwrap_or_default();
-                (t.spec.name.clone(), (tensor_of(t).to_device(device), agents))
+                (
+                    t.spec.name.clone(),
+                    (tensor_of(t).to_device(device), agents),
+                )
             })
             .collect();
         let state = batch
@@ -163,8 +184,10 @@ pub struct Trainer {
     pub episodes: u64,
     pub wall_s: f64,
     seed: u64,
-    /// (return, success, spl) of episodes finished since the last update.
-    finished: Vec<(f64, f64, f64)>,
+    /// (return, success, spl, soft spl, detect, steps) of episodes finished since the last update.
+    finished: Vec<[f64; 6]>,
+    /// Which backend the env runs on (for the metrics).
+    pub backend: String,
 }
 
 /// Team agent kinds from the env spec.
@@ -181,12 +204,19 @@ pub fn agent_kinds(spec: &EnvSpec) -> Vec<AgentKind> {
 
 impl Trainer {
     /// A fresh trainer on `env`, seeded.
-    pub fn new(config: TrainConfig, env: Box<dyn VecEnv>, device: Device, seed: u64) -> Result<Trainer> {
+    pub fn new(
+        config: TrainConfig,
+        env: Box<dyn VecEnv>,
+        device: Device,
+        seed: u64,
+    ) -> Result<Trainer> {
         config.validate()?;
         tch::manual_seed(seed as i64);
         let spec = env.spec().clone();
         if spec.state.is_empty() {
-            bail!("the env must expose the state group (EnvConfig::state = true): the critic and belief labels read it");
+            bail!(
+                "the env must expose the state group (EnvConfig::state = true): the critic and belief labels read it"
+            );
         }
         let kinds = agent_kinds(&spec);
         let mut vs = nn::VarStore::new(device);
@@ -230,7 +260,11 @@ impl Trainer {
             agents,
             obs,
             start_pose: Tensor::zeros([n as i64, agents as i64, 3], (Kind::Float, device)),
-            prev_action: Tensor::full([n as i64, agents as i64], NUM_ACTIONS, (Kind::Int64, device)),
+            prev_action: Tensor::full(
+                [n as i64, agents as i64],
+                NUM_ACTIONS,
+                (Kind::Int64, device),
+            ),
             beliefs: (0..agents).map(|_| None).collect(),
             ep_counter: Tensor::zeros([n as i64], (Kind::Int64, device)),
             caches,
@@ -243,6 +277,7 @@ impl Trainer {
             wall_s: 0.0,
             seed,
             finished: Vec::new(),
+            backend: "local".into(),
         })
     }
 
@@ -270,7 +305,11 @@ impl Trainer {
         let ap = self.obs.state("agent_pose")?; // [N, A, 4]
         let th = ap.select(2, 2);
         let agents = Tensor::cat(
-            &[ap.narrow(2, 0, 2) / s, th.cos().unsqueeze(2), th.sin().unsqueeze(2)],
+            &[
+                ap.narrow(2, 0, 2) / s,
+                th.cos().unsqueeze(2),
+                th.sin().unsqueeze(2),
+            ],
             2,
         )
         .flatten(1, -1);
@@ -291,8 +330,13 @@ impl Trainer {
         let found = self.obs.state("target_found")?;
         let mask = self.obs.state("target_mask")?;
         // Valid while some target is unfound (the goal label is the closest unfound one).
-        let unfound = (mask * (found.ones_like() - found)).sum_dim_intlist(1, false, Kind::Float).gt(0.0);
-        let valid = unfound.to_kind(Kind::Float).unsqueeze(1).expand([self.n as i64, self.agents as i64], false);
+        let unfound = (mask * (found.ones_like() - found))
+            .sum_dim_intlist(1, false, Kind::Float)
+            .gt(0.0);
+        let valid = unfound
+            .to_kind(Kind::Float)
+            .unsqueeze(1)
+            .expand([self.n as i64, self.agents as i64], false);
         Ok((goal, cat, valid))
     }
 
@@ -357,7 +401,9 @@ impl Trainer {
         let t_env = self.pose(0).select(1, 3);
         let starting = t_env.eq(0.0);
         self.ep_counter += starting.to_kind(Kind::Int64);
-        self.cache_ep.narrow(1, q, 1).copy_(&self.ep_counter.unsqueeze(1));
+        self.cache_ep
+            .narrow(1, q, 1)
+            .copy_(&self.ep_counter.unsqueeze(1));
         let pos = Tensor::arange(q + 1, (Kind::Int64, self.device));
         let qpos = Tensor::from_slice(&[q]).to_device(self.device);
         let kep = self.cache_ep.narrow(1, 0, q + 1);
@@ -368,7 +414,11 @@ impl Trainer {
         let mut bs = Vec::new();
         let prev_all = self.prev_action.where_self(
             &starting.logical_not().unsqueeze(1),
-            &Tensor::full([n, self.agents as i64], NUM_ACTIONS, (Kind::Int64, self.device)),
+            &Tensor::full(
+                [n, self.agents as i64],
+                NUM_ACTIONS,
+                (Kind::Int64, self.device),
+            ),
         );
         for a in 0..self.agents {
             let (pose, t) = self.pose_features(a);
@@ -402,7 +452,11 @@ impl Trainer {
                     let s = self.config.model.position_scale;
                     let mut parts = Vec::new();
                     if self.config.model.location_belief {
-                        parts.push(model::to_agent_frame(&goal, &(p.narrow(1, 0, 2) / s), &p.select(1, 2)));
+                        parts.push(model::to_agent_frame(
+                            &goal,
+                            &(p.narrow(1, 0, 2) / s),
+                            &p.select(1, 2),
+                        ));
                     }
                     if self.config.model.category_belief {
                         parts.push(cat.sigmoid());
@@ -423,7 +477,9 @@ impl Trainer {
             let logits = net.logits(&zh, belief.as_ref());
             let logp_all = logits.log_softmax(-1, Kind::Float);
             let action = logp_all.exp().multinomial(1, true).squeeze_dim(1);
-            let logp = logp_all.gather(1, &action.unsqueeze(1), false).squeeze_dim(1);
+            let logp = logp_all
+                .gather(1, &action.unsqueeze(1), false)
+                .squeeze_dim(1);
             zhs.push(zh);
             bs.push(belief.as_ref().map(|b| b.shallow_clone()));
             agents.push(AgentStep {
@@ -441,12 +497,20 @@ impl Trainer {
         self.cache_len += 1;
         let state = self.state_features()?;
         let value = self.net.value(&zhs, &bs, &state);
-        Ok(Forward { agents, state, value })
+        Ok(Forward {
+            agents,
+            state,
+            value,
+        })
     }
 
     /// The value of the current observation without taking a step (the GAE bootstrap).
     fn bootstrap_value(&mut self) -> Result<Tensor> {
-        let beliefs: Vec<Option<Tensor>> = self.beliefs.iter().map(|b| b.as_ref().map(|t| t.shallow_clone())).collect();
+        let beliefs: Vec<Option<Tensor>> = self
+            .beliefs
+            .iter()
+            .map(|b| b.as_ref().map(|t| t.shallow_clone()))
+            .collect();
         let ep = self.ep_counter.copy();
         let sp = self.start_pose.copy();
         let len = self.cache_len;
@@ -461,8 +525,18 @@ impl Trainer {
     /// One env step with the current policy; returns the record and the env time.
     fn act(&mut self) -> Result<(StepRecord, f64)> {
         let (goal_label, cat_label, label_valid) = self.belief_labels()?;
-        let Forward { agents, state, value } = self.forward_policy()?;
-        let actions = Tensor::stack(&agents.iter().map(|s| s.action.shallow_clone()).collect::<Vec<_>>(), 1);
+        let Forward {
+            agents,
+            state,
+            value,
+        } = self.forward_policy()?;
+        let actions = Tensor::stack(
+            &agents
+                .iter()
+                .map(|s| s.action.shallow_clone())
+                .collect::<Vec<_>>(),
+            1,
+        );
         self.prev_action = actions.shallow_clone();
         let acts: Vec<i64> = Vec::try_from(actions.flatten(0, -1).to_device(Device::Cpu))?;
         let acts: Vec<u8> = acts.into_iter().map(|a| a as u8).collect();
@@ -471,9 +545,15 @@ impl Trainer {
         let env_s = t0.elapsed().as_secs_f64();
         let reward = batch.reward.clone();
         let done: Vec<f32> = (0..self.n).map(|i| batch.done(i) as u8 as f32).collect();
-        let finished: Vec<(usize, f32, f32)> = (0..self.n)
+        let finished: Vec<(usize, [f64; 5])> = (0..self.n)
             .filter(|&i| batch.done(i))
-            .map(|i| (i, batch.metrics[i].succ, batch.metrics[i].spl))
+            .map(|i| {
+                let m = &batch.metrics[i];
+                (
+                    i,
+                    [m.succ, m.spl, m.soft_spl, m.detect, m.steps].map(|x| x as f64),
+                )
+            })
             .collect();
         self.obs = StepObs::new(batch, self.device);
         let rec = StepRecord {
@@ -490,8 +570,9 @@ impl Trainer {
         for i in 0..self.n {
             self.ep_return[i] += rec.reward[i] as f64;
         }
-        for (i, s, p) in finished {
-            self.finished.push((self.ep_return[i], s as f64, p as f64));
+        for (i, m) in finished {
+            self.finished
+                .push([self.ep_return[i], m[0], m[1], m[2], m[3], m[4]]);
             self.ep_return[i] = 0.0;
         }
         Ok((rec, env_s))
@@ -555,8 +636,22 @@ impl Rollout {
             values.extend(v);
         }
         let last: Vec<f32> = Vec::try_from(last_value.to_device(Device::Cpu))?;
-        let (adv, ret) = ppo::gae(&rewards, &dones, &values, &last, n, gamma as f32, lambda as f32);
-        let tn = |v: Vec<f32>| Tensor::from_slice(&v).view([t, n as i64]).transpose(0, 1).contiguous().to_device(device);
+        let (adv, ret) = ppo::gae(
+            &rewards,
+            &dones,
+            &values,
+            &last,
+            n,
+            gamma as f32,
+            lambda as f32,
+        );
+        let tn = |v: Vec<f32>| {
+            Tensor::from_slice(&v)
+                .view([t, n as i64])
+                .transpose(0, 1)
+                .contiguous()
+                .to_device(device)
+        };
         let mut per_agent: Vec<Vec<AgentStep>> = (0..agents).map(|_| Vec::new()).collect();
         let mut state = Vec::new();
         let mut goal = Vec::new();
@@ -724,7 +819,11 @@ impl Trainer {
                 pose: &pose,
                 prev_action: &prev,
             };
-            let tok = (net.embed_obs(&o) + model::step_encoding(&steps, m.embed_size)).view([nb, t, m.embed_size]);
+            let tok = (net.embed_obs(&o) + model::step_encoding(&steps, m.embed_size)).view([
+                nb,
+                t,
+                m.embed_size,
+            ]);
             let prefix = sel(&ro.prefix[a]);
             let seq = Tensor::cat(&[prefix, tok], 1);
             let ep = Tensor::cat(&[sel(&ro.prefix_ep), sel(&ro.ep)], 1);
@@ -733,7 +832,9 @@ impl Trainer {
             let logits = net.logits(&zh, belief.as_ref());
             let logp_all = logits.log_softmax(-1, Kind::Float);
             let action = sel(&ro.action[a]);
-            let logp = logp_all.gather(-1, &action.unsqueeze(-1), false).squeeze_dim(-1);
+            let logp = logp_all
+                .gather(-1, &action.unsqueeze(-1), false)
+                .squeeze_dim(-1);
             let old = sel(&ro.logp[a]);
             let ent = ppo::entropy(&logits).mean(Kind::Float);
             j_sum = j_sum + ppo::surrogate(&logp, &old, &adv, p.clip) + &ent * p.entropy;
@@ -787,9 +888,16 @@ impl Trainer {
                 l.total.backward();
                 self.opt.clip_grad_norm(p.max_grad_norm);
                 self.opt.step();
-                for (k, x) in [&l.total, &l.policy, &l.value, &l.belief, &l.entropy, &l.approx_kl]
-                    .iter()
-                    .enumerate()
+                for (k, x) in [
+                    &l.total,
+                    &l.policy,
+                    &l.value,
+                    &l.belief,
+                    &l.entropy,
+                    &l.approx_kl,
+                ]
+                .iter()
+                .enumerate()
                 {
                     acc[k] += f64::try_from(x.detach().to_device(Device::Cpu))?;
                 }
@@ -807,7 +915,11 @@ impl Trainer {
         }
         self.start_rollout();
         let p = self.cache_len;
-        let prefix: Vec<Tensor> = self.caches.iter().map(|c| c.tokens.narrow(1, 0, p).copy()).collect();
+        let prefix: Vec<Tensor> = self
+            .caches
+            .iter()
+            .map(|c| c.tokens.narrow(1, 0, p).copy())
+            .collect();
         let prefix_ep = self.cache_ep.narrow(1, 0, p).copy();
         let mut recs = Vec::with_capacity(self.config.ppo.rollout_steps);
         let mut env_s = 0.0;
@@ -854,20 +966,31 @@ impl Trainer {
         let finished = std::mem::take(&mut self.finished);
         self.episodes += finished.len() as u64;
         let mean = |k: usize| -> Option<f64> {
-            (!finished.is_empty()).then(|| {
-                finished.iter().map(|f| [f.0, f.1, f.2][k]).sum::<f64>() / finished.len() as f64
-            })
+            (!finished.is_empty())
+                .then(|| finished.iter().map(|f| f[k]).sum::<f64>() / finished.len() as f64)
         };
         let dt = t_start.elapsed().as_secs_f64();
         self.wall_s += dt;
+        let spec = self.env.spec();
         Ok(UpdateStats {
+            trainer: "crona-train".into(),
+            scene: spec.scene.clone(),
+            team: self.config.env.team.clone(),
+            backend: self.backend.clone(),
+            seed: self.seed,
             update: self.update,
             step: self.step,
+            agent_steps: self.step * self.agents as u64,
             episodes: self.episodes,
+            window_episodes: finished.len() as u64,
             return_mean: mean(0),
             success_rate: mean(1),
             spl: mean(2),
+            soft_spl: mean(3),
+            detect_rate: mean(4),
+            episode_length_mean: mean(5),
             wall_s: self.wall_s,
+            agent_steps_per_s: (steps * self.agents as u64) as f64 / dt,
             fps: steps as f64 / dt,
             env_share: env_s / dt,
             loss: l[0],
@@ -892,7 +1015,10 @@ impl Trainer {
             wall_s: self.wall_s,
             seed: self.seed,
         };
-        std::fs::write(dir.join("state.json"), serde_json::to_string_pretty(&state)?)?;
+        std::fs::write(
+            dir.join("state.json"),
+            serde_json::to_string_pretty(&state)?,
+        )?;
         Ok(())
     }
 
@@ -901,7 +1027,8 @@ impl Trainer {
         self.vs
             .load(dir.join("checkpoint.safetensors"))
             .with_context(|| format!("loading {}", dir.join("checkpoint.safetensors").display()))?;
-        let state: RunState = serde_json::from_str(&std::fs::read_to_string(dir.join("state.json"))?)?;
+        let state: RunState =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("state.json"))?)?;
         self.update = state.update;
         self.step = state.step;
         self.episodes = state.episodes;
@@ -1000,7 +1127,9 @@ pub fn random_policy(config: &TrainConfig, episodes: usize, seed: u64) -> Result
     let mut ret = vec![0.0f64; n];
     let (mut count, mut r_sum, mut s_sum, mut spl_sum) = (0usize, 0.0, 0.0, 0.0);
     while count < episodes {
-        let actions: Vec<u8> = (0..n * a).map(|_| rng.random_range(0..NUM_ACTIONS as u8)).collect();
+        let actions: Vec<u8> = (0..n * a)
+            .map(|_| rng.random_range(0..NUM_ACTIONS as u8))
+            .collect();
         let b = env.step(&actions)?;
         for i in 0..n {
             ret[i] += b.reward[i] as f64;
