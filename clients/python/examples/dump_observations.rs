@@ -2,7 +2,7 @@
 //! determinism test (clients/python/tests/test_determinism.py): the Python native module must
 //! produce the same bytes for the same options, seed and actions.
 //!
-//! `dump_observations SCENE NUM_ENVS TEAM SEED STEPS OUT`: resets with SEED, then steps STEPS
+//! `dump_observations SCENE NUM_ENVS TEAM SEED STEPS OUT [HORIZON]`: resets with SEED, then steps STEPS
 //! times with actions `(step * 7 + env * 3 + agent) % 4`; after the reset and each step it
 //! appends, per observation key in spec order, the little-endian bytes of the observations,
 //! then of the final observations where done (zeros elsewhere), then reward (f32), terminated
@@ -15,11 +15,18 @@ use crona_sim::env::{Batch, SimVecEnv, VecEnv};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let [scene, envs, team, seed, steps, out] = args.as_slice() else {
-        return Err("usage: dump_observations SCENE NUM_ENVS TEAM SEED STEPS OUT".into());
+    let (scene, envs, team, seed, steps, out, horizon) = match args.as_slice() {
+        [a, b, c, d, e, f] => (a, b, c, d, e, f, None),
+        [a, b, c, d, e, f, h] => (a, b, c, d, e, f, Some(h.parse()?)),
+        _ => {
+            return Err(
+                "usage: dump_observations SCENE NUM_ENVS TEAM SEED STEPS OUT [HORIZON]".into(),
+            );
+        }
     };
     let mut options = Options::new(scene, envs.parse()?);
     options.team = Team::Text(team.clone());
+    options.horizon = horizon;
     let config = env_config(&options).map_err(|e| e.to_string())?;
     let mut env = SimVecEnv::new(&config)?;
     let (n, a) = (env.spec().num_envs, env.spec().num_agents);

@@ -15,9 +15,11 @@ use numpy::{
 use pyo3::create_exception;
 use pyo3::exceptions::PyException;
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyList, PyString};
+use pyo3::types::{PyDict, PyList, PyString, PyTuple};
 
-use crona_sim::env::{Batch, EnvError, EnvSpec, SimVecEnv, Tensor, TensorData, TensorSpec, VecEnv};
+use crona_sim::env::{
+    Batch, DType, EnvError, EnvSpec, SimVecEnv, Tensor, TensorData, TensorSpec, VecEnv,
+};
 use crona_sim::task::METRIC_NAMES;
 use crona_sim::task::runner::NUM_ACTIONS;
 
@@ -94,7 +96,11 @@ fn owned<'py, T: Element>(
 }
 
 fn bools<'py>(py: Python<'py>, flags: &[u8], shape: &[usize]) -> PyResult<Bound<'py, PyAny>> {
-    owned(py, flags.iter().map(|&f| f != 0).collect::<Vec<bool>>(), shape)
+    owned(
+        py,
+        flags.iter().map(|&f| f != 0).collect::<Vec<bool>>(),
+        shape,
+    )
 }
 
 fn tensor_array<'py>(py: Python<'py>, t: &Tensor) -> PyResult<Bound<'py, PyAny>> {
@@ -114,9 +120,22 @@ fn rows_where<T: Copy + Default>(data: &[T], per: usize, done: &[bool]) -> Vec<T
     out
 }
 
-fn final_array<'py>(py: Python<'py>, t: &Tensor, done: &[bool]) -> PyResult<Bound<'py, PyAny>> {
+fn final_array<'py>(
+    py: Python<'py>,
+    t: &Tensor,
+    done: &[bool],
+    any_done: bool,
+) -> PyResult<Bound<'py, PyAny>> {
     let per = t.spec.per_env();
     let shape = &t.spec.shape;
+    if !any_done {
+        // Nothing ended: zeros, from calloc (pages the caller never reads are never touched).
+        return Ok(match t.spec.dtype {
+            DType::F32 => PyArray::<f32, _>::zeros(py, IxDyn(shape), false).into_any(),
+            DType::U8 => PyArray::<u8, _>::zeros(py, IxDyn(shape), false).into_any(),
+            DType::U32 => PyArray::<u32, _>::zeros(py, IxDyn(shape), false).into_any(),
+        });
+    }
     match &t.data {
         TensorData::F32(v) => owned(py, rows_where(v, per, done), shape),
         TensorData::U8(v) => owned(py, rows_where(v, per, done), shape),
@@ -282,11 +301,64 @@ fn read_actions(
     )))
 }
 
+/// Python objects reused across batches: interned keys, and each env's instruction tuple (the text
+/// only changes at reset; tuples are immutable, so sharing one across batches is safe).
+struct Cache {
+    observation_keys: Vec<Py<PyString>>,
+    state_keys: Vec<Py<PyString>>,
+    metric_keys: Vec<Py<PyString>>,
+    texts: Vec<Option<TextRow>>,
+}
+
+/// One env's instruction texts and the tuple holding them.
+type TextRow = (Vec<Arc<str>>, Py<PyTuple>);
+
+impl Cache {
+    fn new(py: Python<'_>, spec: &EnvSpec) -> Cache {
+        let keys = |specs: &[TensorSpec]| {
+            specs
+                .iter()
+                .map(|t| PyString::intern(py, &t.name).unbind())
+                .collect()
+        };
+        Cache {
+            observation_keys: keys(&spec.observations),
+            state_keys: keys(&spec.state),
+            metric_keys: METRIC_NAMES
+                .iter()
+                .map(|m| PyString::intern(py, m).unbind())
+                .collect(),
+            texts: (0..spec.num_envs).map(|_| None).collect(),
+        }
+    }
+
+    fn instruction<'py>(
+        &mut self,
+        py: Python<'py>,
+        env: usize,
+        texts: &[Arc<str>],
+    ) -> PyResult<Bound<'py, PyTuple>> {
+        let slot = &mut self.texts[env];
+        let same = matches!(slot, Some((cached, _))
+            if cached.len() == texts.len() && cached.iter().zip(texts).all(|(x, y)| Arc::ptr_eq(x, y)));
+        if !same {
+            let tuple = PyTuple::new(py, texts.iter().map(|t| t.as_ref()))?;
+            *slot = Some((texts.to_vec(), tuple.unbind()));
+        }
+        match slot {
+            Some((_, t)) => Ok(t.bind(py).clone()),
+            None => Err(SimulationError::new_err(
+                "internal error: instruction cache",
+            )),
+        }
+    }
+}
+
 /// One batch as the dict every backend returns (see `_native.pyi`).
 fn batch_dict<'py>(
     py: Python<'py>,
     batch: &Batch,
-    text_cache: &mut [Option<(Arc<str>, Py<PyString>)>],
+    cache: &mut Cache,
     n: usize,
     a: usize,
 ) -> PyResult<Bound<'py, PyDict>> {
@@ -294,13 +366,13 @@ fn batch_dict<'py>(
     let done: Vec<bool> = (0..n).map(|i| batch.done(i)).collect();
     let any_done = done.iter().any(|&x| x);
     let obs = PyDict::new(py);
-    for t in &batch.observations {
-        obs.set_item(&t.spec.name, tensor_array(py, t)?)?;
+    for (t, key) in batch.observations.iter().zip(&cache.observation_keys) {
+        obs.set_item(key.bind(py), tensor_array(py, t)?)?;
     }
     d.set_item(pyo3::intern!(py, "observations"), obs)?;
     let fin = PyDict::new(py);
-    for t in &batch.final_observations {
-        fin.set_item(&t.spec.name, final_array(py, t, &done)?)?;
+    for (t, key) in batch.final_observations.iter().zip(&cache.observation_keys) {
+        fin.set_item(key.bind(py), final_array(py, t, &done, any_done)?)?;
     }
     d.set_item(pyo3::intern!(py, "final_observations"), fin)?;
     d.set_item(pyo3::intern!(py, "reward"), array(py, &batch.reward, &[n])?)?;
@@ -317,54 +389,40 @@ fn batch_dict<'py>(
         bools(py, &batch.collided, &[n, a])?,
     )?;
     let metrics = PyDict::new(py);
-    for (k, name) in METRIC_NAMES.iter().enumerate() {
-        let values: Vec<f32> = batch
-            .metrics
-            .iter()
-            .zip(&done)
-            .map(|(m, &d)| if d { m.values()[k] } else { 0.0 })
-            .collect();
-        metrics.set_item(*name, owned(py, values, &[n])?)?;
+    let mut columns: Vec<Vec<f32>> = (0..METRIC_NAMES.len()).map(|_| vec![0.0; n]).collect();
+    if any_done {
+        for (i, m) in batch.metrics.iter().enumerate().filter(|(i, _)| done[*i]) {
+            for (column, v) in columns.iter_mut().zip(m.values()) {
+                column[i] = v;
+            }
+        }
+    }
+    for (column, key) in columns.into_iter().zip(&cache.metric_keys) {
+        metrics.set_item(key.bind(py), owned(py, column, &[n])?)?;
     }
     d.set_item(pyo3::intern!(py, "metrics"), metrics)?;
     d.set_item(
         pyo3::intern!(py, "episode_id"),
         array(py, &batch.episode_id, &[n])?,
     )?;
-    let final_ids: Vec<u32> = if any_done {
-        batch
-            .final_episode_id
-            .iter()
-            .zip(&done)
-            .map(|(&id, &d)| if d { id } else { 0 })
-            .collect()
-    } else {
-        vec![0; n]
-    };
+    let mut final_ids = vec![0u32; n];
+    if any_done {
+        for (i, id) in final_ids.iter_mut().enumerate().filter(|(i, _)| done[*i]) {
+            *id = batch.final_episode_id[i];
+        }
+    }
     d.set_item(
         pyo3::intern!(py, "final_episode_id"),
         owned(py, final_ids, &[n])?,
     )?;
     let texts = PyList::empty(py);
-    for i in 0..n {
-        let row = PyList::empty(py);
-        for j in 0..a {
-            let text = &batch.instruction_text[i * a + j];
-            let slot = &mut text_cache[i * a + j];
-            let reuse = matches!(slot, Some((cached, _)) if Arc::ptr_eq(cached, text));
-            if !reuse {
-                *slot = Some((text.clone(), PyString::new(py, text).unbind()));
-            }
-            if let Some((_, s)) = slot {
-                row.append(s.bind(py))?;
-            }
-        }
-        texts.append(row)?;
+    for (i, row) in batch.instruction_text.chunks_exact(a).enumerate() {
+        texts.append(cache.instruction(py, i, row)?)?;
     }
     d.set_item(pyo3::intern!(py, "instruction"), texts)?;
     let state = PyDict::new(py);
-    for t in &batch.state {
-        state.set_item(&t.spec.name, tensor_array(py, t)?)?;
+    for (t, key) in batch.state.iter().zip(&cache.state_keys) {
+        state.set_item(key.bind(py), tensor_array(py, t)?)?;
     }
     d.set_item(pyo3::intern!(py, "state"), state)?;
     Ok(d)
@@ -377,9 +435,7 @@ pub struct NativeVecEnv {
     num_envs: usize,
     num_agents: usize,
     actions: Vec<u8>,
-    /// Per (env, agent): the last instruction text and its Python string (reused while the
-    /// episode lasts: the text only changes at reset).
-    texts: Vec<Option<(Arc<str>, Py<PyString>)>>,
+    cache: Cache,
 }
 
 impl NativeVecEnv {
@@ -414,7 +470,7 @@ impl NativeVecEnv {
             .detach(|| catch_unwind(AssertUnwindSafe(|| f(env, acts))))
             .map_err(|p| panic_error(what, p))?
             .map_err(env_error)?;
-        batch_dict(py, batch, &mut this.texts, n, a)
+        batch_dict(py, batch, &mut this.cache, n, a)
     }
 }
 
@@ -469,12 +525,13 @@ impl NativeVecEnv {
             .map_err(env_error)?;
         let spec = env.spec();
         let (n, a) = (spec.num_envs, spec.num_agents);
+        let cache = Cache::new(py, spec);
         Ok(NativeVecEnv {
             env: Some(env),
             num_envs: n,
             num_agents: a,
             actions: Vec::with_capacity(n * a),
-            texts: (0..n * a).map(|_| None).collect(),
+            cache,
         })
     }
 
@@ -516,7 +573,10 @@ impl NativeVecEnv {
 
     /// Steps every env with one action per (env, agent): an integer array shaped
     /// `[num_envs, num_agents]` or flat. Returns the batch dict.
-    fn step<'py>(slf: &Bound<'py, Self>, actions: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyDict>> {
+    fn step<'py>(
+        slf: &Bound<'py, Self>,
+        actions: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyDict>> {
         Self::run(slf, "stepping", |env, acts| env.step(acts), Some(actions))
     }
 

@@ -1,7 +1,9 @@
 """Type stubs of the native module ``crona._native`` (PyO3, over crona-sim)."""
 
 from collections.abc import Sequence
-from typing import Any, Final
+from typing import Any, Final, final
+
+from typing_extensions import disjoint_base
 
 import numpy as np
 import numpy.typing as npt
@@ -9,6 +11,18 @@ import numpy.typing as npt
 NUM_ACTIONS: Final[int]
 METRIC_NAMES: Final[list[str]]
 SCENES: Final[list[str]]
+
+__all__ = [
+    "ActionError",
+    "ConfigError",
+    "CronaError",
+    "METRIC_NAMES",
+    "NUM_ACTIONS",
+    "NativeVecEnv",
+    "SCENES",
+    "SimulationError",
+    "StateError",
+]
 
 class CronaError(Exception):
     """Root of every error crona raises."""
@@ -25,6 +39,8 @@ class StateError(CronaError):
 class SimulationError(CronaError):
     """The simulator failed while resetting or stepping (an internal error)."""
 
+@final
+@disjoint_base
 class NativeVecEnv:
     """``num_envs`` in-process envs of a team in one benchmark scene.
 
@@ -34,8 +50,8 @@ class NativeVecEnv:
     ``episode_id``, ``final_episode_id`` (uint32 [N]), ``instruction`` (list[list[str]]),
     ``state`` (dict[str, ndarray])."""
 
-    def __init__(
-        self,
+    def __new__(
+        cls,
         scene: str,
         num_envs: int,
         team: str | Sequence[str | Sequence[str]] | None = None,
@@ -47,7 +63,7 @@ class NativeVecEnv:
         order: str = "random",
         depth_resolution: int = 16,
         threads: int | None = None,
-    ) -> None: ...
+    ) -> NativeVecEnv: ...
     @property
     def spec(self) -> dict[str, Any]: ...
     @property

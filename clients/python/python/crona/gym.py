@@ -38,7 +38,7 @@ class CronaEnv(gymnasium.Env[dict[str, np.ndarray], Any]):
         spec = self.backend.spec
         self.num_agents = spec.num_agents
         self._squeeze = spec.num_agents == 1
-        self.observation_space = env_observation_space(spec, self._squeeze)
+        self.observation_space = env_observation_space(spec, self._squeeze)  # type: ignore[assignment]
         self.action_space: spaces.Space[Any] = (
             spaces.Discrete(spec.num_actions)
             if self._squeeze

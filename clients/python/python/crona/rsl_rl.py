@@ -2,8 +2,9 @@
 
 The vec env has ``num_envs * num_agents`` rows (``env * num_agents + agent``) like :mod:`crona.sb3`;
 observations are a ``TensorDict`` with one group per sensor key (zeros where an agent lacks the
-sensor; ``pose`` ``[B, 4]``, ``depth`` ``[B, 16, 16]``, ``audio`` ``[B, 2, 65, 26]``, ``instruction``
-``[B, 384]``), ``agent`` (one-hot ``[B, A]``) and, when built with ``state=True``, ``state`` (the
+sensor; images channel-first for rsl-rl's ``CNNModel``: ``pose`` ``[B, 4]``, ``depth`` ``[B, 1, 16, 16]``,
+``rgb`` ``[B, 3, R, R]`` float in [0, 1], ``audio`` ``[B, 2, 65, 26]``, ``audio_wave`` ``[B, 32000]``,
+``instruction`` ``[B, 384]``), ``agent`` (one-hot ``[B, A]``) and, when built with ``state=True``, ``state`` (the
 centralized-training group, every state tensor flattened, ``[B, S]``). ``step`` takes actions
 ``[B, 1]`` (category indices, any dtype) and returns ``(obs, rewards [B], dones [B], extras)`` with
 ``extras["time_outs"]`` (truncated and not terminated) and ``extras["episode"]`` (``Episode/<metric>``
@@ -51,7 +52,8 @@ class CategoricalDistribution(Distribution):
 
     def sample(self) -> torch.Tensor:
         assert self._distribution is not None
-        return self._distribution.sample().float()
+        sample: torch.Tensor = self._distribution.sample()  # type: ignore[no-untyped-call]
+        return sample.float()
 
     def deterministic_output(self, mlp_output: torch.Tensor) -> torch.Tensor:
         return self._reshape(mlp_output).argmax(dim=-1).float()
@@ -61,7 +63,7 @@ class CategoricalDistribution(Distribution):
 
     @property
     def input_dim(self) -> int:
-        return self.output_dim * self.num_categories
+        return int(self.output_dim) * self.num_categories
 
     @property
     def mean(self) -> torch.Tensor:
@@ -81,7 +83,8 @@ class CategoricalDistribution(Distribution):
     @property
     def entropy(self) -> torch.Tensor:
         assert self._distribution is not None
-        return self._distribution.entropy().sum(dim=-1)
+        entropy: torch.Tensor = self._distribution.entropy()  # type: ignore[no-untyped-call]
+        return entropy.sum(dim=-1)
 
     @property
     def params(self) -> tuple[torch.Tensor, ...]:
@@ -90,12 +93,14 @@ class CategoricalDistribution(Distribution):
 
     def log_prob(self, outputs: torch.Tensor) -> torch.Tensor:
         assert self._distribution is not None
-        return self._distribution.log_prob(outputs.long()).sum(dim=-1)
+        lp: torch.Tensor = self._distribution.log_prob(outputs.long())  # type: ignore[no-untyped-call]
+        return lp.sum(dim=-1)
 
     def kl_divergence(self, old_params: tuple[torch.Tensor, ...], new_params: tuple[torch.Tensor, ...]) -> torch.Tensor:
         old = Categorical(logits=old_params[0], validate_args=False)
         new = Categorical(logits=new_params[0], validate_args=False)
-        return torch.distributions.kl_divergence(old, new).sum(dim=-1)
+        kl: torch.Tensor = torch.distributions.kl_divergence(old, new)
+        return kl.sum(dim=-1)
 
     def init_mlp_weights(self, mlp: nn.Module) -> None:
         """Small last-layer weights: near-uniform initial policy."""
@@ -145,7 +150,15 @@ class CronaRslRlVecEnv(VecEnv):
 
     def _observations(self, b: Batch, final: bool = False) -> TensorDict:
         flat = flatten_agents(self.spec_, b["final_observations"] if final else b["observations"])
-        groups = {k: torch.from_numpy(v).to(self.device) for k, v in flat.items()}
+        groups: dict[str, torch.Tensor] = {}
+        for k, v in flat.items():
+            if k == "depth":
+                v = v[:, None]  # [B, 1, R, R]: one channel for rsl-rl's CNNModel
+            elif k == "rgb":
+                v = np.ascontiguousarray(v.transpose(0, 3, 1, 2), dtype=np.float32) / np.float32(255.0)
+            elif k == "audio_wave":
+                v = v.reshape(v.shape[0], -1)
+            groups[k] = torch.from_numpy(v).to(self.device)
         if b["state"]:
             state = np.concatenate([v.reshape(self.envs, -1) for v in b["state"].values()], axis=1)
             groups["state"] = torch.from_numpy(np.repeat(state, self.agents, axis=0)).to(self.device)

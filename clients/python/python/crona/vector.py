@@ -33,12 +33,11 @@ BackendFactory = Callable[[int, int], Backend]
 def _mode(mode: AutoresetMode | str) -> AutoresetMode:
     if isinstance(mode, AutoresetMode):
         return mode
-    try:
-        return AutoresetMode(str(mode).lower())
-    except ValueError:
-        raise ConfigError(
-            f"autoreset_mode: {mode!r} is not supported; allowed: next_step, same_step"
-        ) from None
+    key = str(mode).replace("_", "").replace("-", "").lower()
+    for m in AutoresetMode:
+        if m.value.lower() == key or m.name.replace("_", "").lower() == key:
+            return m
+    raise ConfigError(f"autoreset_mode: {mode!r} is not supported; allowed: next_step, same_step")
 
 
 class CronaVectorEnv(VectorEnv[dict[str, np.ndarray], np.ndarray, np.ndarray]):
@@ -183,13 +182,14 @@ class CronaVectorEnv(VectorEnv[dict[str, np.ndarray], np.ndarray, np.ndarray]):
 
 def _concat(batches: list[Batch] | list[dict[str, Any]]) -> Batch:
     """Joins single-env batches along the env axis."""
-    first = batches[0]
+    rows: list[dict[str, Any]] = [dict(b) for b in batches]
+    first = rows[0]
     out: dict[str, Any] = {}
     for key, value in first.items():
         if isinstance(value, dict):
-            out[key] = {k: np.concatenate([b[key][k] for b in batches]) for k in value}
+            out[key] = {k: np.concatenate([b[key][k] for b in rows]) for k in value}
         elif isinstance(value, list):
-            out[key] = [row for b in batches for row in b[key]]
+            out[key] = [row for b in rows for row in b[key]]
         else:
-            out[key] = np.concatenate([b[key] for b in batches])
+            out[key] = np.concatenate([b[key] for b in rows])
     return out  # type: ignore[return-value]

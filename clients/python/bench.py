@@ -1,0 +1,102 @@
+#!/usr/bin/env python3
+"""Agent-steps/s of the Python native backend against Rust in-process, measured in the same run.
+
+Rust figures come from `crona bench env --json` (SimVecEnv stepped from Rust, random actions); the
+Python figures step crona's native backend (``crona.make_backend(..., backend="native")``: fresh
+numpy arrays out, GIL released) and, for reference, the Gymnasium vector env over it, with the same
+scene, team, depth resolution, env counts and step count. Rust and Python rows alternate, ``--repeat``
+times; the best of each is reported (the machine may be shared).
+
+    python clients/python/bench.py --scene ranch --envs 1,16,64 --steps 2000 [--json]
+    python clients/python/bench.py --crona-bin target/release/crona   # an already built binary
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import crona
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def rust_rate(args: argparse.Namespace, n: int) -> float:
+    cmd = (
+        [args.crona_bin] if args.crona_bin else ["cargo", "run", "--quiet", "--release", "--bin", "crona", "--"]
+    ) + [
+        "bench", "env", "--scene", args.scene, "--envs", str(n), "--steps", str(args.steps),
+        "--team", args.team, "--resolution", str(args.resolution), "--json",
+    ]
+    out = subprocess.run(cmd, cwd=ROOT, check=True, capture_output=True, text=True).stdout
+    return float(json.loads(out)[0]["agent_steps_per_s"])
+
+
+def python_rate(args: argparse.Namespace, n: int, vector: bool) -> float:
+    rng = np.random.default_rng(7)
+    if vector:
+        env = crona.make_vec(args.scene, n, team=args.team, depth_resolution=args.resolution)
+        a = env.num_agents
+        actions = [rng.integers(0, 4, size=(n, a), dtype=np.int64) for _ in range(64)]
+        env.reset(seed=0)
+        step = env.step
+    else:
+        backend = crona.make_backend(args.scene, n, args.team, depth_resolution=args.resolution)
+        a = backend.num_agents
+        actions = [rng.integers(0, 4, size=(n, a), dtype=np.int64) for _ in range(64)]
+        backend.reset(0)
+        step = backend.step  # type: ignore[assignment]
+    warmup = max(args.steps // 10, 10)
+    for k in range(warmup):
+        step(actions[k % 64])
+    t = time.perf_counter()
+    for k in range(args.steps):
+        step(actions[k % 64])
+    return args.steps * n * a / (time.perf_counter() - t)
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--scene", default="ranch")
+    p.add_argument("--team", default="depth+pose,depth+pose", help="as `crona bench env`'s default")
+    p.add_argument("--envs", default="1,16,64")
+    p.add_argument("--steps", type=int, default=2000)
+    p.add_argument("--resolution", type=int, default=16)
+    p.add_argument("--repeat", type=int, default=3)
+    p.add_argument("--crona-bin", default=None, help="a built crona binary (default: cargo run --release)")
+    p.add_argument("--json", action="store_true")
+    args = p.parse_args()
+    rows: list[dict[str, Any]] = []
+    for n in [int(x) for x in args.envs.split(",")]:
+        best = {"rust": 0.0, "native": 0.0, "vector": 0.0}
+        for _ in range(args.repeat):
+            best["rust"] = max(best["rust"], rust_rate(args, n))
+            best["native"] = max(best["native"], python_rate(args, n, vector=False))
+            best["vector"] = max(best["vector"], python_rate(args, n, vector=True))
+        rows.append({
+            "scene": args.scene, "team": args.team, "envs": n, "steps": args.steps,
+            "rust_agent_steps_per_s": best["rust"],
+            "python_native_agent_steps_per_s": best["native"],
+            "python_gymnasium_vector_agent_steps_per_s": best["vector"],
+            "native_ratio": best["native"] / best["rust"],
+            "vector_ratio": best["vector"] / best["rust"],
+        })
+    if args.json:
+        print(json.dumps(rows, indent=2))
+        return
+    print(f"{'envs':>5} {'rust /s':>12} {'native /s':>12} {'ratio':>6} {'gym vector /s':>14} {'ratio':>6}")
+    for r in rows:
+        print(
+            f"{r['envs']:>5} {r['rust_agent_steps_per_s']:>12.0f} {r['python_native_agent_steps_per_s']:>12.0f} "
+            f"{r['native_ratio']:>6.2f} {r['python_gymnasium_vector_agent_steps_per_s']:>14.0f} {r['vector_ratio']:>6.2f}"
+        )
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,122 @@
+"""Training metrics as JSONL, the format every crona trainer writes (baselines/README.md).
+
+One JSON object per line, written after each training iteration (rollout), over the episodes that
+finished since the previous line::
+
+    {"trainer": "sb3-ppo", "scene": "studio", "team": "crona", "backend": "native", "seed": 0,
+     "iteration": 3, "step": 6144, "agent_steps": 12288, "episodes": 41, "window_episodes": 12,
+     "return_mean": -1.9, "success_rate": 0.25, "spl": 0.11, "soft_spl": 0.30, "detect_rate": 0.42,
+     "episode_length_mean": 150.2, "wall_s": 12.8, "agent_steps_per_s": 960.0}
+
+``step`` counts env steps (one team transition of one env; summed over envs), ``agent_steps`` =
+``step * num_agents``; ``episodes`` is cumulative; the means are over the window and ``null`` when no
+episode finished in it.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+
+from crona.backend import Backend, Batch
+
+
+class EpisodeWindow:
+    """Finished episodes since the last summary, and the running total."""
+
+    def __init__(self) -> None:
+        self.total = 0
+        self._rows: list[tuple[float, float, float, float, float, float]] = []
+
+    def add(self, ret: float, metrics: dict[str, float]) -> None:
+        self.total += 1
+        self._rows.append(
+            (ret, metrics["succ"], metrics["spl"], metrics["soft_spl"], metrics["detect"], metrics["steps"])
+        )
+
+    def summary(self) -> dict[str, Any]:
+        n = len(self._rows)
+        keys = ("return_mean", "success_rate", "spl", "soft_spl", "detect_rate", "episode_length_mean")
+        if n == 0:
+            out: dict[str, Any] = dict.fromkeys(keys)
+        else:
+            means = np.mean(np.array(self._rows, dtype=np.float64), axis=0)
+            out = {k: float(v) for k, v in zip(keys, means)}
+        out["episodes"] = self.total
+        out["window_episodes"] = n
+        self._rows.clear()
+        return out
+
+
+class BatchTracker:
+    """Accumulates per-env returns from backend batches and feeds finished episodes to a window."""
+
+    def __init__(self, num_envs: int, window: EpisodeWindow) -> None:
+        self.returns = np.zeros(num_envs, dtype=np.float64)
+        self.window = window
+
+    def reset(self) -> None:
+        self.returns[:] = 0
+
+    def update(self, batch: Batch) -> None:
+        self.returns += batch["reward"]
+        done = batch["terminated"] | batch["truncated"]
+        for i in np.flatnonzero(done):
+            self.window.add(float(self.returns[i]), {k: float(v[i]) for k, v in batch["metrics"].items()})
+            self.returns[i] = 0
+
+
+class JsonlWriter:
+    """Appends one JSON object per line (flushed), adding ``wall_s`` since construction."""
+
+    def __init__(self, path: str | Path | None, **fixed: Any) -> None:
+        self.fixed = fixed
+        self.t0 = time.perf_counter()
+        self._file: IO[str] | None = None
+        if path is not None:
+            p = Path(path)
+            p.parent.mkdir(parents=True, exist_ok=True)
+            self._file = p.open("w")
+        self.last: dict[str, Any] = {}
+
+    def write(self, **row: Any) -> dict[str, Any]:
+        wall = time.perf_counter() - self.t0
+        out = {**self.fixed, **row, "wall_s": round(wall, 3)}
+        if "agent_steps" in out and wall > 0:
+            out["agent_steps_per_s"] = round(out["agent_steps"] / wall, 1)
+        if self._file is not None:
+            self._file.write(json.dumps(out) + "\n")
+            self._file.flush()
+        self.last = out
+        return out
+
+    def close(self) -> None:
+        if self._file is not None:
+            self._file.close()
+            self._file = None
+
+
+def run_random(
+    backend: Backend,
+    writer: JsonlWriter,
+    iterations: int,
+    steps_per_iteration: int,
+    seed: int = 0,
+) -> dict[str, Any]:
+    """The random-policy reference: uniform actions, the same JSONL lines as a trainer."""
+    rng = np.random.default_rng(seed)
+    n, a = backend.num_envs, backend.num_agents
+    window = EpisodeWindow()
+    tracker = BatchTracker(n, window)
+    backend.reset(seed)
+    step = 0
+    for it in range(1, iterations + 1):
+        for _ in range(steps_per_iteration):
+            tracker.update(backend.step(rng.integers(0, 4, size=(n, a), dtype=np.int64)))
+            step += n
+        writer.write(iteration=it, step=step, agent_steps=step * a, **window.summary())
+    return writer.last
