@@ -3,8 +3,6 @@
 from collections.abc import Sequence
 from typing import Any, Final, final
 
-from typing_extensions import disjoint_base
-
 import numpy as np
 import numpy.typing as npt
 
@@ -40,14 +38,13 @@ class SimulationError(CronaError):
     """The simulator failed while resetting or stepping (an internal error)."""
 
 @final
-@disjoint_base
 class NativeVecEnv:
     """``num_envs`` in-process envs of a team in one benchmark scene.
 
     ``reset`` and ``step`` return a fresh dict (see ``crona.backend``): ``observations``,
     ``final_observations`` (dict[str, ndarray]), ``reward`` (float32 [N]), ``terminated``,
     ``truncated`` (bool [N]), ``collided`` (bool [N, A]), ``metrics`` (dict[str, float32 [N]]),
-    ``episode_id``, ``final_episode_id`` (uint32 [N]), ``instruction`` (list[list[str]]),
+    ``episode_id``, ``final_episode_id`` (uint32 [N]), ``instruction`` (list[tuple[str, ...]]),
     ``state`` (dict[str, ndarray])."""
 
     def __new__(

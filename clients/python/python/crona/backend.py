@@ -26,8 +26,9 @@ collided             ndarray bool [N, A]          MOVE_FORWARD found no edge
 metrics              dict[str, ndarray float32]   per ``spec.metrics`` name, ``[N]``, valid where done
 episode_id           ndarray uint32 [N]           episode in play (after any reset)
 final_episode_id     ndarray uint32 [N]           episode that ended, valid where done (0 elsewhere)
-instruction          list[list[str]]              ``[N][A]`` instruction text ("" for agents without
-                                                  the instruction sensor)
+instruction          list[tuple[str, ...]]        ``[N][A]`` instruction text ("" for agents without
+                                                  the instruction sensor); the list is fresh, the
+                                                  immutable per-env tuples may be shared across calls
 state                dict[str, ndarray]           per ``spec.state`` key (empty unless ``state=True``)
 ==================== ============================ =====================================================
 """
@@ -61,7 +62,7 @@ class Batch(TypedDict):
     metrics: dict[str, npt.NDArray[np.float32]]
     episode_id: npt.NDArray[np.uint32]
     final_episode_id: npt.NDArray[np.uint32]
-    instruction: list[list[str]]
+    instruction: list[tuple[str, ...]]
     state: dict[str, npt.NDArray[np.float32]]
 
 
