@@ -27,7 +27,8 @@ import crona
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def rust_rate(args: argparse.Namespace, n: int) -> float:
+def rust_rate(args: argparse.Namespace, n: int) -> tuple[float, float]:
+    """(agent-steps/s, copy limit agent-steps/s) of `crona bench env`."""
     cmd = (
         [args.crona_bin] if args.crona_bin else ["cargo", "run", "--quiet", "--release", "--bin", "crona", "--"]
     ) + [
@@ -35,7 +36,8 @@ def rust_rate(args: argparse.Namespace, n: int) -> float:
         "--team", args.team, "--resolution", str(args.resolution), "--json",
     ]
     out = subprocess.run(cmd, cwd=ROOT, check=True, capture_output=True, text=True).stdout
-    return float(json.loads(out)[0]["agent_steps_per_s"])
+    row = json.loads(out)[0]
+    return float(row["agent_steps_per_s"]), float(row["copy_limit_agent_steps_per_s"])
 
 
 def python_rate(args: argparse.Namespace, n: int, vector: bool) -> float:
@@ -74,14 +76,18 @@ def main() -> None:
     args = p.parse_args()
     rows: list[dict[str, Any]] = []
     for n in [int(x) for x in args.envs.split(",")]:
-        best = {"rust": 0.0, "native": 0.0, "vector": 0.0}
+        best = {"rust": 0.0, "copy": 0.0, "native": 0.0, "vector": 0.0}
         for _ in range(args.repeat):
-            best["rust"] = max(best["rust"], rust_rate(args, n))
+            rust, copy = rust_rate(args, n)
+            best["rust"] = max(best["rust"], rust)
+            best["copy"] = max(best["copy"], copy)
             best["native"] = max(best["native"], python_rate(args, n, vector=False))
             best["vector"] = max(best["vector"], python_rate(args, n, vector=True))
         rows.append({
             "scene": args.scene, "team": args.team, "envs": n, "steps": args.steps,
             "rust_agent_steps_per_s": best["rust"],
+            # Rust stepping plus one copy of the observation bytes (what fresh arrays cost at least).
+            "rust_plus_copy_agent_steps_per_s": 1 / (1 / best["rust"] + 1 / best["copy"]),
             "python_native_agent_steps_per_s": best["native"],
             "python_gymnasium_vector_agent_steps_per_s": best["vector"],
             "native_ratio": best["native"] / best["rust"],
@@ -90,10 +96,11 @@ def main() -> None:
     if args.json:
         print(json.dumps(rows, indent=2))
         return
-    print(f"{'envs':>5} {'rust /s':>12} {'native /s':>12} {'ratio':>6} {'gym vector /s':>14} {'ratio':>6}")
+    print(f"{'envs':>5} {'rust /s':>12} {'rust+copy /s':>13} {'native /s':>12} {'ratio':>6} {'gym vector /s':>14} {'ratio':>6}")
     for r in rows:
         print(
-            f"{r['envs']:>5} {r['rust_agent_steps_per_s']:>12.0f} {r['python_native_agent_steps_per_s']:>12.0f} "
+            f"{r['envs']:>5} {r['rust_agent_steps_per_s']:>12.0f} {r['rust_plus_copy_agent_steps_per_s']:>13.0f} "
+            f"{r['python_native_agent_steps_per_s']:>12.0f} "
             f"{r['native_ratio']:>6.2f} {r['python_gymnasium_vector_agent_steps_per_s']:>14.0f} {r['vector_ratio']:>6.2f}"
         )
 

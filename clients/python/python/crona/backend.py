@@ -120,6 +120,13 @@ def make_backend(
         raise BackendUnavailableError(
             f"backend: unknown backend {backend!r}; allowed: {', '.join(BACKENDS)}"
         ) from None
-    cls = getattr(importlib.import_module(module_name), attr)
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError as e:
+        raise BackendUnavailableError(
+            f"backend {backend!r} needs packages that are not installed ({e}); "
+            f"install them with: pip install 'crona[{backend}]'"
+        ) from e
+    cls = getattr(module, attr)
     made: Backend = cls(scene, num_envs, team, seed=seed, **options)
     return made
