@@ -197,3 +197,30 @@ def test_one_env_from_two_threads_is_a_state_error_not_a_crash() -> None:
     for t in threads:
         t.join()
     assert all(isinstance(x, crona.StateError) for x in errors)
+
+
+def test_python_runs_while_a_step_is_in_rust() -> None:
+    """While one thread is inside step (GIL released), another thread keeps running Python: it sees
+    the stepping thread's `inside` flag set in most of its samples (with the GIL held: never)."""
+    e = crona.make_backend("ranch", 4096, "vla", seed=0)
+    e.reset()
+    actions = np.ones((4096, 2), dtype=np.int64)
+    inside = False
+    done = False
+
+    def run() -> None:
+        nonlocal inside, done
+        for _ in range(30):
+            inside = True
+            e.step(actions)
+            inside = False
+        done = True
+
+    t = threading.Thread(target=run)
+    seen = total = 0
+    t.start()
+    while not done:
+        total += 1
+        seen += inside
+    t.join()
+    assert total > 0 and seen / total > 0.3, (seen, total)
