@@ -11,6 +11,12 @@
 //!   interpolation of energy density between bin centres), then filtered by the sector's
 //!   horizontal-plane HRIR. The noise bank is fixed by `noise_seed`; each source reads it at an
 //!   offset derived from its position, so the tails of different sources are uncorrelated.
+//!
+//! Everything is summed in the frequency domain of one long FFT (a power of two ≥ 1 s + the
+//! IR): [`BinauralRenderer::render_spectra`] returns those spectra, ready for overlap-save of one
+//! second, for several headings at once — the sector tails, their FFTs and the arrivals' band
+//! and delay filters do not depend on the heading; only the HRIR directions do.
+//! [`BinauralRenderer::render`] is the inverse FFT of one heading's spectra.
 
 use std::sync::{Arc, OnceLock};
 
@@ -19,6 +25,7 @@ use rand_chacha::ChaCha8Rng;
 use realfft::num_complex::Complex32;
 use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
 
+use crate::convolve::BLOCK_LEN;
 use crate::error::{AcousticsError, Result};
 use crate::hrtf::HrirTable;
 use crate::materials::{BAND_CENTRES_HZ, BAND_COUNT, Bands};
@@ -77,6 +84,20 @@ impl Default for RenderParams {
 
 type Spectra = [Vec<Complex32>; 2];
 
+/// The spectra `[left, right]` of a binaural IR zero-padded to [`BinauralRenderer::fft_len`]
+/// (real-FFT bins, unnormalised: the inverse FFT divided by the length is the IR).
+pub type IrSpectra = [Vec<Complex32>; 2];
+
+/// One discrete arrival, prepared for rendering at any heading.
+struct ArrivalFilter {
+    azimuth_rad: f32,
+    elevation_rad: f32,
+    /// Sample at which its short synthesis frame starts (its whole delay − [`PRE_DELAY`]).
+    start: isize,
+    /// Band gains (zero-phase) times the fractional delay, on the short FFT's bins.
+    filter: Vec<Complex32>,
+}
+
 /// Renders binaural IRs from responses. Build once and share (`Sync`); FFT plans, HRTF spectra
 /// and the noise bank are made once (the latter two lazily).
 pub struct BinauralRenderer {
@@ -89,6 +110,8 @@ pub struct BinauralRenderer {
     long_inverse: Arc<dyn ComplexToReal<f32>>,
     short_inverse: Arc<dyn ComplexToReal<f32>>,
     short_spectra: Vec<Spectra>,
+    /// Per short-FFT bin: the two bands and the weight of [`band_weights`].
+    short_band_weights: Vec<(usize, usize, f32)>,
     long_spectra: Vec<OnceLock<Spectra>>,
     noise: OnceLock<Vec<f32>>,
 }
@@ -136,19 +159,19 @@ pub(crate) fn band_upper_edges_hz() -> Bands {
     })
 }
 
-/// Amplitude at `f_hz` of the zero-phase filter with energy gains `gains` per band.
-fn band_amplitude(gains: &Bands, f_hz: f32) -> f32 {
-    let amp = gains.map(|g| g.max(0.0).sqrt());
+/// The zero-phase band filter's amplitude at `f_hz` is `amp[lo]·(1 − w) + amp[hi]·w` with
+/// `amp` = √gain per band (linear in log-frequency between band centres, flat outside):
+/// returns `(lo, hi, w)`.
+fn band_weights(f_hz: f32) -> (usize, usize, f32) {
     if f_hz <= BAND_CENTRES_HZ[0] {
-        return amp[0];
+        return (0, 0, 0.0);
     }
     if f_hz >= BAND_CENTRES_HZ[BAND_COUNT - 1] {
-        return amp[BAND_COUNT - 1];
+        return (BAND_COUNT - 1, BAND_COUNT - 1, 0.0);
     }
     let x = (f_hz / BAND_CENTRES_HZ[0]).log2();
     let i = (x.floor() as usize).min(BAND_COUNT - 2);
-    let w = x - i as f32;
-    amp[i] * (1.0 - w) + amp[i + 1] * w
+    (i, i + 1, x - i as f32)
 }
 
 fn splitmix64(mut z: u64) -> u64 {
@@ -182,7 +205,11 @@ impl BinauralRenderer {
         }
         let late_len = (params.ir_duration_s * SAMPLE_RATE_HZ as f32).round() as usize;
         let ir_len = late_len + table.taps();
-        let long_len = (ir_len + table.taps()).next_power_of_two();
+        // Long enough for the late field's linear convolution with an HRIR, and for
+        // overlap-save of one second through the IR.
+        let long_len = (ir_len + table.taps())
+            .max(BLOCK_LEN + ir_len - 1)
+            .next_power_of_two();
         let mut planner = RealFftPlanner::<f32>::new();
         let short_forward = planner.plan_fft_forward(SHORT_FFT);
         let short_spectra = (0..table.direction_count())
@@ -205,6 +232,9 @@ impl BinauralRenderer {
             ir_len,
             long_len,
             short_spectra,
+            short_band_weights: (0..SHORT_FFT / 2 + 1)
+                .map(|k| band_weights(k as f32 * SAMPLE_RATE_HZ as f32 / SHORT_FFT as f32))
+                .collect(),
             long_spectra,
             noise: OnceLock::new(),
         })
@@ -269,14 +299,46 @@ impl BinauralRenderer {
         })
     }
 
+    /// Length of the FFT whose spectra [`Self::render_spectra`] returns: a power of two at
+    /// least one second ([`BLOCK_LEN`]) plus the IR, so that multiplying by the spectrum of a
+    /// window of that length and keeping its last second is exact linear convolution
+    /// (overlap-save).
+    pub fn fft_len(&self) -> usize {
+        self.long_len
+    }
+
     /// Renders the IR heard by a listener at the response's receiver facing `heading_rad`
-    /// (scene frame, counter-clockwise from +x).
+    /// (scene frame, counter-clockwise from +x): the inverse FFT of
+    /// [`Self::render_spectra`]'s spectrum, cut to [`Self::ir_len`].
     pub fn render(&self, response: &Response, heading_rad: f32) -> Result<BinauralIr> {
-        if !heading_rad.is_finite() {
-            return Err(AcousticsError::NotFinite {
-                what: "heading_rad",
-                value: f64::from(heading_rad),
-            });
+        let spectra = self.render_spectra(response, &[heading_rad])?;
+        let mut channels = [vec![0.0f32; self.long_len], vec![0.0f32; self.long_len]];
+        let scale = 1.0 / self.long_len as f32;
+        for (mut spectrum, out) in spectra.into_iter().flatten().zip(channels.iter_mut()) {
+            inverse_into(self.long_inverse.as_ref(), &mut spectrum, out);
+            out.truncate(self.ir_len);
+            out.iter_mut().for_each(|v| *v *= scale);
+        }
+        let [left, right] = channels;
+        Ok(BinauralIr { left, right })
+    }
+
+    /// The spectra (`[left, right]`, [`Self::fft_len`]-point real FFT, unnormalised) of the
+    /// IRs heard at the response's receiver facing each of `headings_rad`. The heading-
+    /// independent work — the late field's sector noise and its FFTs, the arrivals' band and
+    /// delay filters — is done once for all headings.
+    pub fn render_spectra(
+        &self,
+        response: &Response,
+        headings_rad: &[f32],
+    ) -> Result<Vec<IrSpectra>> {
+        for &heading_rad in headings_rad {
+            if !heading_rad.is_finite() {
+                return Err(AcousticsError::NotFinite {
+                    what: "heading_rad",
+                    value: f64::from(heading_rad),
+                });
+            }
         }
         let bin_s = response.late.bin_s;
         if !(bin_s.is_finite() && bin_s >= 1e-4) {
@@ -299,27 +361,67 @@ impl BinauralRenderer {
                 value: f64::NAN,
             });
         }
-        let mut spectra = [
-            vec![Complex32::ZERO; self.long_len / 2 + 1],
-            vec![Complex32::ZERO; self.long_len / 2 + 1],
-        ];
-        self.add_late(response, heading_rad, &mut spectra);
-        let mut channels = [vec![0.0f32; self.long_len], vec![0.0f32; self.long_len]];
-        let scale = 1.0 / self.long_len as f32;
-        for (spectrum, out) in spectra.iter_mut().zip(channels.iter_mut()) {
-            inverse_into(self.long_inverse.as_ref(), spectrum, out);
-            out.truncate(self.ir_len);
-            out.iter_mut().for_each(|v| *v *= scale);
+        let sectors = self.late_sector_spectra(response);
+        let filters = self.arrival_filters(response);
+        let bins = self.long_len / 2 + 1;
+        let mut taps = self.long_forward.make_input_vec();
+        let mut scratch = self.long_forward.make_scratch_vec();
+        // The arrivals' spectrum per heading and ear, which the late field is then added to.
+        let mut out = Vec::with_capacity(headings_rad.len());
+        for &heading_rad in headings_rad {
+            let spectra: IrSpectra = std::array::from_fn(|ear| {
+                let mut spectrum = vec![Complex32::ZERO; bins];
+                if !filters.is_empty() {
+                    taps.fill(0.0);
+                    self.add_arrivals(&filters, heading_rad, ear, &mut taps[..self.ir_len]);
+                    self.long_forward
+                        .process_with_scratch(&mut taps, &mut spectrum, &mut scratch)
+                        .expect("buffers made by the plan");
+                }
+                spectrum
+            });
+            out.push(spectra);
         }
-        self.add_arrivals(response, heading_rad, &mut channels);
-        let [left, right] = channels;
-        Ok(BinauralIr { left, right })
+        // Late field: per heading and ear, the sum over sectors of the sector's spectrum times
+        // the HRTF of its direction relative to the heading; bins in chunks that stay in L1.
+        let hrtfs: Vec<Vec<&Spectra>> = headings_rad
+            .iter()
+            .map(|&heading_rad| {
+                sectors
+                    .iter()
+                    .map(|(sector, _)| {
+                        let azimuth = late_azimuth_bin_centre_rad(*sector) - heading_rad;
+                        self.long_spectrum(self.table.nearest_direction(azimuth, 0.0))
+                    })
+                    .collect()
+            })
+            .collect();
+        const CHUNK: usize = 256;
+        for start in (0..bins).step_by(CHUNK) {
+            let end = (start + CHUNK).min(bins);
+            for (spectra, hrtfs) in out.iter_mut().zip(&hrtfs) {
+                for (ear, acc) in spectra.iter_mut().enumerate() {
+                    let acc = &mut acc[start..end];
+                    for ((_, spectrum), hrtf) in sectors.iter().zip(hrtfs) {
+                        for ((a, s), h) in acc
+                            .iter_mut()
+                            .zip(&spectrum[start..end])
+                            .zip(&hrtf[ear][start..end])
+                        {
+                            *a += s * h;
+                        }
+                    }
+                }
+            }
+        }
+        Ok(out)
     }
 
-    fn add_arrivals(&self, response: &Response, heading_rad: f32, channels: &mut [Vec<f32>; 2]) {
+    /// Per arrival within the IR: its HRIR direction inputs, whole delay and heading-
+    /// independent band × fractional-delay filter on the short FFT's bins.
+    fn arrival_filters(&self, response: &Response) -> Vec<ArrivalFilter> {
         let bins = SHORT_FFT / 2 + 1;
-        let mut spectrum = vec![Complex32::ZERO; bins];
-        let mut taps = vec![0.0f32; SHORT_FFT];
+        let mut filters = Vec::with_capacity(response.arrivals.len());
         for arrival in &response.arrivals {
             let delay = arrival.delay_s * SAMPLE_RATE_HZ as f32;
             let whole = delay.floor();
@@ -328,36 +430,61 @@ impl BinauralRenderer {
             if whole >= self.ir_len as isize {
                 continue;
             }
-            let direction = self
-                .table
-                .nearest_direction(arrival.azimuth_rad() - heading_rad, arrival.elevation_rad());
-            for (ear, out) in channels.iter_mut().enumerate() {
-                let hrtf = &self.short_spectra[direction][ear];
-                for (k, s) in spectrum.iter_mut().enumerate() {
-                    let f = k as f32 * SAMPLE_RATE_HZ as f32 / SHORT_FFT as f32;
+            let amp = arrival.gain_per_band.map(|g| g.max(0.0).sqrt());
+            let filter = (0..bins)
+                .map(|k| {
+                    let (lo, hi, w) = self.short_band_weights[k];
                     let phase = -std::f32::consts::TAU * k as f32 * (frac + PRE_DELAY as f32)
                         / SHORT_FFT as f32;
-                    *s = hrtf[k]
-                        * band_amplitude(&arrival.gain_per_band, f)
-                        * Complex32::from_polar(1.0, phase);
-                }
-                inverse_into(self.short_inverse.as_ref(), &mut spectrum, &mut taps);
-                let start = whole - PRE_DELAY as isize;
-                for (i, &t) in taps.iter().enumerate() {
-                    let at = start + i as isize;
-                    if at >= 0 && (at as usize) < out.len() {
-                        out[at as usize] += t / SHORT_FFT as f32;
-                    }
+                    (amp[lo] * (1.0 - w) + amp[hi] * w) * Complex32::from_polar(1.0, phase)
+                })
+                .collect();
+            filters.push(ArrivalFilter {
+                azimuth_rad: arrival.azimuth_rad(),
+                elevation_rad: arrival.elevation_rad(),
+                start: whole - PRE_DELAY as isize,
+                filter,
+            });
+        }
+        filters
+    }
+
+    /// Adds every arrival's HRIR (direction relative to `heading_rad`) through its filter at its
+    /// delay into one ear's taps.
+    fn add_arrivals(
+        &self,
+        filters: &[ArrivalFilter],
+        heading_rad: f32,
+        ear: usize,
+        out: &mut [f32],
+    ) {
+        let mut spectrum = vec![Complex32::ZERO; SHORT_FFT / 2 + 1];
+        let mut taps = vec![0.0f32; SHORT_FFT];
+        for arrival in filters {
+            let direction = self
+                .table
+                .nearest_direction(arrival.azimuth_rad - heading_rad, arrival.elevation_rad);
+            let hrtf = &self.short_spectra[direction][ear];
+            for ((s, h), g) in spectrum.iter_mut().zip(hrtf).zip(&arrival.filter) {
+                *s = h * g;
+            }
+            inverse_into(self.short_inverse.as_ref(), &mut spectrum, &mut taps);
+            for (i, &t) in taps.iter().enumerate() {
+                let at = arrival.start + i as isize;
+                if at >= 0 && (at as usize) < out.len() {
+                    out[at as usize] += t / SHORT_FFT as f32;
                 }
             }
         }
     }
 
-    fn add_late(&self, response: &Response, heading_rad: f32, spectra: &mut [Vec<Complex32>; 2]) {
+    /// The long spectrum of each late-field sector's mono noise tail, for the sectors with
+    /// energy: `(sector, spectrum)`.
+    fn late_sector_spectra(&self, response: &Response) -> Vec<(usize, Vec<Complex32>)> {
         let late = &response.late;
         let bins = late.bins();
         if bins == 0 || late.energy.iter().all(|&e| e <= 0.0) {
-            return;
+            return Vec::new();
         }
         let noise = self.noise_bank();
         let span = 2 * self.late_len;
@@ -369,41 +496,56 @@ impl BinauralRenderer {
             });
         let offset = (bits % self.late_len.max(1) as u64) as usize;
         let bin_samples = late.bin_s * SAMPLE_RATE_HZ as f32;
-        let mut signal = self.long_forward.make_input_vec();
-        let mut spectrum = self.long_forward.make_output_vec();
-        for sector in 0..LATE_AZIMUTH_BINS {
-            let density: Vec<[f32; BAND_COUNT]> = (0..bins)
-                .map(|i| std::array::from_fn(|b| late.energy_at(i, sector, b) / bin_samples))
-                .collect();
-            if density.iter().all(|d| d.iter().all(|&e| e <= 0.0)) {
-                continue;
-            }
-            signal.iter_mut().for_each(|v| *v = 0.0);
-            for (t, out) in signal.iter_mut().take(self.late_len).enumerate() {
-                let x = t as f32 / bin_samples - 0.5;
-                let i0 = x.floor().max(0.0) as usize;
-                let (lo, hi) = (i0.min(bins - 1), (i0 + 1).min(bins - 1));
-                let w = (x - i0 as f32).clamp(0.0, 1.0);
-                let mut acc = 0.0f32;
-                for b in 0..BAND_COUNT {
-                    let d = density[lo][b] * (1.0 - w) + density[hi][b] * w;
-                    if d > 0.0 {
-                        acc += d.sqrt() * noise[(sector * BAND_COUNT + b) * span + offset + t];
-                    }
-                }
-                *out = acc;
-            }
-            self.long_forward
-                .process(&mut signal, &mut spectrum)
-                .expect("buffers made by the plan");
-            let azimuth = late_azimuth_bin_centre_rad(sector) - heading_rad;
-            let hrtf = self.long_spectrum(self.table.nearest_direction(azimuth, 0.0));
-            for (ear, acc) in spectra.iter_mut().enumerate() {
-                for ((a, s), h) in acc.iter_mut().zip(&spectrum).zip(&hrtf[ear]) {
-                    *a += s * h;
-                }
+        // Runs of samples between the same two bin centres: (start, end, lower bin, upper bin),
+        // and each sample's interpolation weight.
+        let mut runs: Vec<(usize, usize, usize, usize)> = Vec::new();
+        let mut weights = vec![0.0f32; self.late_len];
+        for (t, weight) in weights.iter_mut().enumerate() {
+            let x = t as f32 / bin_samples - 0.5;
+            let i0 = x.floor().max(0.0) as usize;
+            let (lo, hi) = (i0.min(bins - 1), (i0 + 1).min(bins - 1));
+            *weight = (x - i0 as f32).clamp(0.0, 1.0);
+            match runs.last_mut() {
+                Some(run) if run.2 == lo && run.3 == hi => run.1 = t + 1,
+                _ => runs.push((t, t + 1, lo, hi)),
             }
         }
+        let mut signal = self.long_forward.make_input_vec();
+        let mut scratch = self.long_forward.make_scratch_vec();
+        (0..LATE_AZIMUTH_BINS)
+            .filter_map(|sector| {
+                let density: Vec<[f32; BAND_COUNT]> = (0..bins)
+                    .map(|i| std::array::from_fn(|b| late.energy_at(i, sector, b) / bin_samples))
+                    .collect();
+                if density.iter().all(|d| d.iter().all(|&e| e <= 0.0)) {
+                    return None;
+                }
+                signal.fill(0.0);
+                // Band by band, so each sample sums its bands in order 0..6 from zero.
+                for b in 0..BAND_COUNT {
+                    let band = &noise[(sector * BAND_COUNT + b) * span + offset..];
+                    for &(start, end, lo, hi) in &runs {
+                        let (d0, d1) = (density[lo][b], density[hi][b]);
+                        if d0 <= 0.0 && d1 <= 0.0 {
+                            continue;
+                        }
+                        for ((out, &w), &n) in signal[start..end]
+                            .iter_mut()
+                            .zip(&weights[start..end])
+                            .zip(&band[start..end])
+                        {
+                            let d = d0 * (1.0 - w) + d1 * w;
+                            *out += d.max(0.0).sqrt() * n;
+                        }
+                    }
+                }
+                let mut spectrum = self.long_forward.make_output_vec();
+                self.long_forward
+                    .process_with_scratch(&mut signal, &mut spectrum, &mut scratch)
+                    .expect("buffers made by the plan");
+                Some((sector, spectrum))
+            })
+            .collect()
     }
 }
 
@@ -446,6 +588,31 @@ mod tests {
                 "nothing before the arrival"
             );
         }
+    }
+
+    #[test]
+    fn headings_rendered_together_equal_headings_rendered_alone() {
+        let renderer = BinauralRenderer::new(RenderParams::default()).expect("renderer");
+        let mut r = response();
+        // A late field in three sectors, so the shared sector spectra matter.
+        let bins = r.late.bins();
+        for (i, e) in r.late.energy.iter_mut().enumerate() {
+            let (bin, sector) = (i / (LATE_AZIMUTH_BINS * BAND_COUNT), (i / BAND_COUNT) % 8);
+            if [1, 4, 6].contains(&sector) {
+                *e = 0.01 * (-(bin as f32) / bins as f32 * 8.0).exp();
+            }
+        }
+        let headings = [0.0, 1.0, std::f32::consts::PI, -2.0];
+        let together = renderer.render_spectra(&r, &headings).expect("renders");
+        assert_eq!(together.len(), 4);
+        for (&h, spectra) in headings.iter().zip(&together) {
+            let alone = renderer.render_spectra(&r, &[h]).expect("renders");
+            assert!(alone[0] == *spectra, "heading {h}");
+            assert_eq!(spectra[0].len(), renderer.fft_len() / 2 + 1);
+        }
+        assert!(together[0] != together[2], "turning changes what is heard");
+        assert!(renderer.fft_len() >= BLOCK_LEN + renderer.ir_len() - 1);
+        assert!(renderer.render_spectra(&r, &[0.0, f32::NAN]).is_err());
     }
 
     #[test]

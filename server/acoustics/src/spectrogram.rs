@@ -91,17 +91,29 @@ impl Spectrogrammer {
             let mut spectrum = [Complex32::ZERO; BINS];
             let mut mags = [0.0f32; BINS];
             for f in 0..FRAMES {
-                for (n, x) in frame.iter_mut().enumerate() {
-                    // Index into the zero-padded signal.
-                    let at = (f * HOP + n).checked_sub(pad);
-                    let s = at.and_then(|i| channel.get(i)).copied().unwrap_or(0.0);
-                    *x = s * self.window[n];
+                match (f * HOP).checked_sub(pad) {
+                    // Inside the signal: a plain windowed copy.
+                    Some(start) if start + N_FFT <= channel.len() => {
+                        let samples = &channel[start..start + N_FFT];
+                        for ((x, s), w) in frame.iter_mut().zip(samples).zip(&self.window) {
+                            *x = s * w;
+                        }
+                    }
+                    _ => {
+                        for (n, x) in frame.iter_mut().enumerate() {
+                            // Index into the zero-padded signal.
+                            let at = (f * HOP + n).checked_sub(pad);
+                            let s = at.and_then(|i| channel.get(i)).copied().unwrap_or(0.0);
+                            *x = s * self.window[n];
+                        }
+                    }
                 }
                 self.fft
                     .process_with_scratch(&mut frame, &mut spectrum, scratch)
                     .expect("buffers sized for the plan");
+                // √(re² + im²), not `norm` (hypot): several times faster, same to rounding.
                 for (m, c) in mags.iter_mut().zip(&spectrum) {
-                    *m = c.norm();
+                    *m = (c.re * c.re + c.im * c.im).sqrt();
                 }
                 visit(f, &mags);
             }

@@ -87,7 +87,7 @@ fn observation_shape_determinism_and_golden_checksum() {
     assert_eq!(checksum(&spec), GOLDEN_SPECTROGRAM);
 }
 
-const GOLDEN_SPECTROGRAM: &str = "f70881ed6e61ab9a";
+const GOLDEN_SPECTROGRAM: &str = "dd2fee5164a6ebc5";
 
 #[test]
 fn the_cache_returns_what_was_built_and_rejects_damaged_files() {
