@@ -11,9 +11,11 @@
 //! (through the same IR); the sources are summed and turned into the 2×65×26 log spectrogram.
 //! Found targets fall silent. The convolution is overlap-save in the frequency domain: the FFT
 //! of the 32768-sample window of each looped clip ending at each of its seconds is computed
-//! once per source, the IR spectra once per (source, node, heading) (cached), and an
-//! observation is one complex multiply-add per source and one inverse FFT per ear. The result
-//! is exactly the linear convolution (the window is longer than the IR plus one second).
+//! once per source; the IR spectra come straight from the renderer (which works in the
+//! frequency domain), for the four headings of a (source, node) at once (they share the late
+//! field's noise spectra and the arrivals' filters), and are cached; an observation is one
+//! complex multiply-add per source and one inverse FFT per ear. The result is exactly the
+//! linear convolution (the window is longer than the IR plus one second).
 //!
 //! The observation is therefore a function of exactly (node, heading, and for each sounding
 //! source its clip second), which is its cache key: a hit returns the same bytes the
@@ -24,8 +26,8 @@ use std::path::PathBuf;
 use std::sync::{Arc, Mutex, OnceLock};
 
 use crona_acoustics::{
-    AcousticsError, BLOCK_LEN, BinauralRenderer, PropagationParams, RenderParams, Response,
-    ResponseCache, SPECTROGRAM_LEN, Spectrogrammer, build_responses,
+    AcousticsError, BLOCK_LEN, BinauralRenderer, IrSpectra, PropagationParams, RenderParams,
+    Response, ResponseCache, SPECTROGRAM_LEN, Spectrogrammer, build_responses,
 };
 use realfft::num_complex::Complex32;
 use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
@@ -37,11 +39,12 @@ use crate::world::World;
 
 /// Spectrogram values per agent (2 × 65 × 26).
 pub const AUDIO_LEN: usize = SPECTROGRAM_LEN;
-/// IR spectra kept in memory per scene (each 256 KB: 192 MB when full); evicted wholesale.
-const IR_CACHE_ENTRIES: usize = 768;
-/// Observations kept in memory per scene (each 13.5 KB: about 270 MB when full); evicted
-/// wholesale when full.
-const HEARD_CACHE_ENTRIES: usize = 20_000;
+/// (source, node) IR spectra sets (four headings, 1 MB each) per generation of the in-memory
+/// cache: at most two generations are kept (512 MB).
+const IR_CACHE_GENERATION: usize = 256;
+/// Observations (13.5 KB each) per generation of the in-memory cache: at most two
+/// generations are kept (about 270 MB).
+const HEARD_CACHE_GENERATION: usize = 10_000;
 
 /// Audio sensor parameters.
 #[derive(Clone, Debug, PartialEq)]
@@ -86,8 +89,55 @@ pub struct HearKey {
     pub sources: [(u32, u32); MAX_TARGETS],
 }
 
-/// The two ears' spectra of an IR, zero-padded to the FFT length.
-type IrSpectra = [Vec<Complex32>; 2];
+/// The IR spectra of a (source, node) for headings 0°, 90°, 180°, 270°.
+type NodeIrs = [IrSpectra; 4];
+
+/// A bounded map that keeps recently used entries: when the current generation is full it
+/// becomes the previous one (the older is dropped); a hit in the previous generation moves
+/// the entry back into the current one.
+struct Generations<K, V> {
+    current: HashMap<K, V>,
+    previous: HashMap<K, V>,
+    capacity: usize,
+}
+
+impl<K: std::hash::Hash + Eq, V: Clone> Generations<K, V> {
+    fn new(capacity: usize) -> Self {
+        Generations {
+            current: HashMap::new(),
+            previous: HashMap::new(),
+            capacity,
+        }
+    }
+
+    fn get(&mut self, key: &K) -> Option<V>
+    where
+        K: Clone,
+    {
+        if let Some(v) = self.current.get(key) {
+            return Some(v.clone());
+        }
+        let v = self.previous.remove(key)?;
+        self.insert(key.clone(), v.clone());
+        Some(v)
+    }
+
+    fn insert(&mut self, key: K, value: V) {
+        if self.current.len() >= self.capacity {
+            self.previous = std::mem::take(&mut self.current);
+        }
+        self.current.insert(key, value);
+    }
+
+    fn len(&self) -> usize {
+        self.current.len() + self.previous.len()
+    }
+
+    fn clear(&mut self) {
+        self.current.clear();
+        self.previous.clear();
+    }
+}
 
 /// A scene's acoustics: sources, responses to every node, the renderer, clip spectra, caches.
 pub struct AudioWorld {
@@ -101,13 +151,8 @@ pub struct AudioWorld {
     spectrogrammer: Spectrogrammer,
     forward: Arc<dyn RealToComplex<f32>>,
     inverse: Arc<dyn ComplexToReal<f32>>,
-    irs: Mutex<HashMap<(u32, u32, u8), Arc<IrSpectra>>>,
-    heard: Mutex<HashMap<HearKey, Arc<[f32]>>>,
-}
-
-/// FFT length of the overlap-save window: one second plus the IR, rounded up.
-fn fft_len(ir_len: usize) -> usize {
-    (BLOCK_LEN + ir_len - 1).next_power_of_two()
+    irs: Mutex<Generations<(u32, u32), Arc<NodeIrs>>>,
+    heard: Mutex<Generations<HearKey, Arc<[f32]>>>,
 }
 
 impl AudioWorld {
@@ -150,7 +195,8 @@ impl AudioWorld {
             true,
         )?;
         let renderer = BinauralRenderer::new(RenderParams::default())?;
-        let n = fft_len(renderer.ir_len());
+        // The renderer's spectra are of a window of at least one second plus the IR.
+        let n = renderer.fft_len();
         let mut planner = RealFftPlanner::<f32>::new();
         let forward = planner.plan_fft_forward(n);
         let inverse = planner.plan_fft_inverse(n);
@@ -183,8 +229,8 @@ impl AudioWorld {
             spectrogrammer: Spectrogrammer::new(),
             forward,
             inverse,
-            irs: Mutex::new(HashMap::new()),
-            heard: Mutex::new(HashMap::new()),
+            irs: Mutex::new(Generations::new(IR_CACHE_GENERATION)),
+            heard: Mutex::new(Generations::new(HEARD_CACHE_GENERATION)),
         })
     }
 
@@ -198,39 +244,26 @@ impl AudioWorld {
         self.windows[source].len()
     }
 
-    /// The ears' spectra of the IR from `source` to a listener at `node` facing `heading`.
-    fn ir_spectra(
-        &self,
-        source: usize,
-        node: u32,
-        heading: u8,
-    ) -> Result<Arc<IrSpectra>, AcousticsError> {
-        let key = (source as u32, node, heading & 3);
+    /// The ears' spectra of the IRs from `source` to a listener at `node`, per heading.
+    fn ir_spectra(&self, source: usize, node: u32) -> Result<Arc<NodeIrs>, AcousticsError> {
+        let key = (source as u32, node);
         // A poisoned lock only means another thread panicked mid-insert of a whole value.
-        if let Some(ir) = self.irs.lock().unwrap_or_else(|e| e.into_inner()).get(&key) {
-            return Ok(ir.clone());
+        if let Some(irs) = self.irs.lock().unwrap_or_else(|e| e.into_inner()).get(&key) {
+            return Ok(irs);
         }
-        let theta = (heading & 3) as f32 * std::f32::consts::FRAC_PI_2;
-        let ir = self
+        let headings = [0u8, 1, 2, 3].map(|h| h as f32 * std::f32::consts::FRAC_PI_2);
+        let rendered = self
             .renderer
-            .render(&self.responses[source][node as usize], theta)?;
-        let n = self.forward.len();
-        let spectrum = |ear: &[f32]| -> Result<Vec<Complex32>, AcousticsError> {
-            let mut padded = vec![0.0f32; n];
-            padded[..ear.len().min(n)].copy_from_slice(&ear[..ear.len().min(n)]);
-            let mut out = self.forward.make_output_vec();
-            self.forward
-                .process(&mut padded, &mut out)
-                .map_err(|e| fft_error(&e))?;
-            Ok(out)
-        };
-        let spectra = Arc::new([spectrum(&ir.left)?, spectrum(&ir.right)?]);
-        let mut irs = self.irs.lock().unwrap_or_else(|e| e.into_inner());
-        if irs.len() >= IR_CACHE_ENTRIES {
-            irs.clear();
-        }
-        irs.insert(key, spectra.clone());
-        Ok(spectra)
+            .render_spectra(&self.responses[source][node as usize], &headings)?;
+        let irs: NodeIrs = rendered
+            .try_into()
+            .map_err(|_| fft_error(&"heading count"))?;
+        let irs = Arc::new(irs);
+        self.irs
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .insert(key, irs.clone());
+        Ok(irs)
     }
 
     /// A cached observation.
@@ -239,16 +272,14 @@ impl AudioWorld {
             .lock()
             .unwrap_or_else(|e| e.into_inner())
             .get(key)
-            .cloned()
     }
 
     /// Caches an observation.
     fn remember(&self, key: HearKey, spectrogram: &[f32]) {
-        let mut heard = self.heard.lock().unwrap_or_else(|e| e.into_inner());
-        if heard.len() >= HEARD_CACHE_ENTRIES {
-            heard.clear();
-        }
-        heard.insert(key, Arc::from(spectrogram));
+        self.heard
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .insert(key, Arc::from(spectrogram));
     }
 
     /// Entries in the observation cache (for benchmarks).
@@ -459,9 +490,13 @@ impl Listener {
             ear.fill(Complex32::new(0.0, 0.0));
         }
         for &(source, second) in slots {
-            let ir = audio.ir_spectra(source as usize, pose.node, pose.heading)?;
+            let irs = audio.ir_spectra(source as usize, pose.node)?;
             let x = &audio.windows[source as usize][second as usize];
-            for (sum, h) in self.sum.iter_mut().zip(ir.iter()) {
+            for (sum, h) in self
+                .sum
+                .iter_mut()
+                .zip(irs[(pose.heading & 3) as usize].iter())
+            {
                 for ((acc, a), b) in sum.iter_mut().zip(x).zip(h) {
                     *acc += a * b;
                 }
