@@ -20,7 +20,7 @@ use crate::propagate::{PropagationParams, SourceTrace};
 use crate::scene::AcousticScene;
 
 /// Version of the propagation model; part of every cache key (bump when results change).
-pub const PROPAGATION_MODEL_VERSION: u32 = 1;
+pub const PROPAGATION_MODEL_VERSION: u32 = 2;
 /// Version of the cache file layout.
 pub const CACHE_FORMAT_VERSION: u32 = 1;
 const MAGIC: &[u8; 8] = b"CRONAIR\0";

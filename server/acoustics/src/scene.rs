@@ -2,6 +2,7 @@
 //! `Cuboid`s) with each box's material coefficients resolved.
 
 use parry3d::math::{Pose, Vector};
+use parry3d::partitioning::TraversalAction;
 use parry3d::query::{Ray, RayCast};
 use parry3d::shape::{Compound, Cuboid, SharedShape};
 
@@ -285,7 +286,36 @@ impl AcousticScene {
             return true;
         }
         let ray = Ray::new(a, d / len);
-        !compound.intersects_local_ray(&ray, len - SURFACE_OFFSET_M)
+        let max = len - SURFACE_OFFSET_M;
+        // Any hit will do: a depth-first walk that stops at the first box hit (parry's
+        // `intersects_local_ray` on a compound searches for the nearest hit instead).
+        // The node test is a slab test with the inverse direction made once; it only prunes
+        // (so it may keep too much, with a margin for rounding and no 0·∞ NaNs: a zero
+        // component gets a huge finite inverse); the exact answer comes from the boxes.
+        let inv = ray
+            .dir
+            .to_array()
+            .map(|v| if v == 0.0 { 1e30 } else { 1.0 / v });
+        let inv = Vec3::from(inv);
+        let mut blocked = false;
+        compound.bvh().traverse(|node| {
+            let t1 = (node.mins() - a) * inv;
+            let t2 = (node.maxs() - a) * inv;
+            let enter = t1.min(t2).max_element().max(0.0);
+            let leave = t1.max(t2).min_element().min(max);
+            if enter > leave + 1e-4 {
+                return TraversalAction::Prune;
+            }
+            if let Some(part) = node.leaf_data() {
+                let (pose, shape) = &compound.shapes()[part as usize];
+                if shape.cast_ray(pose, &ray, max, true).is_some() {
+                    blocked = true;
+                    return TraversalAction::EarlyExit;
+                }
+            }
+            TraversalAction::Continue
+        });
+        !blocked
     }
 
     /// Product of the transmission coefficients of every box the segment a → b passes through

@@ -23,6 +23,27 @@ pub fn late_azimuth_bin(azimuth_rad: f32) -> usize {
     (k as usize).min(LATE_AZIMUTH_BINS - 1)
 }
 
+/// The late-field sector of the horizontal direction `(x, y)` (scene frame), as
+/// [`late_azimuth_bin`] of its azimuth but without the arc tangent: sector boundaries lie at
+/// odd multiples of 22.5°, so comparing |y| and |x| against tan 22.5° decides it.
+pub fn late_azimuth_bin_of(x: f32, y: f32) -> usize {
+    const TAN_22_5: f32 = std::f32::consts::SQRT_2 - 1.0;
+    debug_assert_eq!(LATE_AZIMUTH_BINS, 8);
+    let (ax, ay) = (x.abs(), y.abs());
+    if ay <= TAN_22_5 * ax {
+        if x >= 0.0 { 0 } else { 4 }
+    } else if ax <= TAN_22_5 * ay {
+        if y >= 0.0 { 2 } else { 6 }
+    } else {
+        match (x >= 0.0, y >= 0.0) {
+            (true, true) => 1,
+            (false, true) => 3,
+            (false, false) => 5,
+            (true, false) => 7,
+        }
+    }
+}
+
 /// One discrete arrival: the direct path (order 0) or a specular reflection path.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Arrival {
@@ -148,5 +169,31 @@ impl Response {
             }
         }
         env
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_sector_of_a_direction_is_the_sector_of_its_azimuth() {
+        let sector = std::f32::consts::TAU / LATE_AZIMUTH_BINS as f32;
+        for i in 0..3600 {
+            let azimuth = (i as f32 + 0.37) * std::f32::consts::TAU / 3600.0;
+            // Away from the boundaries (the two may round differently right on one).
+            let from_boundary = ((azimuth / sector + 0.5).fract() - 0.5).abs();
+            if from_boundary < 1e-3 {
+                continue;
+            }
+            for r in [0.01f32, 1.0, 250.0] {
+                let (x, y) = (r * azimuth.cos(), r * azimuth.sin());
+                assert_eq!(
+                    late_azimuth_bin_of(x, y),
+                    late_azimuth_bin(azimuth),
+                    "azimuth {azimuth}"
+                );
+            }
+        }
     }
 }

@@ -4,7 +4,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
-use super::response::{LATE_AZIMUTH_BINS, LateField, late_azimuth_bin};
+use super::response::{LATE_AZIMUTH_BINS, LateField, late_azimuth_bin_of};
 use super::{PropagationParams, air_factor};
 use crate::materials::{BAND_COUNT, Bands};
 use crate::scene::{AcousticScene, SURFACE_OFFSET_M, Vec3};
@@ -165,7 +165,7 @@ pub(crate) fn rain(
             continue;
         }
         let weight = roulette * (cos_theta / d) / d2.max(min_d2);
-        let sector = late_azimuth_bin((-q.y).atan2(-q.x));
+        let sector = late_azimuth_bin_of(-q.x, -q.y);
         let cell =
             &mut late.energy[(bin * LATE_AZIMUTH_BINS + sector) * BAND_COUNT..][..BAND_COUNT];
         if air_on {
