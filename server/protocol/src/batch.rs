@@ -174,6 +174,12 @@ fn write_instruction(env: u32, agent: u32, text: &str, buf: &mut Vec<u8>) {
     }
 }
 
+/// `(envs, agents)` of a batch.
+fn dims(batch: &Batch) -> (usize, usize) {
+    let n = batch.reward.len();
+    (n, batch.collided.len().checked_div(n).unwrap_or(0))
+}
+
 /// Envs whose episode ended on this step (none after a reset), ascending.
 fn finished(batch: &Batch, reset: bool) -> Vec<u32> {
     if reset {
@@ -186,13 +192,8 @@ fn finished(batch: &Batch, reset: bool) -> Vec<u32> {
 }
 
 /// The instructions to send: every env's after a reset, else the restarted envs'.
-fn instructions<'a>(
-    batch: &'a Batch,
-    spec: &EnvSpec,
-    reset: bool,
-    done: &'a [u32],
-) -> Vec<(u32, u32, &'a str)> {
-    let a = spec.num_agents;
+fn instructions<'a>(batch: &'a Batch, reset: bool, done: &'a [u32]) -> Vec<(u32, u32, &'a str)> {
+    let (n, a) = dims(batch);
     let mut out = Vec::new();
     let mut add = |e: usize| {
         for agent in 0..a {
@@ -203,7 +204,7 @@ fn instructions<'a>(
         }
     };
     if reset {
-        (0..spec.num_envs).for_each(&mut add);
+        (0..n).for_each(&mut add);
     } else {
         done.iter().for_each(|&e| add(e as usize));
     }
@@ -213,10 +214,10 @@ fn instructions<'a>(
 /// Encodes a `StepReply` holding `batch` (the output of a reset when `reset`, else of a step)
 /// into a new buffer: every tensor's bytes are written straight from the sim's buffers, the
 /// final rows of finished envs gathered in place. Decodes to exactly [`step_reply_message`].
-pub fn encode_step_reply(batch: &Batch, spec: &EnvSpec, reset: bool) -> Vec<u8> {
+pub fn encode_step_reply(batch: &Batch, reset: bool) -> Vec<u8> {
     let done = finished(batch, reset);
-    let n = spec.num_envs as u32;
-    let a = spec.num_agents as u32;
+    let (n, a) = dims(batch);
+    let (n, a) = (n as u32, a as u32);
     let mut tensors: Vec<(u32, Out<'_>)> = Vec::new();
     for t in &batch.observations {
         tensors.push((1, Out::whole(t)));
@@ -289,7 +290,7 @@ pub fn encode_step_reply(batch: &Batch, spec: &EnvSpec, reset: bool) -> Vec<u8> 
             finals.push((4, fixed(m, DType::F32, vec![k], bytes_of(values))));
         }
     }
-    let texts = instructions(batch, spec, reset, &done);
+    let texts = instructions(batch, reset, &done);
     let finals_body: usize = finals.iter().map(|(tag, t)| t.len(*tag)).sum();
     let mut batch_body: usize = tensors.iter().map(|(tag, t)| t.len(*tag)).sum();
     if k > 0 {
@@ -331,10 +332,10 @@ fn pb_tensor(name: &str, dtype: DType, shape: Vec<u32>, data: Vec<u8>) -> pb::Te
 
 /// The `StepReply` message of a batch, built field by field with owned copies: the
 /// reference that [`encode_step_reply`] must match (and a convenience for tests).
-pub fn step_reply_message(batch: &Batch, spec: &EnvSpec, reset: bool) -> pb::StepReply {
+pub fn step_reply_message(batch: &Batch, reset: bool) -> pb::StepReply {
     let done = finished(batch, reset);
-    let n = spec.num_envs as u32;
-    let a = spec.num_agents as u32;
+    let (n, a) = dims(batch);
+    let (n, a) = (n as u32, a as u32);
     let k = done.len() as u32;
     let gather = |bytes: &[u8], row: usize| -> Vec<u8> {
         let mut out = Vec::new();
@@ -418,7 +419,7 @@ pub fn step_reply_message(batch: &Batch, spec: &EnvSpec, reset: bool) -> pb::Ste
             )),
             state: batch.state.iter().map(whole).collect(),
             finals,
-            instructions: instructions(batch, spec, reset, &done)
+            instructions: instructions(batch, reset, &done)
                 .into_iter()
                 .map(|(env, agent, text)| pb::Instruction {
                     env,

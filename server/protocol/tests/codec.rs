@@ -63,8 +63,8 @@ fn mirror(config: &EnvConfig, steps: usize) -> usize {
         finished += (0..spec.num_envs)
             .filter(|&i| !reset && batch.done(i))
             .count();
-        let bytes = encode_step_reply(batch, &spec, reset);
-        let reference = step_reply_message(batch, &spec, reset);
+        let bytes = encode_step_reply(batch, reset);
+        let reference = step_reply_message(batch, reset);
         assert!(
             bytes == reference.encode_to_vec(),
             "step {t}: in-place encoding differs from the reference message"

@@ -14,6 +14,8 @@ pub enum BenchCommand {
     Env(EnvArgs),
     /// Cost of one audio observation: cold, with the IR cached, and a cache hit.
     Audio(AudioArgs),
+    /// Remote stepping through a local server against in-process, with latencies.
+    Remote(super::bench_remote::RemoteArgs),
 }
 
 #[derive(Debug, Args)]
@@ -58,6 +60,7 @@ pub fn run(command: BenchCommand) -> anyhow::Result<()> {
     match command {
         BenchCommand::Env(a) => env(a),
         BenchCommand::Audio(a) => audio(a),
+        BenchCommand::Remote(a) => super::bench_remote::remote(a),
     }
 }
 
@@ -87,11 +90,12 @@ fn env(args: EnvArgs) -> anyhow::Result<()> {
         for k in 0..warmup {
             env.step(&actions[k % actions.len()])?;
         }
-        let start = Instant::now();
+        let (start, cpu_start) = (Instant::now(), process_cpu_seconds());
         for k in 0..args.steps {
             env.step(&actions[k % actions.len()])?;
         }
         let env_s = start.elapsed().as_secs_f64();
+        let cpu_s = process_cpu_seconds() - cpu_start;
         let copy_s = copy_limit_seconds(obs_bytes, args.steps, warmup);
         let agent_steps = (args.steps * n * a) as f64;
         let env_rate = agent_steps / env_s;
@@ -106,6 +110,8 @@ fn env(args: EnvArgs) -> anyhow::Result<()> {
             "threads": args.threads.unwrap_or_else(rayon::current_num_threads),
             "obs_bytes_per_step": obs_bytes,
             "agent_steps_per_s": env_rate,
+            "cpu_s": cpu_s,
+            "agent_steps_per_cpu_s": agent_steps / cpu_s,
             "copy_limit_agent_steps_per_s": copy_rate,
             "ratio_to_copy_limit": env_rate / copy_rate,
         }));
@@ -114,21 +120,40 @@ fn env(args: EnvArgs) -> anyhow::Result<()> {
         println!("{}", serde_json::to_string_pretty(&rows)?);
     } else {
         println!(
-            "{:>6} {:>7} {:>16} {:>20} {:>8}",
-            "envs", "agents", "agent-steps/s", "copy limit /s", "ratio"
+            "{:>6} {:>7} {:>16} {:>16} {:>20} {:>8}",
+            "envs", "agents", "agent-steps/s", "per CPU-second", "copy limit /s", "ratio"
         );
         for r in &rows {
             println!(
-                "{:>6} {:>7} {:>16.0} {:>20.0} {:>8.3}",
+                "{:>6} {:>7} {:>16.0} {:>16.0} {:>20.0} {:>8.3}",
                 r["envs"].to_string(),
                 r["agents"].to_string(),
                 r["agent_steps_per_s"].as_f64().unwrap_or(0.0),
+                r["agent_steps_per_cpu_s"].as_f64().unwrap_or(0.0),
                 r["copy_limit_agent_steps_per_s"].as_f64().unwrap_or(0.0),
                 r["ratio_to_copy_limit"].as_f64().unwrap_or(0.0)
             );
         }
     }
     Ok(())
+}
+
+/// CPU seconds (user + system, all threads) this process has used so far, from
+/// `/proc/self/stat` (clock ticks of 1/100 s); 0 where that file is missing. Per-core rates
+/// divide by it, so they hold on a machine shared with other work.
+fn process_cpu_seconds() -> f64 {
+    let Ok(stat) = std::fs::read_to_string("/proc/self/stat") else {
+        return 0.0;
+    };
+    // Fields after the parenthesised command name: state is field 3, utime 14, stime 15.
+    let rest = stat.rsplit_once(')').map_or("", |(_, r)| r);
+    let ticks: u64 = rest
+        .split_whitespace()
+        .skip(11)
+        .take(2)
+        .filter_map(|v| v.parse::<u64>().ok())
+        .sum();
+    ticks as f64 / 100.0
 }
 
 /// Seconds to copy `bytes` from one buffer to another `steps` times (after `warmup` copies).

@@ -2,11 +2,15 @@
 
 mod audio;
 mod bench;
+mod bench_remote;
+mod client;
 mod demo;
 mod episodes;
 mod instructions;
+mod net;
 mod prepare;
 mod scenes;
+mod serve;
 
 use clap::{Parser, Subcommand};
 
@@ -20,6 +24,13 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// Host environments over Zenoh (local by default: tcp/127.0.0.1:7447, scouting off).
+    Serve(serve::ServeArgs),
+    /// Run a Zenoh router that joins servers and clients on many hosts into one fabric.
+    Router(serve::RouterArgs),
+    /// Look at a fabric's servers and drive remote envs.
+    #[command(subcommand)]
+    Client(client::ClientCommand),
     /// Benchmark scenes: list, stats, render, depth views, generation.
     #[command(subcommand)]
     Scenes(scenes::ScenesCommand),
@@ -42,6 +53,9 @@ enum Command {
 /// Runs a parsed command line.
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
+        Command::Serve(a) => serve::serve(a),
+        Command::Router(a) => serve::router(a),
+        Command::Client(c) => client::run(c),
         Command::Scenes(c) => scenes::run(c),
         Command::Episodes(c) => episodes::run(c),
         Command::Instructions(c) => instructions::run(c),

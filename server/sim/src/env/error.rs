@@ -25,6 +25,10 @@ pub enum EnvError {
     Acoustics(#[from] crona_acoustics::AcousticsError),
     #[error("instruction: {0}")]
     Instruction(#[from] crona_lang::LangError),
+    /// A backend other than the in-process one failed (a remote server, say); the source is
+    /// that backend's own typed error.
+    #[error("{0}")]
+    Backend(#[source] Box<dyn std::error::Error + Send + Sync>),
     #[error("step before reset: call reset first")]
     NotReset,
     #[error("actions: expected {expected} values (num_envs × num_agents), got {got}")]

@@ -1,0 +1,268 @@
+//! A client's connection to the fabric: its Zenoh session, its lease, discovery and requests.
+
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use crona_protocol::{SCHEMA_VERSION, WireError, keys, pb};
+use prost::Message;
+use zenoh::Wait;
+
+use crate::error::{ClientError, zenoh_error};
+use crate::net::NetConfig;
+
+/// How long each kind of request may take.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Timeouts {
+    /// reset, step, close, render, info.
+    pub request: Duration,
+    /// make (a server may first build a scene's acoustics: up to a minute for Maze).
+    pub make: Duration,
+    /// How long discovery waits for liveliness replies.
+    pub discovery: Duration,
+}
+
+impl Default for Timeouts {
+    fn default() -> Self {
+        Timeouts {
+            request: Duration::from_secs(30),
+            make: Duration::from_secs(600),
+            discovery: Duration::from_secs(2),
+        }
+    }
+}
+
+/// One process's connection: a Zenoh session and the lease (a liveliness token) that keeps its
+/// sessions on the servers alive. Dropping it ends the lease: servers reclaim its sessions.
+pub struct Connection {
+    session: zenoh::Session,
+    client_id: String,
+    _lease: zenoh::liveliness::LivelinessToken,
+    endpoints: String,
+    pub timeouts: Timeouts,
+}
+
+impl Connection {
+    /// Opens a Zenoh session with `net` and declares this client's lease.
+    pub fn open(net: &NetConfig) -> Result<Arc<Connection>, ClientError> {
+        Connection::open_with(net, Timeouts::default())
+    }
+
+    /// [`Connection::open`] with other timeouts.
+    pub fn open_with(net: &NetConfig, timeouts: Timeouts) -> Result<Arc<Connection>, ClientError> {
+        let session = zenoh::open(net.to_zenoh()?)
+            .wait()
+            .map_err(|e| ClientError::Zenoh {
+                problem: format!(
+                    "cannot open a session to {:?}: {e} (is `crona serve` running there?)",
+                    net.connect
+                ),
+            })?;
+        let client_id = format!("c{:032x}", rand::random::<u128>());
+        let lease = session
+            .liveliness()
+            .declare_token(keys::client_alive(&client_id))
+            .wait()
+            .map_err(zenoh_error)?;
+        Ok(Arc::new(Connection {
+            session,
+            client_id,
+            _lease: lease,
+            endpoints: format!("{:?}", net.connect),
+            timeouts,
+        }))
+    }
+
+    /// A connection on the default local endpoint.
+    pub fn local() -> Result<Arc<Connection>, ClientError> {
+        Connection::open(&NetConfig::client())
+    }
+
+    /// This client's id (the last chunk of its lease key).
+    pub fn client_id(&self) -> &str {
+        &self.client_id
+    }
+
+    /// The Zenoh session, for anything the client API does not cover.
+    pub fn session(&self) -> &zenoh::Session {
+        &self.session
+    }
+
+    /// Ids of the live servers, sorted.
+    pub fn servers(&self) -> Result<Vec<String>, ClientError> {
+        let replies = self
+            .session
+            .liveliness()
+            .get(keys::ALL_SERVERS_ALIVE)
+            .timeout(self.timeouts.discovery)
+            .wait()
+            .map_err(zenoh_error)?;
+        let mut ids = Vec::new();
+        while let Ok(reply) = replies.recv() {
+            if let Ok(sample) = reply.result() {
+                ids.push(keys::last_chunk(sample.key_expr().as_str()).to_string());
+            }
+        }
+        ids.sort();
+        ids.dedup();
+        Ok(ids)
+    }
+
+    /// Waits until at least `n` servers are live (or `timeout` passes) and lists them.
+    pub fn wait_for_servers(
+        &self,
+        n: usize,
+        timeout: Duration,
+    ) -> Result<Vec<String>, ClientError> {
+        let start = Instant::now();
+        loop {
+            let ids = self.servers()?;
+            if ids.len() >= n {
+                return Ok(ids);
+            }
+            if start.elapsed() >= timeout {
+                if ids.is_empty() {
+                    return Err(ClientError::NoServer {
+                        endpoints: self.endpoints.clone(),
+                    });
+                }
+                return Ok(ids);
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+
+    /// The info of server `server`.
+    pub fn info(&self, server: &str) -> Result<pb::ServerInfo, ClientError> {
+        let request = pb::InfoRequest {
+            schema_version: SCHEMA_VERSION,
+        };
+        let reply: pb::InfoReply = self.request(
+            server,
+            &keys::info(server),
+            request.encode_to_vec(),
+            "info",
+            self.timeouts.request,
+        )?;
+        match reply.result {
+            Some(pb::info_reply::Result::Info(info)) => Ok(info),
+            Some(pb::info_reply::Result::Error(e)) => Err(server_error(server, e)),
+            None => Err(empty_reply(server, "info")),
+        }
+    }
+
+    /// Sends raw bytes to `key` and returns the first reply's payload.
+    pub fn request_raw(
+        &self,
+        server: &str,
+        key: &str,
+        payload: Vec<u8>,
+        what: &'static str,
+        timeout: Duration,
+    ) -> Result<bytes::Bytes, ClientError> {
+        self.send(server, key, payload, what, timeout)?.bytes()
+    }
+
+    /// Sends a request without waiting for its reply (so requests to several servers overlap).
+    pub(crate) fn send(
+        &self,
+        server: &str,
+        key: &str,
+        payload: Vec<u8>,
+        what: &'static str,
+        timeout: Duration,
+    ) -> Result<Pending, ClientError> {
+        let start = Instant::now();
+        let replies = self
+            .session
+            .get(key)
+            .payload(payload)
+            .timeout(timeout)
+            .wait()
+            .map_err(zenoh_error)?;
+        Ok(Pending {
+            replies,
+            start,
+            timeout,
+            server: server.to_string(),
+            what,
+        })
+    }
+
+    /// Sends a request and decodes the reply as `R`.
+    pub(crate) fn request<R: Message + Default>(
+        &self,
+        server: &str,
+        key: &str,
+        payload: Vec<u8>,
+        what: &'static str,
+        timeout: Duration,
+    ) -> Result<R, ClientError> {
+        self.send(server, key, payload, what, timeout)?.decode()
+    }
+}
+
+/// A request on its way: its reply is waited for with [`Pending::bytes`] or [`Pending::decode`].
+pub(crate) struct Pending {
+    replies: zenoh::handlers::FifoChannelHandler<zenoh::query::Reply>,
+    start: Instant,
+    timeout: Duration,
+    server: String,
+    what: &'static str,
+}
+
+impl Pending {
+    /// Waits for the first reply's payload.
+    pub(crate) fn bytes(self) -> Result<bytes::Bytes, ClientError> {
+        match self.replies.recv() {
+            Ok(reply) => match reply.into_result() {
+                Ok(sample) => Ok(bytes::Bytes::from(sample.payload().to_bytes().into_owned())),
+                Err(e) => Err(ClientError::Protocol {
+                    server: self.server,
+                    what: self.what,
+                    problem: format!(
+                        "error reply: {}",
+                        String::from_utf8_lossy(&e.payload().to_bytes())
+                    ),
+                }),
+            },
+            // The query ended without a reply: either the timeout passed, or nothing serves
+            // the key (Zenoh ends such queries at once).
+            Err(_) if self.start.elapsed() + Duration::from_millis(50) >= self.timeout => {
+                Err(ClientError::Timeout {
+                    server: self.server,
+                    what: self.what,
+                    after: self.timeout,
+                })
+            }
+            Err(_) => Err(ClientError::ServerLost {
+                server: self.server,
+                what: self.what,
+            }),
+        }
+    }
+
+    /// Waits for the reply and decodes it as `R`.
+    pub(crate) fn decode<R: Message + Default>(self) -> Result<R, ClientError> {
+        let (server, what) = (self.server.clone(), self.what);
+        R::decode(self.bytes()?).map_err(|e| ClientError::Protocol {
+            server,
+            what,
+            problem: e.to_string(),
+        })
+    }
+}
+
+pub(crate) fn server_error(server: &str, e: pb::Error) -> ClientError {
+    ClientError::Server {
+        server: server.to_string(),
+        error: WireError::from_pb(e),
+    }
+}
+
+pub(crate) fn empty_reply(server: &str, what: &'static str) -> ClientError {
+    ClientError::Protocol {
+        server: server.to_string(),
+        what,
+        problem: "the reply has neither a result nor an error".into(),
+    }
+}

@@ -1,0 +1,409 @@
+//! [`RemoteVecEnv`]: a vectorized env whose envs live on one or more crona servers.
+
+use std::sync::Arc;
+use std::time::Duration;
+
+use crona_protocol::keys::{self, SessionOp};
+use crona_protocol::{BatchReceiver, SCHEMA_VERSION, env_config_to_pb, env_spec_from_pb, pb};
+use crona_sim::env::{Batch, EnvConfig, EnvError, EnvSpec, TensorData, VecEnv};
+use prost::Message;
+
+use crate::conn::{Connection, Pending, empty_reply, server_error};
+use crate::error::ClientError;
+
+/// One session on one server: a contiguous run of the env's envs.
+struct Shard {
+    server: String,
+    session: String,
+    token: String,
+    /// Index of the shard's first env within this vectorized env.
+    offset: usize,
+    num_envs: usize,
+    rx: BatchReceiver,
+    closed: bool,
+}
+
+impl Shard {
+    fn key(&self, op: SessionOp) -> String {
+        keys::session(&self.server, &self.session, op)
+    }
+}
+
+/// A vectorized env served remotely; implements the same [`VecEnv`] as the in-process env,
+/// and for the same config gives bit-identical batches. Its envs may be spread over several
+/// servers ([`RemoteVecEnv::make_spread`]): each holds a shard, stepped in parallel, and the
+/// shards together play exactly the episodes one env of the whole size would.
+pub struct RemoteVecEnv {
+    conn: Arc<Connection>,
+    shards: Vec<Shard>,
+    spec: EnvSpec,
+    /// The whole batch when there are several shards (one shard's batch is used as is).
+    merged: Option<Batch>,
+}
+
+fn backend(e: ClientError) -> EnvError {
+    EnvError::Backend(Box::new(e))
+}
+
+impl RemoteVecEnv {
+    /// Makes the env as one session on `server`.
+    pub fn make(
+        conn: &Arc<Connection>,
+        server: &str,
+        config: &EnvConfig,
+    ) -> Result<RemoteVecEnv, ClientError> {
+        RemoteVecEnv::make_spread(conn, &[server.to_string()], config)
+    }
+
+    /// Makes the env on every live server, spread as evenly as possible.
+    pub fn make_on_all(
+        conn: &Arc<Connection>,
+        config: &EnvConfig,
+    ) -> Result<RemoteVecEnv, ClientError> {
+        let servers = conn.wait_for_servers(1, conn.timeouts.discovery)?;
+        RemoteVecEnv::make_spread(conn, &servers, config)
+    }
+
+    /// Makes the env spread over `servers` in order: server k gets a contiguous run of envs
+    /// (as equal as possible; servers beyond `num_envs` get none).
+    pub fn make_spread(
+        conn: &Arc<Connection>,
+        servers: &[String],
+        config: &EnvConfig,
+    ) -> Result<RemoteVecEnv, ClientError> {
+        if servers.is_empty() {
+            return Err(ClientError::Config {
+                problem: "make_spread: no servers given".into(),
+            });
+        }
+        let n = config.num_envs;
+        let total = config.total_envs.unwrap_or(n);
+        let k = servers.len().min(n.max(1));
+        let mut runs = Vec::new();
+        let mut offset = 0;
+        for (i, server) in servers.iter().take(k).enumerate() {
+            let size = n / k + usize::from(i < n % k);
+            runs.push((server.clone(), offset, size));
+            offset += size;
+        }
+        let pending: Vec<(String, usize, usize, Pending)> = runs
+            .into_iter()
+            .map(|(server, offset, size)| {
+                let mut shard_config = config.clone();
+                shard_config.num_envs = size;
+                shard_config.first_env = config.first_env + offset;
+                shard_config.total_envs = Some(total);
+                let request = pb::MakeRequest {
+                    schema_version: SCHEMA_VERSION,
+                    client_id: conn.client_id().to_string(),
+                    config: Some(env_config_to_pb(&shard_config)),
+                };
+                let p = conn.send(
+                    &server,
+                    &keys::make(&server),
+                    request.encode_to_vec(),
+                    "make",
+                    conn.timeouts.make,
+                )?;
+                Ok((server, offset, size, p))
+            })
+            .collect::<Result<_, ClientError>>()?;
+        let mut shards = Vec::new();
+        let mut first_error = None;
+        for (server, offset, size, p) in pending {
+            let made = p
+                .decode::<pb::MakeReply>()
+                .and_then(|reply| match reply.result {
+                    Some(pb::make_reply::Result::Session(s)) => {
+                        let spec = s
+                            .spec
+                            .as_ref()
+                            .ok_or_else(|| empty_reply(&server, "make"))
+                            .and_then(|spec| {
+                                env_spec_from_pb(spec).map_err(|error| ClientError::Server {
+                                    server: server.clone(),
+                                    error,
+                                })
+                            })?;
+                        Ok(Shard {
+                            server: server.clone(),
+                            session: s.session_id,
+                            token: s.token,
+                            offset,
+                            num_envs: size,
+                            rx: BatchReceiver::new(spec),
+                            closed: false,
+                        })
+                    }
+                    Some(pb::make_reply::Result::Error(e)) => Err(server_error(&server, e)),
+                    None => Err(empty_reply(&server, "make")),
+                });
+            match made {
+                Ok(shard) => shards.push(shard),
+                Err(e) => first_error = first_error.or(Some(e)),
+            }
+        }
+        let mut env = RemoteVecEnv {
+            conn: conn.clone(),
+            spec: merged_spec(&shards, n),
+            merged: None,
+            shards,
+        };
+        if let Some(e) = first_error {
+            // Closes the shards that were made (in Drop).
+            return Err(e);
+        }
+        if env.shards.len() > 1 {
+            env.merged = Some(BatchReceiver::new(env.spec.clone()).batch().clone());
+        }
+        Ok(env)
+    }
+
+    /// `(server, session, envs)` of each shard.
+    pub fn shards(&self) -> Vec<(String, String, usize)> {
+        self.shards
+            .iter()
+            .map(|s| (s.server.clone(), s.session.clone(), s.num_envs))
+            .collect()
+    }
+
+    /// A bird's-eye PNG of env `env` (the scene, its episode's targets, the agents).
+    pub fn render(&self, env: usize, pixels_per_m: Option<u32>) -> Result<Vec<u8>, ClientError> {
+        let shard = self
+            .shards
+            .iter()
+            .find(|s| (s.offset..s.offset + s.num_envs).contains(&env))
+            .ok_or_else(|| ClientError::Config {
+                problem: format!(
+                    "render: env {env} is out of range 0..{}",
+                    self.spec.num_envs
+                ),
+            })?;
+        let request = pb::RenderRequest {
+            schema_version: SCHEMA_VERSION,
+            token: shard.token.clone(),
+            env: (env - shard.offset) as u32,
+            pixels_per_m,
+        };
+        let reply: pb::RenderReply = self.conn.request(
+            &shard.server,
+            &shard.key(SessionOp::Render),
+            request.encode_to_vec(),
+            "render",
+            self.conn.timeouts.request,
+        )?;
+        match reply.result {
+            Some(pb::render_reply::Result::Image(i)) => Ok(i.png.to_vec()),
+            Some(pb::render_reply::Result::Error(e)) => Err(server_error(&shard.server, e)),
+            None => Err(empty_reply(&shard.server, "render")),
+        }
+    }
+
+    /// Closes every session (also done on drop).
+    pub fn close(&mut self) -> Result<(), ClientError> {
+        let mut result = Ok(());
+        let pending: Vec<_> = self
+            .shards
+            .iter_mut()
+            .filter(|s| !s.closed)
+            .map(|s| {
+                s.closed = true;
+                let request = pb::CloseRequest {
+                    schema_version: SCHEMA_VERSION,
+                    token: s.token.clone(),
+                };
+                (
+                    s.server.clone(),
+                    self.conn.send(
+                        &s.server,
+                        &s.key(SessionOp::Close),
+                        request.encode_to_vec(),
+                        "close",
+                        Duration::from_secs(5).min(self.conn.timeouts.request),
+                    ),
+                )
+            })
+            .collect();
+        for (server, p) in pending {
+            let r = p
+                .and_then(|p| p.decode::<pb::CloseReply>())
+                .and_then(|r| match r.result {
+                    Some(pb::close_reply::Result::Closed(_)) => Ok(()),
+                    Some(pb::close_reply::Result::Error(e)) => Err(server_error(&server, e)),
+                    None => Err(empty_reply(&server, "close")),
+                });
+            if result.is_ok() {
+                result = r;
+            }
+        }
+        result
+    }
+
+    /// Sends one request per shard, then gathers the replies into the batch.
+    fn exchange(
+        &mut self,
+        op: SessionOp,
+        what: &'static str,
+        payload: impl Fn(&Shard) -> Vec<u8>,
+    ) -> Result<&Batch, ClientError> {
+        let timeout = self.conn.timeouts.request;
+        let pending: Vec<Pending> = self
+            .shards
+            .iter()
+            .map(|s| {
+                self.conn
+                    .send(&s.server, &s.key(op), payload(s), what, timeout)
+            })
+            .collect::<Result<_, _>>()?;
+        for (shard, p) in self.shards.iter_mut().zip(pending) {
+            let reply: pb::StepReply = p.decode()?;
+            match reply.result {
+                Some(pb::step_reply::Result::Batch(b)) => {
+                    shard.rx.apply(&b).map_err(|error| ClientError::Server {
+                        server: shard.server.clone(),
+                        error,
+                    })?;
+                }
+                Some(pb::step_reply::Result::Error(e)) => {
+                    return Err(server_error(&shard.server, e));
+                }
+                None => return Err(empty_reply(&shard.server, what)),
+            }
+        }
+        match &mut self.merged {
+            None => Ok(self.shards[0].rx.batch()),
+            Some(merged) => {
+                for s in &self.shards {
+                    merge_into(merged, s.rx.batch(), s.offset, self.spec.num_agents);
+                }
+                Ok(merged)
+            }
+        }
+    }
+}
+
+impl Drop for RemoteVecEnv {
+    fn drop(&mut self) {
+        // Best effort: a server that is gone has lost the sessions anyway, and the lease
+        // reclaims them when this process ends.
+        let _ = self.close();
+    }
+}
+
+/// The spec of the whole env from its shards' specs.
+fn merged_spec(shards: &[Shard], num_envs: usize) -> EnvSpec {
+    let Some(first) = shards.first() else {
+        return EnvSpec {
+            scene: String::new(),
+            scene_hash: String::new(),
+            num_envs: 0,
+            num_agents: 0,
+            agent_sensors: Vec::new(),
+            num_actions: 0,
+            horizon: 0,
+            split: crona_sim::task::Split::Train,
+            episodes: 0,
+            reward: crona_sim::task::RewardConfig::SINGLE_OBJECT,
+            observations: Vec::new(),
+            state: Vec::new(),
+        };
+    };
+    let mut spec = first.rx.spec().clone();
+    spec.num_envs = num_envs;
+    for t in spec.observations.iter_mut().chain(spec.state.iter_mut()) {
+        t.shape[0] = num_envs;
+    }
+    spec
+}
+
+fn copy_rows(dst: &mut TensorData, src: &TensorData, at: usize, len: usize) {
+    match (dst, src) {
+        (TensorData::F32(d), TensorData::F32(s)) => d[at..at + len].copy_from_slice(&s[..len]),
+        (TensorData::U8(d), TensorData::U8(s)) => d[at..at + len].copy_from_slice(&s[..len]),
+        (TensorData::U32(d), TensorData::U32(s)) => d[at..at + len].copy_from_slice(&s[..len]),
+        _ => {}
+    }
+}
+
+/// Copies a shard's batch into the whole batch at env `offset`.
+fn merge_into(whole: &mut Batch, part: &Batch, offset: usize, agents: usize) {
+    let n = part.reward.len();
+    for (d, s) in whole
+        .observations
+        .iter_mut()
+        .zip(&part.observations)
+        .chain(
+            whole
+                .final_observations
+                .iter_mut()
+                .zip(&part.final_observations),
+        )
+        .chain(whole.state.iter_mut().zip(&part.state))
+    {
+        let per = s.spec.per_env();
+        copy_rows(&mut d.data, &s.data, offset * per, n * per);
+    }
+    let r = offset..offset + n;
+    let ra = offset * agents..(offset + n) * agents;
+    whole.reward[r.clone()].copy_from_slice(&part.reward);
+    whole.terminated[r.clone()].copy_from_slice(&part.terminated);
+    whole.truncated[r.clone()].copy_from_slice(&part.truncated);
+    whole.metrics[r.clone()].copy_from_slice(&part.metrics);
+    whole.episode_id[r.clone()].copy_from_slice(&part.episode_id);
+    whole.final_episode_id[r].copy_from_slice(&part.final_episode_id);
+    whole.collided[ra.clone()].copy_from_slice(&part.collided);
+    whole.instruction_text[ra].clone_from_slice(&part.instruction_text);
+}
+
+impl VecEnv for RemoteVecEnv {
+    fn spec(&self) -> &EnvSpec {
+        &self.spec
+    }
+
+    fn reset(&mut self, seed: Option<u64>) -> Result<&Batch, EnvError> {
+        self.exchange(SessionOp::Reset, "reset", |s| {
+            pb::ResetRequest {
+                schema_version: SCHEMA_VERSION,
+                token: s.token.clone(),
+                seed,
+            }
+            .encode_to_vec()
+        })
+        .map_err(backend)
+    }
+
+    fn step(&mut self, actions: &[u8]) -> Result<&Batch, EnvError> {
+        // Checked here first, so a bad batch reaches no shard (and none steps alone).
+        let a = self.spec.num_agents;
+        let expected = self.spec.num_envs * a;
+        if actions.len() != expected {
+            return Err(EnvError::ActionCount {
+                expected,
+                got: actions.len(),
+            });
+        }
+        if let Some(index) = actions.iter().position(|&v| v >= self.spec.num_actions) {
+            return Err(EnvError::ActionOutOfRange {
+                index,
+                env: index / a,
+                agent: index % a,
+                value: actions[index],
+            });
+        }
+        self.exchange(SessionOp::Step, "step", |s| {
+            let rows = &actions[s.offset * a..(s.offset + s.num_envs) * a];
+            pb::StepRequest {
+                schema_version: SCHEMA_VERSION,
+                token: s.token.clone(),
+                actions: Some(pb::Tensor {
+                    name: "actions".into(),
+                    dtype: pb::DType::DtypeU8 as i32,
+                    shape: vec![s.num_envs as u32, a as u32],
+                    data: bytes::Bytes::copy_from_slice(rows),
+                }),
+            }
+            .encode_to_vec()
+        })
+        .map_err(backend)
+    }
+}

@@ -1,0 +1,61 @@
+//! Network flags shared by `serve`, `router`, `client` and `bench remote`.
+
+use std::path::PathBuf;
+
+use clap::Args;
+use crona_client::{Mode, NetConfig};
+
+#[derive(Debug, Clone, Args)]
+pub struct NetArgs {
+    /// Endpoint to listen on (repeatable), e.g. tcp/0.0.0.0:7447 or tls/0.0.0.0:7447.
+    #[arg(long = "listen", value_name = "ENDPOINT")]
+    pub listen: Vec<String>,
+    /// Endpoint to connect to (repeatable): a router, another server, ...
+    #[arg(long = "connect", value_name = "ENDPOINT")]
+    pub connect: Vec<String>,
+    /// Zenoh mode: peer, client or router.
+    #[arg(long, value_parser = ["peer", "client", "router"])]
+    pub mode: Option<String>,
+    /// A Zenoh JSON5 config file (TLS, authentication, ...); the flags above override it.
+    #[arg(long = "zenoh-config", value_name = "FILE")]
+    pub zenoh_config: Option<PathBuf>,
+    /// Announce and discover on the LAN by multicast (off by default).
+    #[arg(long)]
+    pub multicast_scouting: bool,
+}
+
+impl NetArgs {
+    /// The flags over `base` (what the command does by default).
+    pub fn over(&self, mut base: NetConfig) -> NetConfig {
+        if !self.listen.is_empty() {
+            base.listen = self.listen.clone();
+        }
+        if !self.connect.is_empty() {
+            base.connect = self.connect.clone();
+            // A server told where to connect listens only where told.
+            if self.listen.is_empty() && base.mode == Mode::Peer {
+                base.listen.clear();
+            }
+        }
+        if let Some(m) = &self.mode {
+            base.mode = match m.as_str() {
+                "client" => Mode::Client,
+                "router" => Mode::Router,
+                _ => Mode::Peer,
+            };
+        }
+        base.config_file = self.zenoh_config.clone();
+        base.multicast_scouting = self.multicast_scouting;
+        base
+    }
+}
+
+/// Blocks until SIGINT or SIGTERM.
+pub fn wait_for_signal() -> anyhow::Result<()> {
+    let (tx, rx) = std::sync::mpsc::channel();
+    ctrlc::set_handler(move || {
+        let _ = tx.send(());
+    })?;
+    let _ = rx.recv();
+    Ok(())
+}

@@ -1,0 +1,111 @@
+//! `crona serve` (host envs over Zenoh) and `crona router` (join servers and clients on
+//! many hosts into one fabric).
+
+use anyhow::Context;
+use clap::Args;
+use crona_client::{Mode, NetConfig};
+use crona_server::server::{Limits, RunningServer, ServerConfig, default_id};
+use zenoh::Wait;
+
+use super::net::{NetArgs, wait_for_signal};
+
+#[derive(Debug, Args)]
+pub struct ServeArgs {
+    #[command(flatten)]
+    net: NetArgs,
+    /// Server id on the fabric ([a-z0-9_-]; default: host name and process id).
+    #[arg(long)]
+    id: Option<String>,
+    /// Most sessions at once.
+    #[arg(long, default_value_t = Limits::default().max_sessions)]
+    max_sessions: usize,
+    /// Most envs in one session.
+    #[arg(long, default_value_t = Limits::default().max_envs_per_session)]
+    max_envs_per_session: usize,
+    /// Most envs over all sessions.
+    #[arg(long, default_value_t = Limits::default().max_total_envs)]
+    max_total_envs: usize,
+    /// Largest request payload accepted, bytes.
+    #[arg(long, default_value_t = Limits::default().max_payload_bytes)]
+    max_payload_bytes: usize,
+    /// Request worker threads (default: one per core, 2..=16).
+    #[arg(long)]
+    workers: Option<usize>,
+}
+
+pub fn serve(args: ServeArgs) -> anyhow::Result<()> {
+    let mut config = ServerConfig::local();
+    config.id = args.id.unwrap_or_else(default_id);
+    config.net = args.net.over(NetConfig::server());
+    config.limits = Limits {
+        max_sessions: args.max_sessions,
+        max_envs_per_session: args.max_envs_per_session,
+        max_total_envs: args.max_total_envs,
+        max_payload_bytes: args.max_payload_bytes,
+    };
+    if let Some(w) = args.workers {
+        config.workers = w;
+    }
+    let net = config.net.clone();
+    let mut server = RunningServer::start(config).context("starting the server")?;
+    let endpoints = if net.listen.is_empty() {
+        "no endpoint of its own".to_string()
+    } else {
+        net.listen.join(", ")
+    };
+    eprintln!(
+        "crona serve: server {} ({} mode) listening on {endpoints}{}",
+        server.id(),
+        net.mode.name(),
+        if net.connect.is_empty() {
+            String::new()
+        } else {
+            format!(", connected to {}", net.connect.join(", "))
+        }
+    );
+    let connect = net
+        .listen
+        .first()
+        .or(net.connect.first())
+        .cloned()
+        .unwrap_or_else(|| crona_client::net::DEFAULT_ENDPOINT.to_string());
+    eprintln!(
+        "  connect: `crona client info --connect {connect}`, Rust `crona_client::NetConfig::connect_to(&[\"{connect}\"])`, Python `crona.make_vec(..., backend=\"remote\", connect=\"{connect}\")`"
+    );
+    eprintln!(
+        "  limits: {} sessions, {} envs per session, {} envs in all, {} payload bytes; Ctrl-C stops",
+        args.max_sessions, args.max_envs_per_session, args.max_total_envs, args.max_payload_bytes
+    );
+    wait_for_signal()?;
+    eprintln!("crona serve: stopping ({} sessions open)", server.load().0);
+    server.stop();
+    Ok(())
+}
+
+#[derive(Debug, Args)]
+pub struct RouterArgs {
+    #[command(flatten)]
+    net: NetArgs,
+}
+
+pub fn router(args: RouterArgs) -> anyhow::Result<()> {
+    let mut net = args.net.over(NetConfig {
+        mode: Mode::Router,
+        listen: vec!["tcp/0.0.0.0:7448".into()],
+        connect: Vec::new(),
+        multicast_scouting: false,
+        config_file: None,
+    });
+    net.mode = Mode::Router;
+    let session = zenoh::open(net.to_zenoh()?)
+        .wait()
+        .map_err(|e| anyhow::anyhow!("cannot start the router on {:?}: {e}", net.listen))?;
+    eprintln!(
+        "crona router: routing on {}; start servers with `crona serve --connect {}` and point clients at it",
+        net.listen.join(", "),
+        net.listen.first().map(String::as_str).unwrap_or("ENDPOINT")
+    );
+    wait_for_signal()?;
+    let _ = session.close().wait();
+    Ok(())
+}

@@ -1,0 +1,380 @@
+//! Request handlers: decode, check, act, encode. Each returns the reply bytes; errors become
+//! the reply type's typed error, and a panic becomes an INTERNAL error, never a crash.
+
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::sync::OnceLock;
+
+use crona_protocol::keys::{self, SessionOp};
+use crona_protocol::pb::{self, ErrorCode};
+use crona_protocol::{
+    SCHEMA_VERSION, WireError, check_version, decode_request, encode_step_reply,
+    env_config_from_pb, env_error, env_spec_to_pb,
+};
+use crona_sim::env::{SimVecEnv, VecEnv};
+use crona_sim::render::{self, Overlay, Style};
+use crona_sim::scene::benchmark::{BENCHMARK_SCENES, benchmark_world};
+use crona_sim::sensors::{Sensor, TeamPreset};
+use crona_sim::task::benchmark_episodes;
+use prost::Message;
+use zenoh::Wait;
+use zenoh::query::Query;
+
+use super::Job;
+use super::sessions::{Entry, Sessions};
+
+/// A worker: takes jobs until told to stop.
+pub(crate) fn work(jobs: &flume::Receiver<Job>, sessions: &Sessions) {
+    while let Ok(job) = jobs.recv() {
+        match job {
+            Job::Stop => return,
+            Job::LeaseStarted(client) => sessions.lease_started(&client),
+            Job::LeaseEnded(client) => {
+                let n = sessions.lease_ended(&client);
+                if n > 0 {
+                    eprintln!("crona serve: client {client} went away; reclaimed {n} session(s)");
+                }
+            }
+            Job::Info(q) => answer(&q, sessions, Kind::Info),
+            Job::Make(q) => answer(&q, sessions, Kind::Make),
+            Job::Session(q) => answer(&q, sessions, Kind::Session),
+        }
+    }
+}
+
+#[derive(Clone, Copy)]
+enum Kind {
+    Info,
+    Make,
+    Session,
+}
+
+/// Handles one query and sends exactly one reply.
+fn answer(query: &Query, sessions: &Sessions, kind: Kind) {
+    let key = query.key_expr().as_str().to_string();
+    let payload = query
+        .payload()
+        .map(|p| p.to_bytes().into_owned())
+        .unwrap_or_default();
+    let op = keys::parse_session(&key).map(|(_, op)| op);
+    let reply = catch_unwind(AssertUnwindSafe(|| {
+        if payload.len() > sessions.limits.max_payload_bytes {
+            return Err(WireError::new(
+                ErrorCode::PayloadTooLarge,
+                format!(
+                    "the request has {} bytes; this server accepts at most {} (max_payload_bytes)",
+                    payload.len(),
+                    sessions.limits.max_payload_bytes
+                ),
+            )
+            .detail("allowed", sessions.limits.max_payload_bytes.to_string())
+            .detail("got", payload.len().to_string()));
+        }
+        match kind {
+            Kind::Info => info(&payload, sessions),
+            Kind::Make => make(&payload, sessions),
+            Kind::Session => session(&key, &payload, sessions),
+        }
+    }))
+    .unwrap_or_else(|panic| {
+        let what = panic
+            .downcast_ref::<String>()
+            .cloned()
+            .or_else(|| panic.downcast_ref::<&str>().map(|s| s.to_string()))
+            .unwrap_or_default();
+        Err(WireError::new(
+            ErrorCode::Internal,
+            format!("internal error: {what}"),
+        ))
+    });
+    let bytes = match reply {
+        Ok(bytes) => bytes,
+        Err(e) => error_reply(kind, op, &e),
+    };
+    // A client that gave up is not an error of the server.
+    let _ = query.reply(query.key_expr().clone(), bytes).wait();
+}
+
+/// The reply message of `kind`/`op` holding `e`.
+fn error_reply(kind: Kind, op: Option<SessionOp>, e: &WireError) -> Vec<u8> {
+    let e = e.to_pb();
+    match (kind, op) {
+        (Kind::Info, _) => pb::InfoReply {
+            result: Some(pb::info_reply::Result::Error(e)),
+        }
+        .encode_to_vec(),
+        (Kind::Make, _) => pb::MakeReply {
+            result: Some(pb::make_reply::Result::Error(e)),
+        }
+        .encode_to_vec(),
+        (Kind::Session, Some(SessionOp::Close)) => pb::CloseReply {
+            result: Some(pb::close_reply::Result::Error(e)),
+        }
+        .encode_to_vec(),
+        (Kind::Session, Some(SessionOp::Render)) => pb::RenderReply {
+            result: Some(pb::render_reply::Result::Error(e)),
+        }
+        .encode_to_vec(),
+        (Kind::Session, _) => pb::StepReply {
+            result: Some(pb::step_reply::Result::Error(e)),
+        }
+        .encode_to_vec(),
+    }
+}
+
+/// Facts about the benchmark scenes, computed once.
+fn scene_infos() -> &'static [pb::SceneInfo] {
+    static INFOS: OnceLock<Vec<pb::SceneInfo>> = OnceLock::new();
+    INFOS.get_or_init(|| {
+        BENCHMARK_SCENES
+            .iter()
+            .filter_map(|s| {
+                let world = benchmark_world(s.name).ok()?;
+                let episodes = benchmark_episodes(s.name).ok()?;
+                let count = |split| episodes.split(split).len() as u32;
+                Some(pb::SceneInfo {
+                    name: s.name.to_string(),
+                    scene_hash: s.hash.to_string(),
+                    nodes: world.grid().len() as u32,
+                    horizon: s.horizon,
+                    train_episodes: count(crona_sim::task::Split::Train),
+                    val_episodes: count(crona_sim::task::Split::Val),
+                })
+            })
+            .collect()
+    })
+}
+
+fn info(payload: &[u8], sessions: &Sessions) -> Result<Vec<u8>, WireError> {
+    let request: pb::InfoRequest = decode_request("InfoRequest", payload)?;
+    check_version(request.schema_version)?;
+    let (open, envs) = sessions.load();
+    let l = sessions.limits;
+    let info = pb::ServerInfo {
+        server_id: sessions.server_id.clone(),
+        crona_version: env!("CARGO_PKG_VERSION").to_string(),
+        schema_versions: vec![SCHEMA_VERSION],
+        scenes: scene_infos().to_vec(),
+        teams: TeamPreset::ALL
+            .iter()
+            .map(|t| pb::TeamInfo {
+                name: t.name().to_string(),
+                agent_sensors: t.agents().iter().map(|a| a.to_string()).collect(),
+            })
+            .collect(),
+        sensors: Sensor::ALL.iter().map(|s| s.name().to_string()).collect(),
+        limits: Some(pb::Limits {
+            max_sessions: l.max_sessions as u32,
+            max_envs_per_session: l.max_envs_per_session as u32,
+            max_total_envs: l.max_total_envs as u32,
+            max_payload_bytes: l.max_payload_bytes as u64,
+        }),
+        sessions: open as u32,
+        envs: envs as u32,
+    };
+    Ok(pb::InfoReply {
+        result: Some(pb::info_reply::Result::Info(info)),
+    }
+    .encode_to_vec())
+}
+
+fn make(payload: &[u8], sessions: &Sessions) -> Result<Vec<u8>, WireError> {
+    let request: pb::MakeRequest = decode_request("MakeRequest", payload)?;
+    check_version(request.schema_version)?;
+    if !keys::valid_id(&request.client_id) {
+        return Err(WireError::invalid(
+            "client_id",
+            format!(
+                "{:?} must be 1–64 characters of [a-z0-9_-]",
+                request.client_id
+            ),
+        ));
+    }
+    if !sessions.lease_alive(&request.client_id) {
+        let key = keys::client_alive(&request.client_id);
+        return Err(WireError::new(
+            ErrorCode::NoLease,
+            format!(
+                "client {} has no lease: declare the liveliness token {key} first",
+                request.client_id
+            ),
+        )
+        .detail("lease_key", key));
+    }
+    let wire = request.config.ok_or_else(|| {
+        WireError::invalid("config", "missing: a make request needs an EnvConfig")
+    })?;
+    let config = env_config_from_pb(&wire)?;
+    let reservation = sessions.reserve(config.num_envs)?;
+    let env = match SimVecEnv::new(&config) {
+        Ok(env) => env,
+        Err(e) => {
+            sessions.release(reservation);
+            return Err(env_error(&e));
+        }
+    };
+    let total = config.total_envs.unwrap_or(config.num_envs);
+    let spec = env_spec_to_pb(env.spec(), config.first_env, total);
+    let entry = Entry {
+        token: String::new(),
+        client: request.client_id,
+        num_envs: config.num_envs,
+        first_env: config.first_env,
+        total_envs: total,
+        env: std::sync::Mutex::new(env),
+    };
+    let (session_id, token) = sessions.insert(reservation, entry)?;
+    Ok(pb::MakeReply {
+        result: Some(pb::make_reply::Result::Session(pb::Session {
+            server_id: sessions.server_id.clone(),
+            session_id,
+            token,
+            spec: Some(spec),
+        })),
+    }
+    .encode_to_vec())
+}
+
+fn session(key: &str, payload: &[u8], sessions: &Sessions) -> Result<Vec<u8>, WireError> {
+    let Some((id, op)) = keys::parse_session(key) else {
+        return Err(WireError::invalid(
+            "key",
+            format!("{key}: the last chunk must be one of reset, step, close, render"),
+        ));
+    };
+    match op {
+        SessionOp::Reset => {
+            let r: pb::ResetRequest = decode_request("ResetRequest", payload)?;
+            check_version(r.schema_version)?;
+            let entry = sessions.get(id, &r.token)?;
+            let mut env = entry.lock()?;
+            let batch = env.reset(r.seed).map_err(|e| env_error(&e))?;
+            Ok(encode_step_reply(batch, true))
+        }
+        SessionOp::Step => {
+            let r: pb::StepRequest = decode_request("StepRequest", payload)?;
+            check_version(r.schema_version)?;
+            let entry = sessions.get(id, &r.token)?;
+            let actions = r.actions.ok_or_else(|| {
+                WireError::new(
+                    ErrorCode::ActionShape,
+                    "the step request has no actions tensor",
+                )
+            })?;
+            let mut env = entry.lock()?;
+            let (n, a) = (env.spec().num_envs, env.spec().num_agents);
+            check_actions(&actions, n, a)?;
+            let batch = env.step(&actions.data).map_err(|e| env_error(&e))?;
+            Ok(encode_step_reply(batch, false))
+        }
+        SessionOp::Close => {
+            let r: pb::CloseRequest = decode_request("CloseRequest", payload)?;
+            check_version(r.schema_version)?;
+            let envs = sessions.close(id, &r.token)?;
+            Ok(pb::CloseReply {
+                result: Some(pb::close_reply::Result::Closed(pb::Closed {
+                    envs: envs as u32,
+                })),
+            }
+            .encode_to_vec())
+        }
+        SessionOp::Render => {
+            let r: pb::RenderRequest = decode_request("RenderRequest", payload)?;
+            check_version(r.schema_version)?;
+            let entry = sessions.get(id, &r.token)?;
+            render_env(&entry, &r)
+        }
+    }
+}
+
+/// Checks the action tensor's dtype and shape (values are checked by the env).
+fn check_actions(t: &pb::Tensor, n: usize, a: usize) -> Result<(), WireError> {
+    let expected = format!("actions: u8 [{n}, {a}] ({} bytes)", n * a);
+    let bad = |problem: String| {
+        WireError::new(
+            ErrorCode::ActionShape,
+            format!("actions: {problem}; expected {expected}"),
+        )
+        .detail("expected", expected.clone())
+    };
+    if t.dtype != pb::DType::DtypeU8 as i32 {
+        let got = pb::DType::try_from(t.dtype)
+            .map(|d| d.as_str_name().to_string())
+            .unwrap_or_else(|_| t.dtype.to_string());
+        return Err(bad(format!("dtype is {got}")));
+    }
+    if t.shape != [n as u32, a as u32] {
+        return Err(bad(format!("shape is {:?}", t.shape)));
+    }
+    if t.data.len() != n * a {
+        return Err(bad(format!("data has {} bytes", t.data.len())));
+    }
+    Ok(())
+}
+
+fn render_env(entry: &Entry, r: &pb::RenderRequest) -> Result<Vec<u8>, WireError> {
+    let env_index = r.env as usize;
+    if env_index >= entry.num_envs {
+        return Err(WireError::invalid(
+            "env",
+            format!("is {env_index}, must be in 0..{}", entry.num_envs),
+        ));
+    }
+    let px = r.pixels_per_m.unwrap_or(48);
+    if !(8..=256).contains(&px) {
+        return Err(WireError::invalid(
+            "pixels_per_m",
+            format!("is {px}, must be in 8..=256"),
+        ));
+    }
+    let env = entry.lock()?;
+    let world = env.world().clone();
+    let runner = env.runner(env_index);
+    let overlay = Overlay {
+        title: Some(format!(
+            "{} | env {} (global {}) | episode {} | t = {}",
+            env.spec().scene,
+            env_index,
+            entry.first_env + env_index,
+            env.episode_id(env_index),
+            runner.t()
+        )),
+        subtitle: Some(format!("{} of {} envs", entry.num_envs, entry.total_envs)),
+        agent_starts: env
+            .poses(env_index)
+            .iter()
+            .map(|p| (p.node, p.heading))
+            .collect(),
+        targets: runner
+            .targets()
+            .filter(|(_, found)| !found)
+            .map(|(t, _)| world.target_objects()[t].object)
+            .collect(),
+        trajectories: Vec::new(),
+    };
+    drop(env);
+    let style = Style {
+        px_per_m: Some(px as f32),
+        ..Style::default()
+    };
+    let png = render::birds_eye(&world, &overlay, &style)
+        .map_err(|e| WireError::new(ErrorCode::Internal, format!("render: {e}")))?;
+    let (width, height) = png_size(&png);
+    Ok(pb::RenderReply {
+        result: Some(pb::render_reply::Result::Image(pb::Image {
+            png: png.into(),
+            width,
+            height,
+        })),
+    }
+    .encode_to_vec())
+}
+
+/// Width and height from a PNG's IHDR chunk.
+fn png_size(png: &[u8]) -> (u32, u32) {
+    let be = |at: usize| {
+        png.get(at..at + 4)
+            .map(|b| u32::from_be_bytes([b[0], b[1], b[2], b[3]]))
+            .unwrap_or(0)
+    };
+    (be(16), be(20))
+}
