@@ -90,3 +90,29 @@ pub fn dump_step(
     std::fs::write(dir.join("step.json"), serde_json::to_string_pretty(&out)?)?;
     Ok(out)
 }
+
+/// Times `iters` full train steps on a dump's weights and rollout (no env stepping), printing
+/// the step times in ms: the Rust side of the interleaved benchmark.
+pub fn time_steps(
+    trainer: &mut Trainer,
+    dir: &Path,
+    warmup: usize,
+    iters: usize,
+) -> Result<Vec<f64>> {
+    trainer.vs.load(dir.join("weights.safetensors"))?;
+    let named = Tensor::read_safetensors(dir.join("rollout.safetensors"))?;
+    let ro =
+        crate::trainer::Rollout::from_named(named, trainer.net.agent_net.len(), trainer.device)?;
+    let mut times = Vec::new();
+    for i in 0..warmup + iters {
+        let t = Instant::now();
+        trainer.ppo_update_once(&ro)?;
+        if trainer.device != Device::Cpu {
+            tch::Cuda::synchronize(0);
+        }
+        if i >= warmup {
+            times.push(t.elapsed().as_secs_f64() * 1e3);
+        }
+    }
+    Ok(times)
+}

@@ -63,6 +63,20 @@ enum Command {
         #[arg(long)]
         seed: Option<u64>,
     },
+    /// Time full train steps on a dump-step directory's weights and rollout (no env stepping).
+    #[command(hide = true)]
+    TimeSteps {
+        #[arg(long)]
+        config: PathBuf,
+        #[arg(long)]
+        dump: PathBuf,
+        #[arg(long, default_value = "cpu")]
+        device: String,
+        #[arg(long, default_value_t = 0)]
+        warmup: usize,
+        #[arg(long, default_value_t = 1)]
+        iters: usize,
+    },
     /// Success rate, return and SPL of the uniform random policy on a config's env.
     Random {
         #[arg(long)]
@@ -82,6 +96,9 @@ enum Command {
         /// EMA smoothing weight of the previous value.
         #[arg(long, default_value_t = 0.9)]
         smooth: f64,
+        /// Reference line on the success panel, LABEL=VALUE (repeatable), e.g. random=0.08.
+        #[arg(long = "reference")]
+        references: Vec<crona_train::plot::Reference>,
     },
 }
 
@@ -174,6 +191,30 @@ fn main() -> Result<()> {
             );
             Ok(())
         }
+        Command::TimeSteps {
+            config,
+            dump,
+            device,
+            warmup,
+            iters,
+        } => {
+            let cfg = TrainConfig::load(&config)?;
+            if cfg.run.threads > 0 {
+                tch::set_num_threads(cfg.run.threads as i32);
+            }
+            let device = crona_train::parse_device(&device)?;
+            let env = crona_train::env::open(&cfg.env, Backend::Local, cfg.run.seed)?;
+            let seed = cfg.run.seed;
+            let mut trainer = Trainer::new(cfg, env, device, seed)?;
+            let times = crona_train::dump::time_steps(&mut trainer, &dump, warmup, iters)?;
+            println!(
+                "{}",
+                serde_json::to_string(
+                    &serde_json::json!({ "step_ms": times, "threads": tch::get_num_threads() })
+                )?
+            );
+            Ok(())
+        }
         Command::Random {
             config,
             episodes,
@@ -184,6 +225,11 @@ fn main() -> Result<()> {
             println!("{}", serde_json::to_string(&r)?);
             Ok(())
         }
-        Command::Plot { runs, out, smooth } => crona_train::plot::plot_runs(&runs, &out, smooth),
+        Command::Plot {
+            runs,
+            out,
+            smooth,
+            references,
+        } => crona_train::plot::plot_runs_with(&runs, &out, smooth, &references),
     }
 }

@@ -312,8 +312,36 @@ fn draw_panel(pix: &mut Pixmap, panel: &Panel, curves: &[Curve], title: &str) ->
     Ok(())
 }
 
+/// A labelled horizontal reference line on the success panel (e.g. the random policy's rate).
+#[derive(Clone, Debug)]
+pub struct Reference {
+    pub label: String,
+    pub success: f64,
+}
+
+impl std::str::FromStr for Reference {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let (label, v) = s
+            .split_once('=')
+            .ok_or_else(|| format!("`{s}`: use LABEL=SUCCESS, e.g. random=0.08"))?;
+        let success: f64 = v
+            .parse()
+            .map_err(|_| format!("`{s}`: {v} is not a number"))?;
+        Ok(Reference {
+            label: label.to_string(),
+            success,
+        })
+    }
+}
+
 /// Plots return and success curves of `runs` into `out` (PNG).
 pub fn plot_runs(runs: &[PathBuf], out: &Path, smooth: f64) -> Result<()> {
+    plot_runs_with(runs, out, smooth, &[])
+}
+
+/// As [`plot_runs`], with reference lines on the success panel.
+pub fn plot_runs_with(runs: &[PathBuf], out: &Path, smooth: f64, refs: &[Reference]) -> Result<()> {
     if !(0.0..1.0).contains(&smooth) {
         bail!("--smooth must be in [0, 1)");
     }
@@ -359,6 +387,33 @@ pub fn plot_runs(runs: &[PathBuf], out: &Path, smooth: f64) -> Result<()> {
     };
     draw_panel(&mut pix, &p1, &ret, "episode return")?;
     draw_panel(&mut pix, &p2, &succ, "success rate")?;
+    for r in refs {
+        let (x0, y) = p2.px(0.0, r.success);
+        let mut x = x0;
+        let dash = paint((96, 100, 110), 255);
+        while x < p2.x0 + p2.w {
+            let mut pb = PathBuilder::new();
+            pb.move_to(x, y);
+            pb.line_to((x + 6.0).min(p2.x0 + p2.w), y);
+            if let Some(p) = pb.finish() {
+                let s = Stroke {
+                    width: 1.5,
+                    ..Default::default()
+                };
+                pix.stroke_path(&p, &dash, &s, Transform::identity(), None);
+            }
+            x += 10.0;
+        }
+        let st = TextStyle::new(12.0, Weight::Regular, Rgb(96, 100, 110));
+        text::draw(
+            &mut pix,
+            &format!("{} {:.2}", r.label, r.success),
+            p2.x0 + p2.w - 4.0,
+            y - 5.0,
+            Align::Right,
+            &st,
+        )?;
+    }
     let style = TextStyle::new(13.0, Weight::Regular, Rgb(30, 32, 38));
     for (i, c) in ret.iter().enumerate() {
         let col = PALETTE[i % PALETTE.len()];

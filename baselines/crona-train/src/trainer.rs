@@ -735,6 +735,58 @@ impl Rollout {
 }
 
 impl Rollout {
+    /// The inverse of [`Rollout::named`]: a rollout read back from its tensors.
+    pub fn from_named(
+        named: Vec<(String, Tensor)>,
+        agents: usize,
+        device: Device,
+    ) -> Result<Rollout> {
+        let mut map: HashMap<String, Tensor> = named
+            .into_iter()
+            .map(|(k, v)| (k, v.to_device(device)))
+            .collect();
+        let mut take = |k: &str| {
+            map.remove(k)
+                .with_context(|| format!("rollout lacks `{k}`"))
+        };
+        let mut ro = Rollout {
+            t: 0,
+            depth: vec![],
+            audio: vec![],
+            instruction: vec![],
+            pose: vec![],
+            prev_action: vec![],
+            steps: vec![],
+            belief: vec![],
+            action: vec![],
+            logp: vec![],
+            state: take("state")?,
+            goal_label: take("goal_label")?,
+            cat_label: take("cat_label")?,
+            label_valid: take("label_valid")?,
+            ep: take("ep")?,
+            value: take("value")?,
+            adv: take("adv")?,
+            ret: take("ret")?,
+            prefix: vec![],
+            prefix_ep: take("prefix_ep")?,
+        };
+        ro.t = ro.adv.size()[1];
+        for a in 0..agents {
+            ro.depth.push(take(&format!("a{a}.depth")).ok());
+            ro.audio.push(take(&format!("a{a}.audio")).ok());
+            ro.instruction.push(take(&format!("a{a}.instruction")).ok());
+            ro.belief.push(take(&format!("a{a}.belief")).ok());
+            ro.pose.push(take(&format!("a{a}.pose"))?);
+            ro.prev_action.push(take(&format!("a{a}.prev_action"))?);
+            ro.steps.push(take(&format!("a{a}.steps"))?);
+            ro.action.push(take(&format!("a{a}.action"))?);
+            ro.logp.push(take(&format!("a{a}.logp"))?);
+            ro.prefix.push(take(&format!("a{a}.prefix"))?);
+        }
+        Ok(ro)
+    }
+
     /// The rollout's tensors by name (for the PyTorch reference and benchmark).
     pub fn named(&self) -> Vec<(String, Tensor)> {
         let mut out: Vec<(String, Tensor)> = Vec::new();

@@ -122,6 +122,57 @@ def history_mask(qpos, kpos, qep, kep, window):
     return torch.zeros(ok.shape, device=ok.device).masked_fill(~ok, float("-inf"))
 
 
+class Attention(nn.Module):
+    """Multi-head attention with torch's parameter layout and head width ceil(E / heads)."""
+
+    def __init__(self, e, heads):
+        super().__init__()
+        self.heads = heads
+        self.head_dim = -(-e // heads)
+        inner = self.heads * self.head_dim
+        self.in_proj_weight = nn.Parameter(torch.empty(3 * inner, e))
+        self.in_proj_bias = nn.Parameter(torch.zeros(3 * inner))
+        self.out_proj = nn.Linear(inner, e)
+        nn.init.xavier_uniform_(self.in_proj_weight)
+
+    def forward(self, q, kv, mask):
+        b, nq, _ = q.shape
+        nk = kv.shape[1]
+        wq, wk, wv = self.in_proj_weight.chunk(3)
+        bq, bk, bv = self.in_proj_bias.chunk(3)
+        split = lambda x, n: x.view(b, n, self.heads, self.head_dim).transpose(1, 2)
+        qh, kh, vh = split(F.linear(q, wq, bq), nq), split(F.linear(kv, wk, bk), nk), split(F.linear(kv, wv, bv), nk)
+        scores = qh @ kh.transpose(-2, -1) / math.sqrt(self.head_dim) + mask.unsqueeze(1)
+        out = (scores.softmax(-1) @ vh).transpose(1, 2).reshape(b, nq, -1)
+        return self.out_proj(out)
+
+
+class EncoderLayer(nn.Module):
+    def __init__(self, e, heads, ff):
+        super().__init__()
+        self.self_attn = Attention(e, heads)
+        self.linear1, self.linear2 = nn.Linear(e, ff), nn.Linear(ff, e)
+        self.norm1, self.norm2 = nn.LayerNorm(e), nn.LayerNorm(e)
+
+    def forward(self, q, kv, mask):
+        h = self.norm1(q + self.self_attn(q, kv, mask))
+        return self.norm2(h + self.linear2(F.relu(self.linear1(h))))
+
+
+class DecoderLayer(nn.Module):
+    def __init__(self, e, heads, ff):
+        super().__init__()
+        self.self_attn = Attention(e, heads)
+        self.multihead_attn = Attention(e, heads)
+        self.linear1, self.linear2 = nn.Linear(e, ff), nn.Linear(ff, e)
+        self.norm1, self.norm2, self.norm3 = nn.LayerNorm(e), nn.LayerNorm(e), nn.LayerNorm(e)
+
+    def forward(self, q, tgt, memory, mask):
+        h = self.norm1(q + self.self_attn(q, tgt, mask))
+        h = self.norm2(h + self.multihead_attn(h, memory, mask))
+        return self.norm3(h + self.linear2(F.relu(self.linear1(h))))
+
+
 class AgentNet(nn.Module):
     def __init__(self, kind, m):
         super().__init__()
@@ -148,9 +199,16 @@ class AgentNet(nn.Module):
         self.action = nn.Linear(NUM_ACTIONS, m["action_out"])
         self.fuse1 = nn.Linear(d_in, e)
         self.fuse2 = nn.Linear(e, e)
-        assert e % m["heads"] == 0, "the reference uses torch's layers: embed_size must divide by heads"
-        self.encoder = nn.TransformerEncoderLayer(e, m["heads"], m["transformer_ff"], dropout=0.0, batch_first=True)
-        self.decoder = nn.TransformerDecoderLayer(e, m["heads"], m["transformer_ff"], dropout=0.0, batch_first=True)
+        if e % m["heads"] == 0:
+            # torch's own layers (the parity test uses this case)
+            self.torch_layers = True
+            self.encoder = nn.TransformerEncoderLayer(e, m["heads"], m["transformer_ff"], dropout=0.0, batch_first=True)
+            self.decoder = nn.TransformerDecoderLayer(e, m["heads"], m["transformer_ff"], dropout=0.0, batch_first=True)
+        else:
+            # head width ceil(E / heads), as crona-train
+            self.torch_layers = False
+            self.encoder = EncoderLayer(e, m["heads"], m["transformer_ff"])
+            self.decoder = DecoderLayer(e, m["heads"], m["transformer_ff"])
         self.policy = nn.Linear(e + self.belief_dim, NUM_ACTIONS)
 
     def embed_obs(self, depth, audio, instruction, pose, prev):
@@ -169,7 +227,12 @@ class AgentNet(nn.Module):
     def history(self, tokens, ep, t, window):
         b, l, _ = tokens.shape
         pos = torch.arange(l, device=tokens.device)
-        mask = history_mask(pos, pos, ep, ep, window).repeat_interleave(self.heads, 0)
+        mask = history_mask(pos, pos, ep, ep, window)
+        if not self.torch_layers:
+            enc = self.encoder(tokens, tokens, mask)
+            q = tokens[:, l - t :]
+            return self.decoder(q, tokens, enc, mask[:, l - t :])
+        mask = mask.repeat_interleave(self.heads, 0)
         enc = self.encoder(tokens, src_mask=mask)
         dec = self.decoder(tokens, enc, tgt_mask=mask, memory_mask=mask)
         return dec[:, l - t :]

@@ -102,3 +102,27 @@ def test_belief_rotation_matches_paper():
     c, s = theta.cos(), theta.sin()
     loc = torch.stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]], -1)
     torch.testing.assert_close(loc, torch.tensor([[1.0, 0.0]]), atol=1e-6, rtol=0)
+
+
+@pytest.fixture(scope="module")
+def parity_odd(tmp_path_factory):
+    return load(dump(tmp_path_factory.mktemp("parity_odd"), HERE / "configs" / "parity-odd.toml"))
+
+
+def test_odd_embedding_and_shared_agents_equal_reference(parity_odd):
+    """Embedding size not divisible by the heads (crona-train's ceil head width, mirrored by the
+    reference's own attention) and one net shared by two agents."""
+    step, ro, net, grads = parity_odd
+    assert [a["net"] for a in step["agents"]] == [0, 0]
+    assert not net.agent(0).torch_layers
+    out = reference.losses(net, ro, step["model"], step["ppo"], step["model"]["cache_len"])
+    for k, v in step["losses"].items():
+        got = float(out[k].detach())
+        assert abs(got - v) <= 1e-4 * max(1.0, abs(v)), (k, got, v)
+    net.zero_grad()
+    out["total"].backward()
+    params = dict(net.named_parameters())
+    for name, g in grads.items():
+        scale = max(g.abs().max().item(), 1e-6)
+        err = (params[name].grad - g).abs().max().item()
+        assert err <= 1e-3 * scale + 1e-6, (name, err, scale)

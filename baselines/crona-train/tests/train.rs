@@ -9,6 +9,9 @@ use crona_train::model::{AgentKind, TeamNet};
 use crona_train::trainer::{self, RunOptions};
 use crona_train::{TrainConfig, Trainer};
 
+/// Torch's RNG is process-wide: tests that train hold this lock so they do not interleave.
+static TORCH_RNG: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 fn configs_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs")
 }
@@ -26,6 +29,7 @@ fn all_configs(dir: &Path, out: &mut Vec<PathBuf>) {
 
 #[test]
 fn every_committed_config_builds_its_network() {
+    let _lock = TORCH_RNG.lock().unwrap_or_else(|e| e.into_inner());
     let mut files = Vec::new();
     all_configs(&configs_dir(), &mut files);
     assert!(
@@ -103,6 +107,7 @@ fn train_losses(cfg: &TrainConfig, seed: u64) -> Vec<[f64; 5]> {
 
 #[test]
 fn fixed_seed_on_cpu_gives_the_same_losses_twice() {
+    let _lock = TORCH_RNG.lock().unwrap_or_else(|e| e.into_inner());
     tch::set_num_threads(1);
     let cfg = tiny("crona");
     let a = train_losses(&cfg, 7);
@@ -139,6 +144,7 @@ fn bad_team_is_a_clear_error() {
 
 #[test]
 fn checkpoint_resume_continues_the_run() {
+    let _lock = TORCH_RNG.lock().unwrap_or_else(|e| e.into_inner());
     tch::set_num_threads(1);
     let dir = std::env::temp_dir().join(format!("crona-train-resume-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
