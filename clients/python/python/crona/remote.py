@@ -1,23 +1,478 @@
-"""The remote backend: a crona server's envs over Zenoh + protobuf (``crona serve``).
+"""The remote backend: envs on crona servers, over Zenoh + protobuf (``crona serve``).
 
-Placeholder until the protocol lands (schemas/crona/v1): it will implement
-:class:`crona.backend.Backend` exactly like :class:`crona.native.NativeBackend` (same methods, same
-batch dict), connecting lazily so that it pickles.
+Pure Python on ``eclipse-zenoh`` and the modules generated from ``schemas/crona/v1`` (in
+:mod:`crona.v1`), so it is also the proof that the schema alone is enough to write a client.
+It implements :class:`crona.backend.Backend` exactly like :class:`crona.native.NativeBackend`:
+same methods, same batch dict, same bytes for the same seed. Envs may be spread over several
+servers (``servers=k``): each holds a contiguous shard, and together they play exactly the
+episodes one env of the whole size would. Pickling keeps only the options; a copy connects on
+first use.
 """
 
 from __future__ import annotations
 
+import json
+import os
+import random
+import time
+from collections.abc import Sequence
 from typing import Any
 
-from crona.backend import Team
-from crona.errors import BackendUnavailableError
+import numpy as np
+import numpy.typing as npt
+
+from crona.backend import Batch, Team
+from crona.errors import ActionError, ConfigError, RemoteError, StateError
+from crona.spec import EnvSpec
+from crona.v1 import env_pb2, error_pb2, service_pb2, tensor_pb2
+
+SCHEMA_VERSION = 1
+DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+NUM_ACTIONS = 4
+
+_DTYPES = {
+    tensor_pb2.DTYPE_F32: np.dtype("<f4"),
+    tensor_pb2.DTYPE_U8: np.dtype("u1"),
+    tensor_pb2.DTYPE_U32: np.dtype("<u4"),
+}
+_DTYPE_NAMES = {tensor_pb2.DTYPE_F32: "float32", tensor_pb2.DTYPE_U8: "uint8", tensor_pb2.DTYPE_U32: "uint32"}
+_SPLITS = {"train": env_pb2.SPLIT_TRAIN, "val": env_pb2.SPLIT_VAL}
+_ORDERS = {"random": env_pb2.EPISODE_ORDER_RANDOM, "sequential": env_pb2.EPISODE_ORDER_SEQUENTIAL}
+_CONFIG_CODES = {
+    error_pb2.INVALID_ARGUMENT,
+    error_pb2.UNKNOWN_SCENE,
+    error_pb2.UNKNOWN_TEAM,
+    error_pb2.UNKNOWN_SENSOR,
+    error_pb2.LIMIT_EXCEEDED,
+}
+
+
+def _error(server: str, e: error_pb2.Error) -> Exception:
+    """The crona exception of a wire error."""
+    name = error_pb2.ErrorCode.Name(e.code) if e.code in error_pb2.ErrorCode.values() else str(e.code)
+    text = f"server {server}: {name}: {e.message}"
+    if e.code in (error_pb2.ACTION_OUT_OF_RANGE, error_pb2.ACTION_SHAPE):
+        return ActionError(text)
+    if e.code == error_pb2.NOT_RESET:
+        return StateError(text)
+    if e.code in _CONFIG_CODES:
+        return ConfigError(text)
+    err = RemoteError(text)
+    err.code = name  # type: ignore[attr-defined]
+    return err
+
+
+def _team_text(team: Team) -> str:
+    if isinstance(team, str):
+        return team
+    agents = []
+    for a in team:
+        agents.append(a if isinstance(a, str) else "+".join(str(s) for s in a))
+    return ",".join(agents)
+
+
+def _array(t: tensor_pb2.Tensor) -> npt.NDArray[Any]:
+    """A fresh array of a wire tensor (little-endian bytes, row-major)."""
+    dtype = _DTYPES.get(t.dtype)
+    if dtype is None:
+        raise RemoteError(f"tensor {t.name!r}: unknown dtype {t.dtype}")
+    return np.frombuffer(t.data, dtype=dtype).reshape(tuple(t.shape)).astype(dtype.newbyteorder("="), copy=True)
+
+
+def _spec_dict(s: env_pb2.EnvSpec) -> dict[str, Any]:
+    """The spec dict the native module gives, from the wire spec."""
+
+    def tensor(t: tensor_pb2.TensorSpec) -> dict[str, Any]:
+        return {
+            "name": t.name,
+            "dtype": _DTYPE_NAMES[t.dtype],
+            "shape": list(t.shape),
+            "agents": list(t.agents) if t.agents else None,
+            "low": t.low,
+            "high": t.high,
+            "description": t.description,
+        }
+
+    r = s.reward
+    design = "single_object" if r.design == env_pb2.REWARD_DESIGN_SINGLE_OBJECT else "multi_object"
+    return {
+        "scene": s.scene,
+        "scene_hash": s.scene_hash,
+        "num_envs": s.num_envs,
+        "num_agents": s.num_agents,
+        "agent_sensors": [a.split("+") for a in s.agent_sensors],
+        "num_actions": s.num_actions,
+        "horizon": s.horizon,
+        "split": "val" if s.split == env_pb2.SPLIT_VAL else "train",
+        "episodes": s.episodes,
+        "reward": {
+            "design": design,
+            "slack": r.slack,
+            "success_reward": r.success_reward,
+            "success_scale": r.success_scale,
+            "distance_scale": r.distance_scale,
+            "progressive_distance_scale": r.progressive_distance_scale,
+            "stop_penalty": r.stop_penalty,
+        },
+        "observations": [tensor(t) for t in s.observations],
+        "state": [tensor(t) for t in s.state],
+        "metrics": [m.name for m in s.metrics],
+    }
+
+
+class _Shard:
+    """One session on one server: envs ``offset .. offset + num_envs`` of the backend."""
+
+    def __init__(self, server: str, session: service_pb2.Session, offset: int) -> None:
+        self.server = server
+        self.session_id = session.session_id
+        self.token = session.token
+        self.offset = offset
+        self.num_envs = session.spec.num_envs
+        self.num_agents = session.spec.num_agents
+        self.spec = session.spec
+        self.base = f"crona/v1/server/{server}/session/{session.session_id}"
+        self.texts = [["" for _ in range(self.num_agents)] for _ in range(self.num_envs)]
 
 
 class RemoteBackend:
-    """Not available yet: raises :class:`crona.BackendUnavailableError`."""
+    """Envs on crona servers. Options as the native backend (``split``, ``horizon``, ``state``,
+    ``order``, ``depth_resolution``), plus ``connect`` (endpoint or list; default ``$CRONA_CONNECT``,
+    else the local server ``tcp/127.0.0.1:7447``),
+    ``servers`` (how many live servers to spread over, default 1, or a list of server ids),
+    ``timeout_s`` (per request, default 30), ``make_timeout_s`` (default 600) and ``zenoh_config``
+    (a Zenoh JSON5 file for TLS, authentication, ...)."""
+
+    _OPTIONS = {
+        "split", "horizon", "state", "order", "depth_resolution", "connect", "servers",
+        "timeout_s", "make_timeout_s", "zenoh_config",
+    }
 
     def __init__(self, scene: str, num_envs: int, team: Team = "crona", *, seed: int = 0, **options: Any) -> None:
-        raise BackendUnavailableError(
-            "backend='remote' needs a crona server (`crona serve`) and the remote client, which lands "
-            "with the protocol/server issue; use backend='native' for in-process envs"
-        )
+        unknown = set(options) - self._OPTIONS
+        if unknown:
+            raise ConfigError(
+                f"remote backend: unknown option(s) {', '.join(sorted(unknown))}; allowed: {', '.join(sorted(self._OPTIONS))}"
+            )
+        if not isinstance(scene, str):
+            raise ConfigError(f"scene: must be a string, got {type(scene).__name__}")
+        if not isinstance(num_envs, int) or isinstance(num_envs, bool) or num_envs < 1:
+            raise ConfigError(f"num_envs: is {num_envs!r}, must be an int >= 1")
+        if not isinstance(seed, int) or isinstance(seed, bool) or not 0 <= seed < 2**64:
+            raise ConfigError(f"seed: is {seed!r}, must be an int in 0..2**64")
+        split = options.get("split", "train")
+        if split not in _SPLITS:
+            raise ConfigError(f"split: is {split!r}; allowed: train, val")
+        order = options.get("order", "random")
+        if order not in _ORDERS:
+            raise ConfigError(f"order: is {order!r}; allowed: random, sequential")
+        self._args: dict[str, Any] = dict(scene=scene, num_envs=num_envs, team=team, seed=seed, **options)
+        self._spec: EnvSpec | None = None
+        self._zenoh: Any = None
+        self._shards: list[_Shard] = []
+        self._closed = False
+        self._connect()
+
+    # -- pickling: options only; the copy connects lazily ------------------------------------
+    def __getstate__(self) -> dict[str, Any]:
+        return {"args": self._args}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self._args = state["args"]
+        self._spec = None
+        self._zenoh = None
+        self._shards = []
+        self._closed = False
+
+    @property
+    def options(self) -> dict[str, Any]:
+        return dict(self._args)
+
+    # -- connection ---------------------------------------------------------------------------
+    def _connect(self) -> None:
+        import zenoh
+
+        a = self._args
+        endpoints = a.get("connect") or os.environ.get("CRONA_CONNECT") or DEFAULT_ENDPOINT
+        endpoints = [endpoints] if isinstance(endpoints, str) else list(endpoints)
+        if a.get("zenoh_config"):
+            config = zenoh.Config.from_file(str(a["zenoh_config"]))
+        else:
+            config = zenoh.Config()
+        # A Zenoh client keeps one connection; with several endpoints, join as a peer (connects to all).
+        config.insert_json5("mode", json.dumps("client" if len(endpoints) == 1 else "peer"))
+        config.insert_json5("connect/endpoints", json.dumps(endpoints))
+        config.insert_json5("scouting/multicast/enabled", "false")
+        try:
+            self._zenoh = zenoh.open(config)
+        except Exception as e:  # zenoh raises its own ZError
+            raise RemoteError(f"cannot reach a crona server at {endpoints}: {e} (is `crona serve` running?)") from None
+        self._client_id = f"c{random.getrandbits(128):032x}"
+        self._lease = self._zenoh.liveliness().declare_token(f"crona/v1/alive/client/{self._client_id}")
+        servers = a.get("servers", 1)
+        if isinstance(servers, int):
+            ids = self._wait_for_servers(servers, endpoints)
+        else:
+            ids = [str(s) for s in servers]
+        self._make(ids)
+
+    def _live_servers(self) -> list[str]:
+        replies = self._zenoh.liveliness().get("crona/v1/alive/server/*", timeout=2.0)
+        ids = {str(r.ok.key_expr).rsplit("/", 1)[-1] for r in replies if r.ok is not None}
+        return sorted(ids)
+
+    def _wait_for_servers(self, n: int, endpoints: Sequence[str]) -> list[str]:
+        deadline = time.monotonic() + 10.0
+        while True:
+            ids = self._live_servers()
+            if len(ids) >= n:
+                return ids[:n] if n > 0 else ids
+            if time.monotonic() > deadline:
+                raise RemoteError(
+                    f"found {len(ids)} live crona server(s) via {list(endpoints)}, need {n}; start one with `crona serve`"
+                )
+            time.sleep(0.05)
+
+    def _request(self, server: str, key: str, message: Any, reply_type: Any, timeout: float, what: str) -> Any:
+        return self._finish(self._send(key, message, timeout), server, reply_type, timeout, what)
+
+    def _send(self, key: str, message: Any, timeout: float) -> Any:
+        return (time.monotonic(), self._zenoh.get(key, payload=message.SerializeToString(), timeout=timeout))
+
+    def _finish(self, pending: Any, server: str, reply_type: Any, timeout: float, what: str) -> Any:
+        start, replies = pending
+        for r in replies:
+            if r.ok is None:
+                raise RemoteError(f"server {server}: error reply to {what}: {r.err.payload.to_bytes()!r}")
+            reply = reply_type()
+            reply.ParseFromString(r.ok.payload.to_bytes())
+            for _ in replies:  # drain
+                pass
+            return reply
+        if time.monotonic() - start + 0.05 >= timeout:
+            raise RemoteError(f"{what} on server {server}: no reply within {timeout} s")
+        raise RemoteError(f"{what} on server {server}: the server is gone (no queryable answered); make a new env")
+
+    def _make(self, servers: list[str]) -> None:
+        a = self._args
+        n = a["num_envs"]
+        k = min(len(servers), n)
+        if k == 0:
+            raise ConfigError("servers: no server to make the envs on")
+        depth = env_pb2.DepthConfig()
+        if a.get("depth_resolution") is not None:
+            depth.resolution = int(a["depth_resolution"])
+        pending = []
+        offset = 0
+        timeout = float(a.get("make_timeout_s", 600.0))
+        for i, server in enumerate(servers[:k]):
+            size = n // k + (1 if i < n % k else 0)
+            config = env_pb2.EnvConfig(
+                scene=a["scene"],
+                num_envs=size,
+                team=_team_text(a["team"]),
+                split=_SPLITS[a.get("split", "train")],
+                order=_ORDERS[a.get("order", "random")],
+                seed=a["seed"],
+                first_env=offset,
+                total_envs=n,
+                state=bool(a.get("state", False)),
+                depth=depth,
+            )
+            if a.get("horizon") is not None:
+                config.horizon = int(a["horizon"])
+            request = service_pb2.MakeRequest(schema_version=SCHEMA_VERSION, client_id=self._client_id, config=config)
+            pending.append((server, offset, self._send(f"crona/v1/server/{server}/make", request, timeout)))
+            offset += size
+        error: Exception | None = None
+        for server, off, p in pending:
+            reply = self._finish(p, server, service_pb2.MakeReply, timeout, "make")
+            if reply.WhichOneof("result") == "session":
+                self._shards.append(_Shard(server, reply.session, off))
+            elif error is None:
+                error = _error(server, reply.error)
+        if error is not None:
+            self.close()
+            raise error
+        d = _spec_dict(self._shards[0].spec)
+        d["num_envs"] = n
+        for t in d["observations"] + d["state"]:
+            t["shape"][0] = n
+        self._spec = EnvSpec.from_dict(d)
+
+    def _ready(self) -> None:
+        if self._closed:
+            raise StateError("the env is closed")
+        if self._zenoh is None:
+            self._connect()
+
+    # -- the Backend interface ------------------------------------------------------------------
+    @property
+    def spec(self) -> EnvSpec:
+        self._ready()
+        assert self._spec is not None
+        return self._spec
+
+    @property
+    def num_envs(self) -> int:
+        return int(self._args["num_envs"])
+
+    @property
+    def num_agents(self) -> int:
+        return self.spec.num_agents
+
+    def reset(self, seed: int | None = None) -> Batch:
+        self._ready()
+        if seed is not None and (not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or not 0 <= int(seed) < 2**64):
+            raise ConfigError(f"seed: is {seed!r}, must be an int in 0..2**64 or None")
+
+        def request(s: _Shard) -> Any:
+            r = service_pb2.ResetRequest(schema_version=SCHEMA_VERSION, token=s.token)
+            if seed is not None:
+                r.seed = int(seed)
+            return r
+
+        return self._exchange("reset", request)
+
+    def step(self, actions: npt.ArrayLike) -> Batch:
+        self._ready()
+        n, a = self.num_envs, self.num_agents
+        acts = self._check_actions(actions, n, a)
+
+        def request(s: _Shard) -> Any:
+            rows = acts[s.offset : s.offset + s.num_envs]
+            tensor = tensor_pb2.Tensor(name="actions", dtype=tensor_pb2.DTYPE_U8, shape=[s.num_envs, a], data=rows.tobytes())
+            return service_pb2.StepRequest(schema_version=SCHEMA_VERSION, token=s.token, actions=tensor)
+
+        return self._exchange("step", request)
+
+    def close(self) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        if self._zenoh is None:
+            return
+        for s in self._shards:
+            try:
+                self._request(
+                    s.server, f"{s.base}/close",
+                    service_pb2.CloseRequest(schema_version=SCHEMA_VERSION, token=s.token),
+                    service_pb2.CloseReply, 5.0, "close",
+                )
+            except RemoteError:
+                pass  # a server that is gone has lost the session anyway
+        self._shards = []
+        try:
+            self._lease.undeclare()
+            self._zenoh.close()
+        except Exception:
+            pass
+        self._zenoh = None
+
+    def __del__(self) -> None:
+        try:
+            self.close()
+        except Exception:
+            pass
+
+    def render(self, env: int = 0, pixels_per_m: int | None = None) -> bytes:
+        """A PNG bird's-eye view of env ``env`` (scene, unfound targets, agents)."""
+        self._ready()
+        for s in self._shards:
+            if s.offset <= env < s.offset + s.num_envs:
+                r = service_pb2.RenderRequest(schema_version=SCHEMA_VERSION, token=s.token, env=env - s.offset)
+                if pixels_per_m is not None:
+                    r.pixels_per_m = pixels_per_m
+                reply = self._request(s.server, f"{s.base}/render", r, service_pb2.RenderReply, float(self._args.get("timeout_s", 30.0)), "render")
+                if reply.WhichOneof("result") == "error":
+                    raise _error(s.server, reply.error)
+                return bytes(reply.image.png)
+        raise ConfigError(f"env: is {env}, must be in 0..{self.num_envs}")
+
+    # -- internals ---------------------------------------------------------------------------
+    @staticmethod
+    def _check_actions(actions: npt.ArrayLike, n: int, a: int) -> npt.NDArray[np.uint8]:
+        if not isinstance(actions, np.ndarray):
+            try:
+                actions = np.asarray(actions)
+            except Exception:
+                raise ActionError(f"actions: expected an integer array shaped [{n}, {a}] or [{n * a}]") from None
+        if actions.dtype.kind not in "iu":
+            raise ActionError(f"actions: dtype {actions.dtype}, expected an integer dtype (values 0 STOP, 1 MOVE_FORWARD, 2 TURN_LEFT, 3 TURN_RIGHT)")
+        if actions.shape not in ((n, a), (n * a,)):
+            raise ActionError(f"actions: shape {list(actions.shape)}, expected [{n}, {a}] (num_envs, num_agents) or [{n * a}]")
+        flat = actions.reshape(-1)
+        bad = np.flatnonzero((flat < 0) | (flat >= NUM_ACTIONS))
+        if bad.size:
+            i = int(bad[0])
+            raise ActionError(f"actions[{i}] (env {i // a}, agent {i % a}) is {flat[i]}; allowed: 0 STOP, 1 MOVE_FORWARD, 2 TURN_LEFT, 3 TURN_RIGHT")
+        return flat.astype(np.uint8).reshape(n, a)
+
+    def _exchange(self, what: str, request: Any) -> Batch:
+        timeout = float(self._args.get("timeout_s", 30.0))
+        pending = [(s, self._send(f"{s.base}/{what}", request(s), timeout)) for s in self._shards]
+        parts = []
+        for s, p in pending:
+            reply = self._finish(p, s.server, service_pb2.StepReply, timeout, what)
+            if reply.WhichOneof("result") == "error":
+                raise _error(s.server, reply.error)
+            parts.append(self._batch(s, reply.batch))
+        if len(parts) == 1:
+            return parts[0]
+        return _concat(parts)
+
+    def _batch(self, s: _Shard, b: env_pb2.Batch) -> Batch:
+        n = s.num_envs
+        observations = {t.name: _array(t) for t in b.observations}
+        done = np.zeros(n, dtype=bool)
+        final_obs = {k: np.zeros_like(v) for k, v in observations.items()}
+        metrics = {m.name: np.zeros(n, dtype=np.float32) for m in s.spec.metrics}
+        final_ids = np.zeros(n, dtype=np.uint32)
+        if b.HasField("finals"):
+            envs = _array(b.finals.envs).astype(np.intp)
+            done[envs] = True
+            for t in b.finals.observations:
+                final_obs[t.name][envs] = _array(t)
+            for t in b.finals.metrics:
+                metrics[t.name][envs] = _array(t)
+            final_ids[envs] = _array(b.finals.episode_id)
+        for i in b.instructions:
+            s.texts[i.env][i.agent] = i.text
+        return {
+            "observations": observations,
+            "final_observations": final_obs,
+            "reward": _array(b.reward),
+            "terminated": _array(b.terminated).astype(bool),
+            "truncated": _array(b.truncated).astype(bool),
+            "collided": _array(b.collided).astype(bool),
+            "metrics": metrics,
+            "episode_id": _array(b.episode_id),
+            "final_episode_id": final_ids,
+            "instruction": [tuple(row) for row in s.texts],
+            "state": {t.name: _array(t) for t in b.state},
+        }
+
+
+def _concat(parts: list[Batch]) -> Batch:
+    """The whole batch from the shards' batches (in env order)."""
+
+    def cat(key: str) -> Any:
+        return np.concatenate([p[key] for p in parts], axis=0)  # type: ignore[literal-required]
+
+    def cat_dict(key: str) -> dict[str, Any]:
+        first: dict[str, Any] = parts[0][key]  # type: ignore[literal-required]
+        return {k: np.concatenate([p[key][k] for p in parts], axis=0) for k in first}  # type: ignore[literal-required]
+
+    return {
+        "observations": cat_dict("observations"),
+        "final_observations": cat_dict("final_observations"),
+        "reward": cat("reward"),
+        "terminated": cat("terminated"),
+        "truncated": cat("truncated"),
+        "collided": cat("collided"),
+        "metrics": cat_dict("metrics"),
+        "episode_id": cat("episode_id"),
+        "final_episode_id": cat("final_episode_id"),
+        "instruction": [row for p in parts for row in p["instruction"]],
+        "state": cat_dict("state"),
+    }
