@@ -1,0 +1,38 @@
+//! Every request decoder and the client's batch receiver on arbitrary bytes: they may reject
+//! the input, never panic.
+#![no_main]
+
+use std::sync::OnceLock;
+
+use crona_protocol::pb;
+use crona_protocol::{BatchReceiver, decode_request, env_config_from_pb};
+use crona_sim::env::{EnvConfig, EnvSpec, SimVecEnv, VecEnv};
+use crona_sim::sensors::TeamPreset;
+use libfuzzer_sys::fuzz_target;
+use prost::Message;
+
+fn spec() -> &'static EnvSpec {
+    static SPEC: OnceLock<EnvSpec> = OnceLock::new();
+    SPEC.get_or_init(|| {
+        let config = EnvConfig::new("studio", 3, TeamPreset::Vla.agents());
+        SimVecEnv::new(&config).expect("studio builds").spec().clone()
+    })
+}
+
+fuzz_target!(|data: &[u8]| {
+    if let Ok(m) = decode_request::<pb::MakeRequest>("MakeRequest", data)
+        && let Some(c) = m.config
+    {
+        let _ = env_config_from_pb(&c);
+    }
+    let _ = decode_request::<pb::StepRequest>("StepRequest", data);
+    let _ = decode_request::<pb::ResetRequest>("ResetRequest", data);
+    let _ = decode_request::<pb::CloseRequest>("CloseRequest", data);
+    let _ = decode_request::<pb::RenderRequest>("RenderRequest", data);
+    let _ = decode_request::<pb::InfoRequest>("InfoRequest", data);
+    if let Ok(reply) = pb::StepReply::decode(data)
+        && let Some(pb::step_reply::Result::Batch(b)) = reply.result
+    {
+        let _ = BatchReceiver::new(spec().clone()).apply(&b);
+    }
+});
