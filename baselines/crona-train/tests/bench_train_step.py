@@ -42,11 +42,11 @@ def main():
     if args.threads:
         torch.set_num_threads(args.threads)
     if not args.reuse:
-      subprocess.run(
-        [binary, "dump-step", "--config", args.config, "--out", str(out), "--device", args.device,
-         "--warmup", str(args.warmup), "--iters", str(args.iters)],
-        check=True,
-      )
+        subprocess.run(
+            [binary, "dump-step", "--config", args.config, "--out", str(out), "--device", args.device,
+             "--warmup", str(args.warmup), "--iters", str(args.iters)],
+            check=True,
+        )
     step = json.loads((out / "step.json").read_text())
     dev = torch.device(args.device)
     ro = {k: v.to(dev) for k, v in load_file(out / "rollout.safetensors").items()}
