@@ -30,7 +30,7 @@ SCHEMA_VERSION = 1
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 NUM_ACTIONS = 4
 
-_DTYPES = {
+_DTYPES: dict[int, np.dtype[Any]] = {
     tensor_pb2.DTYPE_F32: np.dtype("<f4"),
     tensor_pb2.DTYPE_U8: np.dtype("u1"),
     tensor_pb2.DTYPE_U32: np.dtype("<u4"),
@@ -76,7 +76,8 @@ def _array(t: tensor_pb2.Tensor) -> npt.NDArray[Any]:
     dtype = _DTYPES.get(t.dtype)
     if dtype is None:
         raise RemoteError(f"tensor {t.name!r}: unknown dtype {t.dtype}")
-    return np.frombuffer(t.data, dtype=dtype).reshape(tuple(t.shape)).astype(dtype.newbyteorder("="), copy=True)
+    view: npt.NDArray[Any] = np.frombuffer(t.data, dtype=dtype).reshape(tuple(t.shape))
+    return view.astype(dtype.newbyteorder("="), copy=True)
 
 
 def _spec_dict(s: env_pb2.EnvSpec) -> dict[str, Any]:

@@ -23,7 +23,8 @@ pub struct RemoteArgs {
     /// Team preset or per-agent sensors.
     #[arg(long, default_value = "crona")]
     team: String,
-    /// Timed steps per row.
+    /// Timed steps per row (each row runs them three times: untimed to warm the caches, then
+    /// in-process and remote).
     #[arg(long, default_value_t = 300)]
     steps: usize,
     /// Print JSON rows.
@@ -58,21 +59,29 @@ pub fn remote(args: RemoteArgs) -> anyhow::Result<()> {
     for &n in &args.envs {
         let config = EnvConfig::new(&args.scene, n, agents.clone());
         let a = agents.len();
-        // In-process, same config, same actions.
-        let mut local = SimVecEnv::new(&config)?;
+        // In-process, same config, same actions. A first, untimed pass fills the process-wide
+        // sensor caches (which the in-process server shares) for exactly these trajectories, so
+        // both timed runs below see the same warm caches.
         let mut actions = vec![0u8; n * a];
-        let mut policy = RandomPolicy::new(5);
-        local.reset(None)?;
-        for _ in 0..warmup {
-            policy.act(&mut actions);
-            local.step(&actions)?;
+        let mut local_s = 0.0;
+        let mut local = SimVecEnv::new(&config)?;
+        for pass in 0..2 {
+            local = SimVecEnv::new(&config)?;
+            let mut policy = RandomPolicy::new(5);
+            local.reset(None)?;
+            for _ in 0..warmup {
+                policy.act(&mut actions);
+                local.step(&actions)?;
+            }
+            let start = Instant::now();
+            for _ in 0..args.steps {
+                policy.act(&mut actions);
+                local.step(&actions)?;
+            }
+            if pass == 1 {
+                local_s = start.elapsed().as_secs_f64();
+            }
         }
-        let start = Instant::now();
-        for _ in 0..args.steps {
-            policy.act(&mut actions);
-            local.step(&actions)?;
-        }
-        let local_s = start.elapsed().as_secs_f64();
         // The codec alone, on the last batch: encode, decode, apply.
         let spec = local.spec().clone();
         let batch = local.step(&actions)?.clone();

@@ -11,6 +11,7 @@ mod net;
 mod prepare;
 mod scenes;
 mod serve;
+mod train;
 
 use clap::{Parser, Subcommand};
 
@@ -45,6 +46,18 @@ enum Command {
     /// The benchmark's sounds and binaural renders.
     #[command(subcommand)]
     Audio(audio::AudioCommand),
+    /// Train CRONA or a baseline (runs crona-train: `crona train --config F [--backend local|remote] [--seed S] [--device cpu|cuda]`).
+    #[command(disable_help_flag = true)]
+    Train {
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<String>,
+    },
+    /// Draw training curves (runs crona-train: `crona plot RUN_DIR... --out F.png`).
+    #[command(disable_help_flag = true)]
+    Plot {
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<String>,
+    },
     /// Throughput benchmarks.
     #[command(subcommand)]
     Bench(bench::BenchCommand),
@@ -62,5 +75,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Demo(a) => demo::run(a),
         Command::Audio(c) => audio::run(c),
         Command::Bench(c) => bench::run(c),
+        Command::Train { args } => train::hand_over("train", &args),
+        Command::Plot { args } => train::hand_over("plot", &args),
     }
 }
