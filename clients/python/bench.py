@@ -2,7 +2,7 @@
 """Agent-steps/s of the Python native backend against Rust in-process, measured in the same run.
 
 Rust figures come from `crona bench env --json` (SimVecEnv stepped from Rust, random actions); the
-Python figures step crona's native backend (``crona.make_backend(..., backend="native")``: fresh
+Python figures step crona's native backend, the remote one (against a `crona serve` it starts) (``crona.make_backend(..., backend="native")``: fresh
 numpy arrays out, GIL released) and, for reference, the Gymnasium vector env over it, with the same
 scene, team, depth resolution, env counts and step count. Rust and Python rows alternate, ``--repeat``
 times; the best of each is reported (the machine may be shared).
@@ -40,9 +40,39 @@ def rust_rate(args: argparse.Namespace, n: int) -> tuple[float, float]:
     return float(row["agent_steps_per_s"]), float(row["copy_limit_agent_steps_per_s"])
 
 
-def python_rate(args: argparse.Namespace, n: int, vector: bool) -> float:
+def start_server(args: argparse.Namespace) -> tuple[subprocess.Popen[bytes], str]:
+    """A `crona serve` on a free loopback port, for the remote backend."""
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        endpoint = f"tcp/127.0.0.1:{s.getsockname()[1]}"
+    cmd = ([args.crona_bin] if args.crona_bin else ["cargo", "run", "--quiet", "--release", "--bin", "crona", "--"]) + [
+        "serve", "--listen", endpoint, "--id", "bench",
+    ]
+    proc = subprocess.Popen(cmd, cwd=ROOT, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 600
+    while True:
+        try:
+            crona.make_backend(args.scene, 1, args.team, backend="remote", connect=endpoint).close()
+            return proc, endpoint
+        except crona.CronaError:
+            if time.monotonic() > deadline or proc.poll() is not None:
+                raise
+            time.sleep(0.2)
+
+
+def python_rate(args: argparse.Namespace, n: int, vector: bool, remote: str | None = None) -> float:
     rng = np.random.default_rng(7)
-    if vector:
+    if remote is not None:
+        backend = crona.make_backend(
+            args.scene, n, args.team, backend="remote", connect=remote, depth_resolution=args.resolution
+        )
+        a = backend.num_agents
+        actions = [rng.integers(0, 4, size=(n, a), dtype=np.int64) for _ in range(64)]
+        backend.reset(0)
+        step = backend.step
+    elif vector:
         env = crona.make_vec(args.scene, n, team=args.team, depth_resolution=args.resolution)
         a = env.num_agents
         actions = [rng.integers(0, 4, size=(n, a), dtype=np.int64) for _ in range(64)]
@@ -73,16 +103,30 @@ def main() -> None:
     p.add_argument("--repeat", type=int, default=3)
     p.add_argument("--crona-bin", default=None, help="a built crona binary (default: cargo run --release)")
     p.add_argument("--json", action="store_true")
+    p.add_argument("--no-remote", action="store_true", help="skip the remote backend")
     args = p.parse_args()
+    server, endpoint = (None, None) if args.no_remote else start_server(args)
+    try:
+        rows = measure(args, endpoint)
+    finally:
+        if server is not None:
+            server.kill()
+            server.wait()
+    report(args, rows)
+
+
+def measure(args: argparse.Namespace, endpoint: str | None) -> list[dict[str, Any]]:
     rows: list[dict[str, Any]] = []
     for n in [int(x) for x in args.envs.split(",")]:
-        best = {"rust": 0.0, "copy": 0.0, "native": 0.0, "vector": 0.0}
+        best = {"rust": 0.0, "copy": 0.0, "native": 0.0, "vector": 0.0, "remote": 0.0}
         for _ in range(args.repeat):
             rust, copy = rust_rate(args, n)
             best["rust"] = max(best["rust"], rust)
             best["copy"] = max(best["copy"], copy)
             best["native"] = max(best["native"], python_rate(args, n, vector=False))
             best["vector"] = max(best["vector"], python_rate(args, n, vector=True))
+            if endpoint is not None:
+                best["remote"] = max(best["remote"], python_rate(args, n, vector=False, remote=endpoint))
         rows.append({
             "scene": args.scene, "team": args.team, "envs": n, "steps": args.steps,
             "rust_agent_steps_per_s": best["rust"],
@@ -90,18 +134,28 @@ def main() -> None:
             "rust_plus_copy_agent_steps_per_s": 1 / (1 / best["rust"] + 1 / best["copy"]),
             "python_native_agent_steps_per_s": best["native"],
             "python_gymnasium_vector_agent_steps_per_s": best["vector"],
+            "python_remote_agent_steps_per_s": best["remote"],
             "native_ratio": best["native"] / best["rust"],
             "vector_ratio": best["vector"] / best["rust"],
+            "remote_ratio": best["remote"] / best["rust"],
         })
+    return rows
+
+
+def report(args: argparse.Namespace, rows: list[dict[str, Any]]) -> None:
     if args.json:
         print(json.dumps(rows, indent=2))
         return
-    print(f"{'envs':>5} {'rust /s':>12} {'rust+copy /s':>13} {'native /s':>12} {'ratio':>6} {'gym vector /s':>14} {'ratio':>6}")
+    print(
+        f"{'envs':>5} {'rust /s':>12} {'rust+copy /s':>13} {'native /s':>12} {'ratio':>6} {'gym vector /s':>14} {'ratio':>6}"
+        f" {'remote /s':>12} {'ratio':>6}"
+    )
     for r in rows:
         print(
             f"{r['envs']:>5} {r['rust_agent_steps_per_s']:>12.0f} {r['rust_plus_copy_agent_steps_per_s']:>13.0f} "
             f"{r['python_native_agent_steps_per_s']:>12.0f} "
             f"{r['native_ratio']:>6.2f} {r['python_gymnasium_vector_agent_steps_per_s']:>14.0f} {r['vector_ratio']:>6.2f}"
+            f" {r['python_remote_agent_steps_per_s']:>12.0f} {r['remote_ratio']:>6.2f}"
         )
 
 
