@@ -27,9 +27,12 @@ pub enum BackendError {
     )]
     Sensors { agent: usize, sensors: String },
     #[error(
-        "remote backend not built yet: crona-client (clients/rust) is not wired into crona-train; use --backend local"
+        "remote backend not built into this crona-train: rebuild it with `--features remote` (crona-client over Zenoh), or use --backend local"
     )]
     RemoteNotBuilt,
+    #[cfg(feature = "remote")]
+    #[error("remote backend: {0}")]
+    Remote(#[from] crona_client::ClientError),
     #[error(transparent)]
     Env(#[from] crona_sim::env::EnvError),
 }
@@ -71,7 +74,25 @@ pub fn open(
     }
 }
 
-/// The remote backend: fill in with `crona_client::RemoteVecEnv` once clients/rust exists.
+/// The remote backend: `crona_client::RemoteVecEnv` spread over every live server reachable
+/// from `endpoint` (comma-separated Zenoh endpoints; default: the local server). Needs the
+/// `remote` feature.
+#[cfg(feature = "remote")]
+pub fn open_remote(
+    config: &EnvConfig,
+    endpoint: Option<&str>,
+) -> Result<Box<dyn VecEnv>, BackendError> {
+    use crona_client::{Connection, NetConfig, RemoteVecEnv};
+    let net = match endpoint {
+        Some(e) => NetConfig::connect_to(&e.split(',').map(str::trim).collect::<Vec<_>>()),
+        None => NetConfig::client(),
+    };
+    let conn = Connection::open(&net)?;
+    Ok(Box::new(RemoteVecEnv::make_on_all(&conn, config)?))
+}
+
+/// The remote backend: not in this build (see the `remote` feature).
+#[cfg(not(feature = "remote"))]
 pub fn open_remote(
     _config: &EnvConfig,
     _endpoint: Option<&str>,

@@ -122,16 +122,14 @@ fn fixed_seed_on_cpu_gives_the_same_losses_twice() {
     );
 }
 
+#[cfg(not(feature = "remote"))]
 #[test]
 fn remote_backend_is_a_clear_error() {
     let cfg = tiny("vla");
     let err = env::open(&cfg.env, Backend::Remote, 0)
         .err()
         .expect("remote must fail for now");
-    assert!(
-        err.to_string().contains("remote backend not built yet"),
-        "{err}"
-    );
+    assert!(err.to_string().contains("--features remote"), "{err}");
 }
 
 #[test]
