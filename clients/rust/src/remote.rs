@@ -5,7 +5,7 @@ use std::time::Duration;
 
 use crona_protocol::keys::{self, SessionOp};
 use crona_protocol::{BatchReceiver, SCHEMA_VERSION, env_config_to_pb, env_spec_from_pb, pb};
-use crona_sim::env::{Batch, EnvConfig, EnvError, EnvSpec, TensorData, VecEnv};
+use crona_sim::env::{Batch, EnvConfig, EnvError, EnvSpec, TensorData, VecEnv, check_actions};
 use prost::Message;
 
 use crate::conn::{Connection, Pending, empty_reply, server_error};
@@ -374,22 +374,8 @@ impl VecEnv for RemoteVecEnv {
 
     fn step(&mut self, actions: &[u8]) -> Result<&Batch, EnvError> {
         // Checked here first, so a bad batch reaches no shard (and none steps alone).
+        check_actions(actions, &self.spec)?;
         let a = self.spec.num_agents;
-        let expected = self.spec.num_envs * a;
-        if actions.len() != expected {
-            return Err(EnvError::ActionCount {
-                expected,
-                got: actions.len(),
-            });
-        }
-        if let Some(index) = actions.iter().position(|&v| v >= self.spec.num_actions) {
-            return Err(EnvError::ActionOutOfRange {
-                index,
-                env: index / a,
-                agent: index % a,
-                value: actions[index],
-            });
-        }
         self.exchange(SessionOp::Step, "step", |s| {
             let rows = &actions[s.offset * a..(s.offset + s.num_envs) * a];
             pb::StepRequest {

@@ -10,7 +10,7 @@ use prost::encoding::{WireType, encode_key, encode_varint, encoded_len_varint, k
 
 use crate::error::WireError;
 use crate::pb::{self, ErrorCode};
-use crate::tensor::{check, copy_bytes, copy_le, dtype_to_pb};
+use crate::tensor::{check, copy_bytes_at, copy_le, dtype_to_pb};
 
 #[cfg(target_endian = "big")]
 compile_error!("crona-protocol views tensors as little-endian bytes");
@@ -448,6 +448,28 @@ fn want<'a>(t: &'a Option<pb::Tensor>, name: &str) -> Result<&'a pb::Tensor, Wir
         .ok_or_else(|| reply_error(format!("the batch has no {name} tensor")))
 }
 
+/// Copies a group of wire tensors (observations or state) into the batch's, checking each.
+fn copy_group(srcs: &[pb::Tensor], dsts: &mut [Tensor], what: &str) -> Result<(), WireError> {
+    if srcs.len() != dsts.len() {
+        return Err(reply_error(format!(
+            "{} {what} tensors, the spec has {}",
+            srcs.len(),
+            dsts.len()
+        )));
+    }
+    for (src, dst) in srcs.iter().zip(dsts) {
+        check(
+            src,
+            &dst.spec.name,
+            dst.spec.dtype,
+            &dst.spec.shape,
+            ErrorCode::Internal,
+        )?;
+        copy_bytes_at(&src.data, &mut dst.data, 0);
+    }
+    Ok(())
+}
+
 impl BatchReceiver {
     /// A zeroed batch for `spec`, laid out as the in-process env lays out its own.
     pub fn new(spec: EnvSpec) -> BatchReceiver {
@@ -493,17 +515,7 @@ impl BatchReceiver {
     pub fn apply(&mut self, b: &pb::Batch) -> Result<&Batch, WireError> {
         let code = ErrorCode::Internal;
         let (n, a) = (self.spec.num_envs, self.spec.num_agents);
-        if b.observations.len() != self.batch.observations.len() {
-            return Err(reply_error(format!(
-                "{} observation tensors, the spec has {}",
-                b.observations.len(),
-                self.batch.observations.len()
-            )));
-        }
-        for (src, dst) in b.observations.iter().zip(&mut self.batch.observations) {
-            check(src, &dst.spec.name, dst.spec.dtype, &dst.spec.shape, code)?;
-            copy_bytes(&src.data, &mut dst.data);
-        }
+        copy_group(&b.observations, &mut self.batch.observations, "observation")?;
         let reward = want(&b.reward, "reward")?;
         check(reward, "reward", DType::F32, &[n], code)?;
         copy_le(&reward.data, &mut self.batch.reward, f32::from_le_bytes);
@@ -521,17 +533,7 @@ impl BatchReceiver {
         let ids = want(&b.episode_id, "episode_id")?;
         check(ids, "episode_id", DType::U32, &[n], code)?;
         copy_le(&ids.data, &mut self.batch.episode_id, u32::from_le_bytes);
-        if b.state.len() != self.batch.state.len() {
-            return Err(reply_error(format!(
-                "{} state tensors, the spec has {}",
-                b.state.len(),
-                self.batch.state.len()
-            )));
-        }
-        for (src, dst) in b.state.iter().zip(&mut self.batch.state) {
-            check(src, &dst.spec.name, dst.spec.dtype, &dst.spec.shape, code)?;
-            copy_bytes(&src.data, &mut dst.data);
-        }
+        copy_group(&b.state, &mut self.batch.state, "state")?;
         if let Some(f) = &b.finals {
             self.apply_finals(f)?;
         }
@@ -576,19 +578,11 @@ impl BatchReceiver {
             let per = dst.spec.per_env();
             let row = per * dst.spec.dtype.size();
             for (j, &e) in envs.iter().enumerate() {
-                let bytes = &src.data[j * row..(j + 1) * row];
-                let e = e as usize;
-                match &mut dst.data {
-                    crona_sim::env::TensorData::F32(v) => {
-                        copy_le(bytes, &mut v[e * per..(e + 1) * per], f32::from_le_bytes)
-                    }
-                    crona_sim::env::TensorData::U8(v) => {
-                        v[e * per..(e + 1) * per].copy_from_slice(bytes)
-                    }
-                    crona_sim::env::TensorData::U32(v) => {
-                        copy_le(bytes, &mut v[e * per..(e + 1) * per], u32::from_le_bytes)
-                    }
-                }
+                copy_bytes_at(
+                    &src.data[j * row..(j + 1) * row],
+                    &mut dst.data,
+                    e as usize * per,
+                );
             }
         }
         let ids_t = want(&f.episode_id, "finals.episode_id")?;

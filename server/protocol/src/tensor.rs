@@ -115,12 +115,13 @@ pub fn check(
     Ok(())
 }
 
-/// Copies little-endian bytes into a sim tensor's data (lengths already checked).
-pub fn copy_bytes(src: &[u8], dst: &mut TensorData) {
+/// Copies little-endian bytes into a sim tensor's data from element `at` on (lengths already
+/// checked).
+pub fn copy_bytes_at(src: &[u8], dst: &mut TensorData, at: usize) {
     match dst {
-        TensorData::F32(v) => copy_le(src, v, f32::from_le_bytes),
-        TensorData::U8(v) => v.copy_from_slice(src),
-        TensorData::U32(v) => copy_le(src, v, u32::from_le_bytes),
+        TensorData::F32(v) => copy_le(src, &mut v[at..], f32::from_le_bytes),
+        TensorData::U8(v) => v[at..at + src.len()].copy_from_slice(src),
+        TensorData::U32(v) => copy_le(src, &mut v[at..], u32::from_le_bytes),
     }
 }
 

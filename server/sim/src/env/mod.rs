@@ -18,7 +18,7 @@ use std::sync::Arc;
 
 pub use config::{EnvConfig, EpisodeOrder, MAX_ENVS};
 pub use error::EnvError;
-pub use sim::SimVecEnv;
+pub use sim::{SimVecEnv, check_actions};
 pub use tensor::{DType, Tensor, TensorData, TensorSpec};
 
 use crate::sensors::SensorSet;

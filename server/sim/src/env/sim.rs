@@ -326,26 +326,6 @@ impl SimVecEnv {
         }
     }
 
-    fn validate_actions(&self, actions: &[u8]) -> Result<(), EnvError> {
-        let a = self.spec.num_agents;
-        let expected = self.spec.num_envs * a;
-        if actions.len() != expected {
-            return Err(EnvError::ActionCount {
-                expected,
-                got: actions.len(),
-            });
-        }
-        if let Some(index) = actions.iter().position(|&v| v >= NUM_ACTIONS) {
-            return Err(EnvError::ActionOutOfRange {
-                index,
-                env: index / a,
-                agent: index % a,
-                value: actions[index],
-            });
-        }
-        Ok(())
-    }
-
     fn pass(&mut self, pass: Pass<'_>) {
         let ctx = ResetContext {
             episodes: &self.episodes,
@@ -436,6 +416,28 @@ impl ResetContext<'_> {
     }
 }
 
+/// Checks an action batch against a spec: one action per (env, agent), each below
+/// `num_actions`. Every backend runs it before touching any state.
+pub fn check_actions(actions: &[u8], spec: &EnvSpec) -> Result<(), EnvError> {
+    let a = spec.num_agents;
+    let expected = spec.num_envs * a;
+    if actions.len() != expected {
+        return Err(EnvError::ActionCount {
+            expected,
+            got: actions.len(),
+        });
+    }
+    if let Some(index) = actions.iter().position(|&v| v >= spec.num_actions) {
+        return Err(EnvError::ActionOutOfRange {
+            index,
+            env: index / a,
+            agent: index % a,
+            value: actions[index],
+        });
+    }
+    Ok(())
+}
+
 /// The language modality of an agent: its instruction family follows its senses.
 fn modality(sensors: SensorSet) -> Modality {
     match (sensors.has_hearing(), sensors.has_vision()) {
@@ -463,7 +465,7 @@ impl VecEnv for SimVecEnv {
         if !self.started {
             return Err(EnvError::NotReset);
         }
-        self.validate_actions(actions)?;
+        check_actions(actions, &self.spec)?;
         self.run(|env| env.pass(Pass::Step(actions)));
         Ok(&self.batch)
     }
