@@ -328,6 +328,23 @@ fn render_env(entry: &Entry, r: &pb::RenderRequest) -> Result<Vec<u8>, WireError
     }
     let env = entry.lock()?;
     let world = env.world().clone();
+    // Keep images bounded: the map's longer side at most MAX_RENDER_SIDE_PX.
+    let file = world.scene().file();
+    let (mut lo, mut hi) = ([f32::INFINITY; 2], [f32::NEG_INFINITY; 2]);
+    for r in &file.rooms {
+        for k in 0..2 {
+            lo[k] = lo[k].min(r.min_m[k]);
+            hi[k] = hi[k].max(r.max_m[k]);
+        }
+    }
+    let extent_m = (hi[0] - lo[0]).max(hi[1] - lo[1]).max(1.0);
+    let most = (MAX_RENDER_SIDE_PX / extent_m).floor().max(8.0) as u32;
+    if px > most {
+        return Err(WireError::invalid(
+            "pixels_per_m",
+            format!("is {px}; this scene ({extent_m:.0} m across) allows at most {most}"),
+        ));
+    }
     let runner = env.runner(env_index);
     let overlay = Overlay {
         title: Some(format!(
@@ -368,6 +385,9 @@ fn render_env(entry: &Entry, r: &pb::RenderRequest) -> Result<Vec<u8>, WireError
     }
     .encode_to_vec())
 }
+
+/// Longest side of a rendered map, pixels.
+const MAX_RENDER_SIDE_PX: f32 = 4096.0;
 
 /// Width and height from a PNG's IHDR chunk.
 fn png_size(png: &[u8]) -> (u32, u32) {
