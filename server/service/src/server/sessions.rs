@@ -48,9 +48,14 @@ struct Table {
 }
 
 impl Table {
-    fn forget(&mut self, id: &str, entry: &Entry, why: &'static str) {
+    /// Gives back the room one session of `envs` envs held.
+    fn unreserve(&mut self, envs: usize) {
         self.sessions -= 1;
-        self.envs -= entry.num_envs;
+        self.envs -= envs;
+    }
+
+    fn forget(&mut self, id: &str, entry: &Entry, why: &'static str) {
+        self.unreserve(entry.num_envs);
         self.closed.insert(id.to_string(), why);
         self.closed_order.push_back(id.to_string());
         while self.closed_order.len() > REMEMBER_CLOSED {
@@ -190,9 +195,7 @@ impl Sessions {
 
     /// Gives back a reservation whose session could not be built.
     pub fn release(&self, r: Reservation) {
-        let mut t = self.table();
-        t.sessions -= 1;
-        t.envs -= r.envs;
+        self.table().unreserve(r.envs);
     }
 
     /// Opens a session on a reservation; returns its id and token. If the client's lease
@@ -204,8 +207,7 @@ impl Sessions {
         entry.token = token.clone();
         let mut t = self.table();
         if !t.live_clients.contains(&entry.client) {
-            t.sessions -= 1;
-            t.envs -= r.envs;
+            t.unreserve(r.envs);
             return Err(WireError::new(
                 ErrorCode::NoLease,
                 "the client's lease ended while its session was being made",
