@@ -83,6 +83,7 @@ pub fn env_error(e: &EnvError) -> WireError {
             .detail("allowed", known.clone())
         }
         EnvError::NotReset => WireError::new(ErrorCode::NotReset, e.to_string()),
+        EnvError::Forbidden(why) => WireError::new(ErrorCode::Forbidden, why.clone()),
         EnvError::ActionCount { expected, .. } => {
             WireError::new(ErrorCode::ActionShape, e.to_string())
                 .detail("expected", format!("{expected} actions"))

@@ -20,3 +20,9 @@ pub fn stream_seed(base: u64, index: u64) -> u64 {
 pub fn env_rng(base: u64, index: usize) -> ChaCha8Rng {
     ChaCha8Rng::seed_from_u64(stream_seed(base, index as u64))
 }
+
+/// The stream that picks which of an episode's starts a smaller team takes when episodes are
+/// played in the fixed (sequential) order: a function of the episode's seed alone.
+pub fn episode_start_rng(episode_seed: u64) -> ChaCha8Rng {
+    ChaCha8Rng::seed_from_u64(stream_seed(episode_seed, 0x57a7))
+}

@@ -31,6 +31,10 @@ pub enum EnvError {
     Backend(#[source] Box<dyn std::error::Error + Send + Sync>),
     #[error("step before reset: call reset first")]
     NotReset,
+    /// The request is not allowed on this env (an evaluation env refuses reseeding, for
+    /// example); the message says what is allowed instead.
+    #[error("forbidden: {0}")]
+    Forbidden(String),
     #[error("actions: expected {expected} values (num_envs × num_agents), got {got}")]
     ActionCount { expected: usize, got: usize },
     #[error(

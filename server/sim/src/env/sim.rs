@@ -8,7 +8,7 @@ use rand_chacha::ChaCha8Rng;
 
 use crona_lang::{Embedding, EmbeddingTable, Modality, Targets};
 
-use crate::rng::env_rng;
+use crate::rng::{env_rng, episode_start_rng};
 use crate::scene::benchmark::{benchmark_scene, benchmark_world};
 use crate::sensors::audio::{AudioWorld, Listener, audio_world};
 use crate::sensors::depth::{depth_cache, rgb_cache};
@@ -378,14 +378,23 @@ impl ResetContext<'_> {
         // Which of the episode's starts the agents take: all in order when the team has as many
         // agents as the episode has starts, else a seeded choice (the paper's Single-Agent
         // baseline starts at one of the collaborative episode's starts, chosen at random).
+        // In the sequential (evaluation) order the choice follows from the episode's own seed,
+        // so an episode starts the same whichever env plays it.
         let mut chosen: [(u32, u8); MAX_AGENTS] = [(0, 0); MAX_AGENTS];
         if n == episode.starts.len() {
             chosen[..n].copy_from_slice(&episode.starts);
         } else {
             let mut pool: [usize; 16] = std::array::from_fn(|i| i);
             let s = episode.starts.len().min(16);
+            let mut fixed = match self.order {
+                EpisodeOrder::Sequential => Some(episode_start_rng(episode.seed)),
+                EpisodeOrder::Random => None,
+            };
             for k in 0..n {
-                let j = slot.rng.random_range(k..s);
+                let j = match fixed.as_mut() {
+                    Some(rng) => rng.random_range(k..s),
+                    None => slot.rng.random_range(k..s),
+                };
                 pool.swap(k, j);
                 chosen[k] = episode.starts[pool[k]];
             }

@@ -1,0 +1,17 @@
+//! crona's evaluation protocol and results: which episodes an evaluation plays and how
+//! (`protocol`), an env wrapper and bookkeeping that enforce it and record every episode
+//! (`session`), what one evaluation produces (`record`), the statistics over episodes, seeds
+//! and scenes (`stats`), the SQLite store of results (`store`, feature `store`), and the
+//! leaderboard in the paper's layout, as text, JSON, marl-eval JSON and a web page
+//! (`leaderboard`, `export`, `page`).
+//!
+//! It knows nothing of networks or torch: the server runs evaluation sessions with it, the
+//! trainers evaluate checkpoints with it in-process, and the `crona` binary stores and ranks.
+
+pub mod protocol;
+pub mod record;
+pub mod session;
+
+pub use protocol::{EvalError, EvalPlan, PROTOCOL_VERSION};
+pub use record::{EpisodeRecord, EvalRecord, PolicyMode, Submission};
+pub use session::{EvalEnv, EvalTracker, Progress};
