@@ -8,10 +8,20 @@
 //! It knows nothing of networks or torch: the server runs evaluation sessions with it, the
 //! trainers evaluate checkpoints with it in-process, and the `crona` binary stores and ranks.
 
+pub mod export;
+pub mod leaderboard;
+pub mod page;
 pub mod protocol;
 pub mod record;
 pub mod session;
+pub mod stats;
+#[cfg(feature = "store")]
+pub mod store;
 
+pub use leaderboard::{EvalInput, Leaderboard, LeaderboardError, LeaderboardOptions};
 pub use protocol::{EvalError, EvalPlan, PROTOCOL_VERSION};
 pub use record::{EpisodeRecord, EvalRecord, PolicyMode, Submission};
 pub use session::{EvalEnv, EvalTracker, Progress};
+pub use stats::BootstrapConfig;
+#[cfg(feature = "store")]
+pub use store::{EvalFilter, Store, StoreError, StoredEvaluation};
