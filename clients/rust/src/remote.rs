@@ -39,6 +39,9 @@ pub struct RemoteVecEnv {
     spec: EnvSpec,
     /// The whole batch when there are several shards (one shard's batch is used as is).
     merged: Option<Batch>,
+    /// Evaluation sessions: what the session plays, and how far it is (from the last reply).
+    eval_plan: Option<pb::EvalPlan>,
+    eval_progress: Option<pb::EvalProgress>,
 }
 
 fn backend(e: ClientError) -> EnvError {
@@ -64,12 +67,47 @@ impl RemoteVecEnv {
         RemoteVecEnv::make_spread(conn, &servers, config)
     }
 
+    /// Makes an evaluation session on `server`: it plays the scene's fixed test set once per
+    /// episode and the server records every episode (see `EvalRequest` in the schema).
+    /// `config.split`/`order` are set to val/sequential; everything else the protocol forbids
+    /// is refused by the server with a FORBIDDEN error.
+    pub fn make_eval(
+        conn: &Arc<Connection>,
+        server: &str,
+        config: &EnvConfig,
+        eval: pb::EvalRequest,
+    ) -> Result<RemoteVecEnv, ClientError> {
+        let mut config = config.clone();
+        config.split = crona_sim::task::Split::Val;
+        config.order = crona_sim::env::EpisodeOrder::Sequential;
+        RemoteVecEnv::make_shards(conn, &[server.to_string()], &config, Some(eval))
+    }
+
     /// Makes the env spread over `servers` in order: server k gets a contiguous run of envs
     /// (as equal as possible; servers beyond `num_envs` get none).
     pub fn make_spread(
         conn: &Arc<Connection>,
         servers: &[String],
         config: &EnvConfig,
+    ) -> Result<RemoteVecEnv, ClientError> {
+        RemoteVecEnv::make_shards(conn, servers, config, None)
+    }
+
+    /// The plan of an evaluation session (`None` for an ordinary one).
+    pub fn eval_plan(&self) -> Option<&pb::EvalPlan> {
+        self.eval_plan.as_ref()
+    }
+
+    /// An evaluation session's progress as of the last reset or step.
+    pub fn eval_progress(&self) -> Option<&pb::EvalProgress> {
+        self.eval_progress.as_ref()
+    }
+
+    fn make_shards(
+        conn: &Arc<Connection>,
+        servers: &[String],
+        config: &EnvConfig,
+        eval: Option<pb::EvalRequest>,
     ) -> Result<RemoteVecEnv, ClientError> {
         if servers.is_empty() {
             return Err(ClientError::Config {
@@ -97,6 +135,7 @@ impl RemoteVecEnv {
                     schema_version: SCHEMA_VERSION,
                     client_id: conn.client_id().to_string(),
                     config: Some(env_config_to_pb(&shard_config)),
+                    eval: eval.clone(),
                 };
                 let p = conn.send(
                     &server,
@@ -109,6 +148,7 @@ impl RemoteVecEnv {
             })
             .collect::<Result<_, ClientError>>()?;
         let mut shards = Vec::new();
+        let mut eval_plan = None;
         let mut first_error = None;
         for (server, offset, size, p) in pending {
             let made = p
@@ -125,6 +165,7 @@ impl RemoteVecEnv {
                                     error,
                                 })
                             })?;
+                        eval_plan = eval_plan.take().or(s.eval);
                         Ok(Shard {
                             server: server.clone(),
                             session: s.session_id,
@@ -148,6 +189,8 @@ impl RemoteVecEnv {
             spec: merged_spec(&shards, n),
             merged: None,
             shards,
+            eval_plan,
+            eval_progress: None,
         };
         if let Some(e) = first_error {
             // Closes the shards that were made (in Drop).
@@ -263,6 +306,9 @@ impl RemoteVecEnv {
                         server: shard.server.clone(),
                         error,
                     })?;
+                    if b.eval.is_some() {
+                        self.eval_progress = b.eval;
+                    }
                 }
                 Some(pb::step_reply::Result::Error(e)) => {
                     return Err(server_error(&shard.server, e));

@@ -245,3 +245,121 @@ impl<E: VecEnv> VecEnv for EvalEnv<E> {
         Ok(batch)
     }
 }
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use crona_sim::sensors::TeamPreset;
+
+    use super::*;
+
+    /// A deterministic policy that depends only on what each agent sees: an episode then plays
+    /// the same whichever env plays it.
+    fn act_on_observations(batch: &Batch, spec: &EnvSpec, actions: &mut [u8]) {
+        let a = spec.num_agents;
+        for (env, chunk) in actions.chunks_mut(a).enumerate() {
+            for (agent, action) in chunk.iter_mut().enumerate() {
+                let mut h = blake3::Hasher::new();
+                for t in &batch.observations {
+                    let row = t.spec.per_env() * t.spec.dtype.size();
+                    h.update(&t.as_bytes()[env * row..(env + 1) * row]);
+                }
+                h.update(&[agent as u8]);
+                // Mostly forward and turns, STOP rarely, so episodes run a while.
+                *action = match h.finalize().as_bytes()[0] % 16 {
+                    0 => 0,
+                    1..=9 => 1,
+                    10..=12 => 2,
+                    _ => 3,
+                };
+            }
+        }
+    }
+
+    fn evaluate(num_envs: usize) -> (EvalRecord, usize) {
+        let mut env = EvalEnv::open("studio", TeamPreset::Vla.agents(), num_envs).unwrap();
+        let spec = env.spec().clone();
+        let mut actions = vec![0u8; spec.num_envs * spec.num_agents];
+        let mut batch = env.reset(None).unwrap().clone();
+        let mut steps = 0;
+        while !env.progress().complete() {
+            act_on_observations(&batch, &spec, &mut actions);
+            batch = env.step(&actions).unwrap().clone();
+            steps += 1;
+        }
+        (env.record(PolicyMode::Deterministic).unwrap(), steps)
+    }
+
+    #[test]
+    fn every_episode_once_in_order_whatever_the_number_of_envs() {
+        let plan = EvalPlan::for_scene("studio").unwrap();
+        let (one, steps_one) = evaluate(1);
+        let (seven, steps_seven) = evaluate(7);
+        let ids: Vec<u32> = one.episodes.iter().map(|e| e.episode_id).collect();
+        assert_eq!(ids, plan.episode_ids);
+        assert_eq!(one, seven, "the record depends on how many envs played it");
+        assert!(steps_seven < steps_one);
+        let total: f32 = one.episodes.iter().map(|e| e.metrics.steps).sum();
+        assert_eq!(
+            steps_one as f32, total,
+            "one env plays the episodes back to back"
+        );
+        assert!(one.episodes.iter().any(|e| e.metrics.steps > 1.0));
+    }
+
+    #[test]
+    fn refuses_reseed_second_reset_and_steps_past_the_end() {
+        let mut env = EvalEnv::open("studio", TeamPreset::Vla.agents(), 73).unwrap();
+        let n = env.spec().num_envs * env.spec().num_agents;
+        assert!(matches!(env.step(&vec![0; n]), Err(EnvError::NotReset)));
+        assert!(matches!(env.reset(Some(1)), Err(EnvError::Forbidden(_))));
+        env.reset(None).unwrap();
+        assert!(matches!(env.reset(None), Err(EnvError::Forbidden(_))));
+        // All agents STOP: every episode ends on the first step.
+        env.step(&vec![0; n]).unwrap();
+        assert!(env.progress().complete());
+        let Err(EnvError::Forbidden(why)) = env.step(&vec![0; n]) else {
+            panic!("a step after the end must be refused")
+        };
+        assert!(why.contains("complete"), "{why}");
+        assert!(env.spec().state.is_empty());
+    }
+
+    #[test]
+    fn config_checks_name_what_is_forbidden() {
+        let plan = EvalPlan::for_scene("studio").unwrap();
+        let good = protocol::env_config("studio", TeamPreset::Vla.agents(), 4);
+        protocol::check_config(&good, &plan).unwrap();
+        let cases: Vec<(&str, Box<dyn Fn(&mut crona_sim::EnvConfig)>)> = vec![
+            (
+                "val split",
+                Box::new(|c| c.split = crona_sim::task::Split::Train),
+            ),
+            (
+                "fixed order",
+                Box::new(|c| c.order = crona_sim::env::EpisodeOrder::Random),
+            ),
+            ("seed", Box::new(|c| c.seed = 5)),
+            ("state group", Box::new(|c| c.state = true)),
+            ("horizon", Box::new(|c| c.horizon = Some(10))),
+            ("sharded", Box::new(|c| c.first_env = 2)),
+        ];
+        for (what, change) in cases {
+            let mut c = good.clone();
+            change(&mut c);
+            let Err(EvalError::Forbidden(why)) = protocol::check_config(&c, &plan) else {
+                panic!("{what} must be forbidden")
+            };
+            assert!(why.contains(what), "{what}: {why}");
+        }
+        let mut c = good.clone();
+        c.num_envs = plan.episodes() + 1;
+        assert!(matches!(
+            protocol::check_config(&c, &plan),
+            Err(EvalError::Invalid {
+                field: "num_envs",
+                ..
+            })
+        ));
+    }
+}

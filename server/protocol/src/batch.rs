@@ -6,6 +6,7 @@ use std::sync::Arc;
 use bytes::BufMut;
 use crona_sim::env::{Batch, DType, EnvSpec, Tensor};
 use crona_sim::task::{EpisodeMetrics, METRIC_NAMES};
+use prost::Message;
 use prost::encoding::{WireType, encode_key, encode_varint, encoded_len_varint, key_len};
 
 use crate::error::WireError;
@@ -213,8 +214,9 @@ fn instructions<'a>(batch: &'a Batch, reset: bool, done: &'a [u32]) -> Vec<(u32,
 
 /// Encodes a `StepReply` holding `batch` (the output of a reset when `reset`, else of a step)
 /// into a new buffer: every tensor's bytes are written straight from the sim's buffers, the
-/// final rows of finished envs gathered in place. Decodes to exactly [`step_reply_message`].
-pub fn encode_step_reply(batch: &Batch, reset: bool) -> Vec<u8> {
+/// final rows of finished envs gathered in place; `eval` is an evaluation session's progress.
+/// Decodes to exactly [`step_reply_message`].
+pub fn encode_step_reply(batch: &Batch, reset: bool, eval: Option<&pb::EvalProgress>) -> Vec<u8> {
     let done = finished(batch, reset);
     let (n, a) = dims(batch);
     let (n, a) = (n as u32, a as u32);
@@ -300,6 +302,9 @@ pub fn encode_step_reply(batch: &Batch, reset: bool) -> Vec<u8> {
         .iter()
         .map(|&(e, ag, s)| len_field(9, instruction_len(e, ag, s)))
         .sum::<usize>();
+    if let Some(p) = eval {
+        batch_body += len_field(10, p.encoded_len());
+    }
     let total = len_field(1, batch_body);
     let mut buf = Vec::with_capacity(total);
     encode_key(1, WireType::LengthDelimited, &mut buf);
@@ -317,6 +322,12 @@ pub fn encode_step_reply(batch: &Batch, reset: bool) -> Vec<u8> {
     for &(e, ag, s) in &texts {
         write_instruction(e, ag, s, &mut buf);
     }
+    if let Some(p) = eval {
+        encode_key(10, WireType::LengthDelimited, &mut buf);
+        encode_varint(p.encoded_len() as u64, &mut buf);
+        // Writing into a Vec cannot run out of room.
+        let _ = p.encode(&mut buf);
+    }
     debug_assert_eq!(buf.len(), total);
     buf
 }
@@ -332,7 +343,11 @@ fn pb_tensor(name: &str, dtype: DType, shape: Vec<u32>, data: Vec<u8>) -> pb::Te
 
 /// The `StepReply` message of a batch, built field by field with owned copies: the
 /// reference that [`encode_step_reply`] must match (and a convenience for tests).
-pub fn step_reply_message(batch: &Batch, reset: bool) -> pb::StepReply {
+pub fn step_reply_message(
+    batch: &Batch,
+    reset: bool,
+    eval: Option<&pb::EvalProgress>,
+) -> pb::StepReply {
     let done = finished(batch, reset);
     let (n, a) = dims(batch);
     let (n, a) = (n as u32, a as u32);
@@ -427,6 +442,7 @@ pub fn step_reply_message(batch: &Batch, reset: bool) -> pb::StepReply {
                     text: text.to_string(),
                 })
                 .collect(),
+            eval: eval.cloned(),
         })),
     }
 }

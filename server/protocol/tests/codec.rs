@@ -63,8 +63,20 @@ fn mirror(config: &EnvConfig, steps: usize) -> usize {
         finished += (0..spec.num_envs)
             .filter(|&i| !reset && batch.done(i))
             .count();
-        let bytes = encode_step_reply(batch, reset);
-        let reference = step_reply_message(batch, reset);
+        // Odd steps carry an evaluation session's progress too.
+        let eval = (t % 2 == 1).then(|| pb::EvalProgress {
+            episodes_done: t as u32,
+            episodes_total: 99,
+            complete: t == steps,
+            result_id: t as i64,
+            store_error: if t == steps {
+                "disk full".into()
+            } else {
+                String::new()
+            },
+        });
+        let bytes = encode_step_reply(batch, reset, eval.as_ref());
+        let reference = step_reply_message(batch, reset, eval.as_ref());
         assert!(
             bytes == reference.encode_to_vec(),
             "step {t}: in-place encoding differs from the reference message"

@@ -109,6 +109,7 @@ impl Raw {
             schema_version: SCHEMA_VERSION,
             client_id: client.to_string(),
             config: Some(config),
+            eval: None,
         };
         self.send(&keys::make(&self.server), request.encode_to_vec())
     }
@@ -221,6 +222,7 @@ fn every_bad_request_gets_a_typed_error_and_the_server_keeps_serving() {
         schema_version: 2,
         client_id: conn.client_id().into(),
         config: Some(config("studio", 2, "vla")),
+        eval: None,
     };
     let r: pb::MakeReply = raw.send(&keys::make(&id), old.encode_to_vec());
     assert_eq!(make_code(&r), ErrorCode::UnsupportedVersion);

@@ -89,7 +89,7 @@ pub fn remote(args: RemoteArgs) -> anyhow::Result<()> {
         let t = Instant::now();
         let mut bytes = Vec::new();
         for _ in 0..reps {
-            bytes = encode_step_reply(&batch, false);
+            bytes = encode_step_reply(&batch, false, None);
         }
         let encode_ms = t.elapsed().as_secs_f64() * 1e3 / reps as f64;
         let mut rx = BatchReceiver::new(spec.clone());

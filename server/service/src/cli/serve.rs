@@ -4,7 +4,7 @@
 use anyhow::Context;
 use clap::Args;
 use crona_client::{Mode, NetConfig};
-use crona_server::server::{Limits, RunningServer, ServerConfig, default_id};
+use crona_server::server::{Limits, ResultSink, RunningServer, ServerConfig, default_id};
 use zenoh::Wait;
 
 use super::net::{NetArgs, wait_for_signal};
@@ -31,6 +31,42 @@ pub struct ServeArgs {
     /// Request worker threads (default: one per core, 2..=16).
     #[arg(long)]
     workers: Option<usize>,
+    /// The result store (SQLite) that complete evaluation sessions are written to (default:
+    /// $CRONA_STORE, else ~/.local/share/crona/results.sqlite).
+    #[arg(long)]
+    store: Option<std::path::PathBuf>,
+    /// Keep evaluation results in no store (they are only logged).
+    #[arg(long, conflicts_with = "store")]
+    no_store: bool,
+}
+
+/// A result store shared by the request workers.
+pub struct StoreSink {
+    store: std::sync::Mutex<crona_eval::store::Store>,
+}
+
+impl StoreSink {
+    pub fn open(path: &std::path::Path) -> anyhow::Result<StoreSink> {
+        let store = crona_eval::store::Store::open(path)
+            .with_context(|| format!("opening the result store {}", path.display()))?;
+        Ok(StoreSink {
+            store: std::sync::Mutex::new(store),
+        })
+    }
+}
+
+impl ResultSink for StoreSink {
+    fn record(
+        &self,
+        submission: &crona_eval::Submission,
+        record: &crona_eval::EvalRecord,
+    ) -> Result<i64, String> {
+        let mut store = self
+            .store
+            .lock()
+            .map_err(|_| "the store lock is poisoned".to_string())?;
+        store.insert(submission, record).map_err(|e| e.to_string())
+    }
 }
 
 pub fn serve(args: ServeArgs) -> anyhow::Result<()> {
@@ -45,6 +81,14 @@ pub fn serve(args: ServeArgs) -> anyhow::Result<()> {
     };
     if let Some(w) = args.workers {
         config.workers = w;
+    }
+    let store_path = (!args.no_store).then(|| {
+        args.store
+            .clone()
+            .unwrap_or_else(crona_eval::store::default_path)
+    });
+    if let Some(path) = &store_path {
+        config.results = Some(std::sync::Arc::new(StoreSink::open(path)?));
     }
     let net = config.net.clone();
     let mut server = RunningServer::start(config).context("starting the server")?;
@@ -76,6 +120,14 @@ pub fn serve(args: ServeArgs) -> anyhow::Result<()> {
         "  limits: {} sessions, {} envs per session, {} envs in all, {} payload bytes; Ctrl-C stops",
         args.max_sessions, args.max_envs_per_session, args.max_total_envs, args.max_payload_bytes
     );
+    match &store_path {
+        Some(p) => eprintln!(
+            "  evaluation sessions are recorded in {} (`crona leaderboard --store {}`)",
+            p.display(),
+            p.display()
+        ),
+        None => eprintln!("  evaluation sessions are logged, not stored (--no-store)"),
+    }
     wait_for_signal()?;
     eprintln!("crona serve: stopping ({} sessions open)", server.load().0);
     server.stop();

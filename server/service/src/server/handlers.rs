@@ -20,7 +20,8 @@ use zenoh::Wait;
 use zenoh::query::Query;
 
 use super::Job;
-use super::sessions::{Entry, Sessions};
+use super::eval::{self, EvalState};
+use super::sessions::{Entry, SessionEnv, Sessions};
 
 /// A worker: takes jobs until told to stop.
 pub(crate) fn work(jobs: &flume::Receiver<Job>, sessions: &Sessions) {
@@ -200,20 +201,37 @@ fn make(payload: &[u8], sessions: &Sessions) -> Result<Vec<u8>, WireError> {
         )
         .detail("lease_key", key));
     }
-    let wire = request.config.ok_or_else(|| {
+    let mut wire = request.config.ok_or_else(|| {
         WireError::invalid("config", "missing: a make request needs an EnvConfig")
     })?;
+    if request.eval.is_some() {
+        eval::eval_wire_config(&mut wire)?;
+    }
     let config = env_config_from_pb(&wire)?;
+    let eval_request = request
+        .eval
+        .as_ref()
+        .map(|r| eval::check_request(r, &config))
+        .transpose()?;
     let reservation = sessions.reserve(config.num_envs)?;
-    let env = match SimVecEnv::new(&config) {
+    let built = SimVecEnv::new(&config)
+        .map_err(|e| env_error(&e))
+        .and_then(|sim| {
+            let eval = eval_request
+                .clone()
+                .map(|(plan, submission, mode)| EvalState::new(plan, &sim, submission, mode))
+                .transpose()?;
+            Ok(SessionEnv { sim, eval })
+        });
+    let env = match built {
         Ok(env) => env,
         Err(e) => {
             sessions.release(reservation);
-            return Err(env_error(&e));
+            return Err(e);
         }
     };
     let total = config.total_envs.unwrap_or(config.num_envs);
-    let spec = env_spec_to_pb(env.spec(), config.first_env, total);
+    let spec = env_spec_to_pb(env.sim.spec(), config.first_env, total);
     let entry = Entry {
         token: String::new(),
         client: request.client_id,
@@ -229,6 +247,7 @@ fn make(payload: &[u8], sessions: &Sessions) -> Result<Vec<u8>, WireError> {
             session_id,
             token,
             spec: Some(spec),
+            eval: eval_request.map(|(plan, _, _)| eval::plan_to_pb(&plan)),
         })),
     }
     .encode_to_vec())
@@ -247,8 +266,18 @@ fn session(key: &str, payload: &[u8], sessions: &Sessions) -> Result<Vec<u8>, Wi
             check_version(r.schema_version)?;
             let entry = sessions.get(id, &r.token)?;
             let mut env = entry.lock()?;
-            let batch = env.reset(r.seed).map_err(|e| env_error(&e))?;
-            Ok(encode_step_reply(batch, true))
+            let SessionEnv { sim, eval } = &mut *env;
+            if let Some(eval) = eval.as_ref() {
+                eval.tracker
+                    .check_reset(r.seed)
+                    .map_err(|e| eval::eval_error(&e))?;
+            }
+            let batch = sim.reset(r.seed).map_err(|e| env_error(&e))?;
+            let progress = eval.as_mut().map(|eval| {
+                eval.tracker.on_reset();
+                eval.progress()
+            });
+            Ok(encode_step_reply(batch, true, progress.as_ref()))
         }
         SessionOp::Step => {
             let r: pb::StepRequest = decode_request("StepRequest", payload)?;
@@ -261,10 +290,23 @@ fn session(key: &str, payload: &[u8], sessions: &Sessions) -> Result<Vec<u8>, Wi
                 )
             })?;
             let mut env = entry.lock()?;
-            let (n, a) = (env.spec().num_envs, env.spec().num_agents);
+            let SessionEnv { sim, eval } = &mut *env;
+            if let Some(eval) = eval.as_ref() {
+                eval.tracker
+                    .check_step()
+                    .map_err(|e| eval::eval_error(&e))?;
+            }
+            let (n, a) = (sim.spec().num_envs, sim.spec().num_agents);
             check_actions(&actions, n, a)?;
-            let batch = env.step(&actions.data).map_err(|e| env_error(&e))?;
-            Ok(encode_step_reply(batch, false))
+            let batch = sim.step(&actions.data).map_err(|e| env_error(&e))?;
+            let progress = match eval.as_mut() {
+                Some(eval) => {
+                    eval.on_step(batch, sessions.sink.as_ref())?;
+                    Some(eval.progress())
+                }
+                None => None,
+            };
+            Ok(encode_step_reply(batch, false, progress.as_ref()))
         }
         SessionOp::Close => {
             let r: pb::CloseRequest = decode_request("CloseRequest", payload)?;
@@ -326,7 +368,14 @@ fn render_env(entry: &Entry, r: &pb::RenderRequest) -> Result<Vec<u8>, WireError
             format!("is {px}, must be in 8..=256"),
         ));
     }
-    let env = entry.lock()?;
+    let guard = entry.lock()?;
+    if guard.eval.is_some() {
+        return Err(WireError::new(
+            ErrorCode::Forbidden,
+            "evaluation sessions do not render: the map shows the targets, which a policy under evaluation may not see",
+        ));
+    }
+    let env = &guard.sim;
     let world = env.world().clone();
     // Keep images bounded: the map's longer side at most MAX_RENDER_SIDE_PX.
     let file = world.scene().file();
@@ -368,7 +417,7 @@ fn render_env(entry: &Entry, r: &pb::RenderRequest) -> Result<Vec<u8>, WireError
             .collect(),
         trajectories: Vec::new(),
     };
-    drop(env);
+    drop(guard);
     let style = Style {
         px_per_m: Some(px as f32),
         ..Style::default()

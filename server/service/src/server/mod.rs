@@ -5,6 +5,7 @@
 //! gets exactly one reply — its result or a typed error — and nothing a client sends can
 //! crash the server.
 
+pub mod eval;
 mod handlers;
 mod sessions;
 
@@ -18,6 +19,7 @@ use zenoh::Wait;
 use zenoh::query::Query;
 use zenoh::sample::SampleKind;
 
+pub use self::eval::{ResultSink, SharedSink};
 use self::sessions::Sessions;
 
 /// Limits a server enforces (and reports in errors and in its info).
@@ -42,7 +44,7 @@ impl Default for Limits {
 }
 
 /// How a server runs.
-#[derive(Clone, Debug)]
+#[derive(Clone)]
 pub struct ServerConfig {
     /// The server's id on the fabric (`[a-z0-9_-]`, 1–64 chars).
     pub id: String,
@@ -50,6 +52,20 @@ pub struct ServerConfig {
     pub limits: Limits,
     /// Worker threads that handle requests (each env's step also uses rayon's pool).
     pub workers: usize,
+    /// Where complete evaluation sessions' results go (`None`: logged only).
+    pub results: Option<SharedSink>,
+}
+
+impl std::fmt::Debug for ServerConfig {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ServerConfig")
+            .field("id", &self.id)
+            .field("net", &self.net)
+            .field("limits", &self.limits)
+            .field("workers", &self.workers)
+            .field("results", &self.results.as_ref().map(|_| "sink"))
+            .finish()
+    }
 }
 
 impl ServerConfig {
@@ -63,6 +79,7 @@ impl ServerConfig {
                 .map(|n| n.get())
                 .unwrap_or(2)
                 .clamp(2, 16),
+            results: None,
         }
     }
 }
@@ -149,6 +166,7 @@ impl RunningServer {
             config.id.clone(),
             config.limits,
             session.clone(),
+            config.results.clone(),
         ));
         let id = config.id.clone();
         let declare = |key: String, wrap: fn(Query) -> Job| {

@@ -10,6 +10,7 @@ use crona_sim::env::SimVecEnv;
 use zenoh::Wait;
 
 use super::Limits;
+use super::eval::{EvalState, SharedSink};
 
 /// Closed session ids remembered (to answer SESSION_CLOSED rather than UNKNOWN_SESSION).
 const REMEMBER_CLOSED: usize = 4096;
@@ -21,12 +22,18 @@ pub(crate) struct Entry {
     pub num_envs: usize,
     pub first_env: usize,
     pub total_envs: usize,
-    pub env: Mutex<SimVecEnv>,
+    pub env: Mutex<SessionEnv>,
+}
+
+/// A session's env and, for an evaluation session, its bookkeeping (under one lock).
+pub(crate) struct SessionEnv {
+    pub sim: SimVecEnv,
+    pub eval: Option<EvalState>,
 }
 
 impl Entry {
     /// The env, unless an earlier request broke it.
-    pub fn lock(&self) -> Result<MutexGuard<'_, SimVecEnv>, WireError> {
+    pub fn lock(&self) -> Result<MutexGuard<'_, SessionEnv>, WireError> {
         self.env.lock().map_err(|_| {
             WireError::new(
                 ErrorCode::Internal,
@@ -70,6 +77,8 @@ impl Table {
 pub(crate) struct Sessions {
     pub server_id: String,
     pub limits: Limits,
+    /// Where complete evaluations go.
+    pub sink: Option<SharedSink>,
     zenoh: zenoh::Session,
     table: Mutex<Table>,
 }
@@ -80,10 +89,16 @@ pub(crate) struct Reservation {
 }
 
 impl Sessions {
-    pub fn new(server_id: String, limits: Limits, zenoh: zenoh::Session) -> Sessions {
+    pub fn new(
+        server_id: String,
+        limits: Limits,
+        zenoh: zenoh::Session,
+        sink: Option<SharedSink>,
+    ) -> Sessions {
         Sessions {
             server_id,
             limits,
+            sink,
             zenoh,
             table: Mutex::new(Table::default()),
         }
