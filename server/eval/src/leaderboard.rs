@@ -450,7 +450,6 @@ pub fn display_unit(metric: &str) -> (f64, &'static str) {
         "succ" | "timeout" | "spl" | "soft_spl" | "early_stop" => (100.0, "%"),
         "dist" => (1.0, "m"),
         "detect" => (1.0, "targets"),
-        "steps" => (1.0, "steps"),
         _ => (1.0, ""),
     }
 }

@@ -7,6 +7,7 @@ mod client;
 mod demo;
 mod episodes;
 mod instructions;
+mod leaderboard;
 mod net;
 mod prepare;
 mod scenes;
@@ -61,6 +62,9 @@ enum Command {
     /// Throughput benchmarks.
     #[command(subcommand)]
     Bench(bench::BenchCommand),
+    /// Results: the leaderboard as a table (`--scene`, `--json`, `--marl-eval OUT.json`), or
+    /// served as a page (`crona leaderboard serve`).
+    Leaderboard(leaderboard::LeaderboardArgs),
 }
 
 /// Runs a parsed command line.
@@ -75,6 +79,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Demo(a) => demo::run(a),
         Command::Audio(c) => audio::run(c),
         Command::Bench(c) => bench::run(c),
+        Command::Leaderboard(a) => leaderboard::run(a),
         Command::Train { args } => train::hand_over("train", &args),
         Command::Plot { args } => train::hand_over("plot", &args),
     }
