@@ -272,7 +272,7 @@ impl TrainConfig {
         if p.epochs < 1 || p.minibatches < 1 || p.rollout_steps < 1 {
             return bad("ppo.epochs, minibatches and rollout_steps must be ≥ 1");
         }
-        if self.env.num_envs % p.minibatches != 0 {
+        if !self.env.num_envs.is_multiple_of(p.minibatches) {
             return bad(
                 "env.num_envs must be divisible by ppo.minibatches (mini-batches split envs)",
             );

@@ -5,11 +5,12 @@
 //!
 //! One responsibility: turn a training config into checkpoints and metrics. The networks are in
 //! [`model`], the PPO pieces in [`ppo`], rollouts and updates in [`trainer`], backends in
-//! [`env`], curves in [`plot`].
+//! [`env`], checkpoint evaluation on the benchmark protocol in [`eval`], curves in [`plot`].
 
 pub mod config;
 pub mod dump;
 pub mod env;
+pub mod eval;
 pub mod model;
 pub mod plot;
 pub mod ppo;

@@ -1,4 +1,4 @@
-//! `crona-train`: train a crona team, or plot training curves.
+//! `crona-train`: train a crona team, evaluate a checkpoint, or plot training curves.
 
 use std::path::PathBuf;
 
@@ -85,6 +85,37 @@ enum Command {
         episodes: usize,
         #[arg(long, default_value_t = 0)]
         seed: u64,
+    },
+    /// Evaluate a checkpoint on the benchmark's fixed evaluation episodes (every val episode
+    /// of each scene once, in order) and write the submission and records as JSON.
+    Eval {
+        /// Run directory with config.toml and checkpoint.safetensors.
+        #[arg(long)]
+        checkpoint: PathBuf,
+        /// Comma-separated benchmark scenes, or `all` (default: the run config's scene).
+        #[arg(long)]
+        scenes: Option<String>,
+        /// deterministic (argmax) or sampled (drawn from the policy).
+        #[arg(long, default_value = "deterministic")]
+        mode: crona_eval::PolicyMode,
+        /// Parallel envs per scene (default: min(16, the scene's episodes)).
+        #[arg(long)]
+        envs: Option<usize>,
+        /// Seed of torch's RNG for sampled actions.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// cpu, cuda or cuda:N.
+        #[arg(long, default_value = "cpu")]
+        device: String,
+        /// Write the JSON here (default: stdout).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Method name on the leaderboard (default: the config's name without the scene).
+        #[arg(long)]
+        method: Option<String>,
+        /// No progress bar or per-scene summary.
+        #[arg(long)]
+        quiet: bool,
     },
     /// Plot return and success curves of run directories (several seeds of a method share a
     /// label: the run config's name) into a PNG.
@@ -223,6 +254,60 @@ fn main() -> Result<()> {
             let cfg = TrainConfig::load(&config)?;
             let r = crona_train::trainer::random_policy(&cfg, episodes, seed)?;
             println!("{}", serde_json::to_string(&r)?);
+            Ok(())
+        }
+        Command::Eval {
+            checkpoint,
+            scenes,
+            mode,
+            envs,
+            seed,
+            device,
+            out,
+            method,
+            quiet,
+        } => {
+            use crona_train::eval::{self, Checkpoint, EvalOptions};
+            if envs == Some(0) {
+                anyhow::bail!("--envs must be at least 1");
+            }
+            let ckpt = Checkpoint::open(&checkpoint)?;
+            if ckpt.config.run.threads > 0 {
+                tch::set_num_threads(ckpt.config.run.threads as i32);
+            }
+            let opts = EvalOptions {
+                scenes: eval::parse_scenes(scenes.as_deref(), &ckpt.config)?,
+                mode,
+                envs,
+                seed,
+                device: crona_train::parse_device(&device)?,
+                method,
+                progress: !quiet,
+            };
+            let output = eval::evaluate(&ckpt, &opts, |r| {
+                if !quiet {
+                    let m = r.record.means();
+                    eprintln!(
+                        "{}: {} episodes, succ {:.1} %, spl {:.3}, {:.1} s",
+                        r.record.scene,
+                        r.record.episodes.len(),
+                        100.0 * m[0],
+                        m[5],
+                        r.wall_s
+                    );
+                }
+            })?;
+            let json = serde_json::to_string_pretty(&output)?;
+            match out {
+                Some(path) => {
+                    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+                        std::fs::create_dir_all(dir)?;
+                    }
+                    std::fs::write(&path, json + "\n")
+                        .map_err(|e| anyhow::anyhow!("--out {}: {e}", path.display()))?;
+                }
+                None => println!("{json}"),
+            }
             Ok(())
         }
         Command::Plot {

@@ -88,6 +88,7 @@ mod tests {
         // A_t = Σ_l (γλ)^l δ_{t+l}, stopping at episode ends.
         let t_len = r.len();
         let mut out = vec![0.0; t_len];
+        #[allow(clippy::needless_range_loop)] // the formula's indices, as written
         for t in 0..t_len {
             let mut acc = 0.0f32;
             let mut coef = 1.0f32;
@@ -170,7 +171,7 @@ mod tests {
         l.backward();
         let g: Vec<f32> = Vec::try_from(v.grad()).unwrap();
         assert_eq!(g[0], 0.0, "the clipped branch wins: no gradient");
-        assert!((g[2] - (2.0 * -1.0 / 3.0)).abs() < 1e-6);
+        assert!((g[2] - (-2.0 / 3.0)).abs() < 1e-6);
     }
 
     #[test]

@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 use tch::nn::OptimizerConfig;
 use tch::{Device, Kind, Tensor, nn};
 
-use crate::config::TrainConfig;
+use crate::config::{ModelConfig, TrainConfig};
 use crate::model::{self, AgentKind, AgentObs, NUM_ACTIONS, TeamNet};
 use crate::ppo;
 
@@ -158,16 +158,24 @@ impl StepObs {
     }
 }
 
-/// The trainer: env, team net, optimizer, rollout state.
-pub struct Trainer {
-    pub config: TrainConfig,
-    env: Box<dyn VecEnv>,
-    pub device: Device,
-    pub vs: nn::VarStore,
-    pub net: TeamNet,
-    opt: nn::Optimizer,
+/// How the policy picks its actions from the categorical over the four actions.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ActionChoice {
+    /// Draw from the distribution with torch's (process-wide) RNG, as training's rollout does.
+    Sample,
+    /// The most likely action.
+    Argmax,
+}
+
+/// The acting side of a team on `n` envs: observation processing, episode starts (an env whose
+/// pose reads t = 0 starts a new episode: its start pose, previous action, beliefs and history
+/// restart), EMA beliefs and the per-agent history cache. Training's rollout and an
+/// evaluation (`crate::eval`) act through the same code.
+pub struct Actor {
+    device: Device,
     n: usize,
     agents: usize,
+    /// Divides t in the pose features.
     horizon: f64,
     window: i64,
     obs: StepObs,
@@ -178,6 +186,281 @@ pub struct Trainer {
     caches: Vec<Cache>,
     cache_ep: Tensor,
     cache_len: i64,
+}
+
+/// What one forward pass of the actor produced (per agent; no value).
+struct ActorStep {
+    agents: Vec<AgentStep>,
+    zhs: Vec<Tensor>,
+    beliefs: Vec<Option<Tensor>>,
+}
+
+impl Actor {
+    /// An actor for `n` envs of `agents` agents whose history cache holds `chunk` steps beyond
+    /// the model's window (training: the rollout length).
+    pub fn new(
+        model: &ModelConfig,
+        n: usize,
+        agents: usize,
+        horizon: f64,
+        chunk: usize,
+        device: Device,
+    ) -> Actor {
+        let e = model.embed_size;
+        let cap = model.cache_len + chunk as i64 + 1;
+        let caches = (0..agents)
+            .map(|_| Cache {
+                tokens: Tensor::zeros([n as i64, cap, e], (Kind::Float, device)),
+                enc: Tensor::zeros([n as i64, cap, e], (Kind::Float, device)),
+            })
+            .collect();
+        Actor {
+            device,
+            n,
+            agents,
+            horizon,
+            window: model.cache_len,
+            obs: StepObs {
+                keys: HashMap::new(),
+                state: HashMap::new(),
+            },
+            start_pose: Tensor::zeros([n as i64, agents as i64, 3], (Kind::Float, device)),
+            prev_action: Tensor::full(
+                [n as i64, agents as i64],
+                NUM_ACTIONS,
+                (Kind::Int64, device),
+            ),
+            beliefs: (0..agents).map(|_| None).collect(),
+            ep_counter: Tensor::zeros([n as i64], (Kind::Int64, device)),
+            caches,
+            cache_ep: Tensor::full([n as i64, cap], -1, (Kind::Int64, device)),
+            cache_len: 0,
+        }
+    }
+
+    /// Takes the observations (and state group, if any) of a batch.
+    pub fn observe(&mut self, batch: &Batch) {
+        self.obs = StepObs::new(batch, self.device);
+    }
+
+    /// Forgets the history (every env restarts: after a reset).
+    pub fn clear_history(&mut self) {
+        self.cache_len = 0;
+        let _ = self.cache_ep.fill_(-1);
+    }
+
+    fn has_observation(&self) -> bool {
+        !self.obs.keys.is_empty()
+    }
+
+    fn pose(&self, agent: usize) -> Tensor {
+        self.obs
+            .agent(Sensor::Pose.name(), agent)
+            .unwrap_or_else(|| Tensor::zeros([self.n as i64, 4], (Kind::Float, self.device)))
+    }
+
+    /// Relative pose features `[N, 5]` of `agent`, updating the episode start pose.
+    fn pose_features(&mut self, agent: usize, scale: f64) -> (Tensor, Tensor) {
+        let p = self.pose(agent); // [N, 4]
+        let t = p.select(1, 3);
+        let start = t.eq(0.0).unsqueeze(1);
+        let cur = p.narrow(1, 0, 3);
+        let sp = self.start_pose.select(1, agent as i64);
+        let new_sp = cur.where_self(&start, &sp);
+        self.start_pose.select(1, agent as i64).copy_(&new_sp);
+        let d = cur.narrow(1, 0, 2) - new_sp.narrow(1, 0, 2);
+        let th0 = new_sp.select(1, 2);
+        let (c, s) = (th0.cos(), th0.sin());
+        let (dx, dy) = (d.select(1, 0), d.select(1, 1));
+        let rx = (&c * &dx + &s * &dy) / scale;
+        let ry = (-&s * &dx + &c * &dy) / scale;
+        let dth = cur.select(1, 2) - th0;
+        let feats = Tensor::stack(&[rx, ry, dth.cos(), dth.sin(), &t / self.horizon], 1);
+        (feats, t.to_kind(Kind::Int64))
+    }
+
+    /// Starts a chunk (training: a rollout): shifts the caches so that the last `window`
+    /// tokens are the prefix, and recomputes the encoder outputs of the prefix with the
+    /// current weights.
+    pub fn start_chunk(&mut self, net: &TeamNet) {
+        let keep = self.cache_len.min(self.window);
+        let from = self.cache_len - keep;
+        if keep > 0 && from > 0 {
+            let ep = self.cache_ep.narrow(1, from, keep).copy();
+            self.cache_ep.narrow(1, 0, keep).copy_(&ep);
+            for c in &mut self.caches {
+                let t = c.tokens.narrow(1, from, keep).copy();
+                c.tokens.narrow(1, 0, keep).copy_(&t);
+            }
+        }
+        self.cache_len = keep;
+        if keep > 0 {
+            tch::no_grad(|| {
+                let pos = Tensor::arange(keep, (Kind::Int64, self.device));
+                let ep = self.cache_ep.narrow(1, 0, keep);
+                let mask = model::history_mask(&pos, &pos, &ep, &ep, self.window);
+                for (a, c) in self.caches.iter_mut().enumerate() {
+                    let net = net.agent(a);
+                    let tok = c.tokens.narrow(1, 0, keep);
+                    let enc = net.encoder.forward(&tok, &tok, &mask);
+                    c.enc.narrow(1, 0, keep).copy_(&enc);
+                }
+            });
+        }
+    }
+
+    /// The policy on the current observation: every agent's action (chosen by `choice`), its
+    /// log-probability and inputs, its history embedding and belief; writes the step's token
+    /// into the caches.
+    fn forward(&mut self, net: &TeamNet, choice: ActionChoice) -> ActorStep {
+        let _guard = tch::no_grad_guard();
+        let m = &net.config;
+        let n = self.n as i64;
+        let e = m.embed_size;
+        let alpha = m.belief_alpha;
+        let scale = m.position_scale;
+        let q = self.cache_len;
+        // Episode ids: a new episode starts where t == 0.
+        let t_env = self.pose(0).select(1, 3);
+        let starting = t_env.eq(0.0);
+        self.ep_counter += starting.to_kind(Kind::Int64);
+        self.cache_ep
+            .narrow(1, q, 1)
+            .copy_(&self.ep_counter.unsqueeze(1));
+        let pos = Tensor::arange(q + 1, (Kind::Int64, self.device));
+        let qpos = Tensor::from_slice(&[q]).to_device(self.device);
+        let kep = self.cache_ep.narrow(1, 0, q + 1);
+        let qep = self.cache_ep.narrow(1, q, 1);
+        let mask = model::history_mask(&qpos, &pos, &qep, &kep, self.window);
+        let mut agents = Vec::new();
+        let mut zhs = Vec::new();
+        let mut bs = Vec::new();
+        let prev_all = self.prev_action.where_self(
+            &starting.logical_not().unsqueeze(1),
+            &Tensor::full(
+                [n, self.agents as i64],
+                NUM_ACTIONS,
+                (Kind::Int64, self.device),
+            ),
+        );
+        for a in 0..self.agents {
+            let (pose, t) = self.pose_features(a, scale);
+            let depth = self.obs.agent(Sensor::Depth.name(), a);
+            let audio = self.obs.agent(Sensor::Audio.name(), a);
+            let instruction = self.obs.agent(Sensor::Instruction.name(), a);
+            let prev = prev_all.select(1, a as i64);
+            let net = net.agent(a);
+            let o = AgentObs {
+                depth: depth.as_ref(),
+                audio: audio.as_ref(),
+                instruction: instruction.as_ref(),
+                pose: &pose,
+                prev_action: &prev,
+            };
+            let x = (net.embed_obs(&o) + model::step_encoding(&t, e)).unsqueeze(1);
+            let c = &mut self.caches[a];
+            c.tokens.narrow(1, q, 1).copy_(&x);
+            let toks = c.tokens.narrow(1, 0, q + 1);
+            let enc_q = net.encoder.forward(&x, &toks, &mask);
+            c.enc.narrow(1, q, 1).copy_(&enc_q);
+            let zh = net
+                .decoder
+                .forward(&x, &toks, &c.enc.narrow(1, 0, q + 1), &mask)
+                .squeeze_dim(1);
+            // Beliefs (audio agents): EMA of the instantaneous predictions, reset at episode start.
+            let belief = match (&net.belief, audio.as_ref()) {
+                (Some(bp), Some(au)) if net.belief_dim > 0 => {
+                    let (goal, cat) = bp.forward(au);
+                    let p = self.pose(a);
+                    let mut parts = Vec::new();
+                    if m.location_belief {
+                        parts.push(model::to_agent_frame(
+                            &goal,
+                            &(p.narrow(1, 0, 2) / scale),
+                            &p.select(1, 2),
+                        ));
+                    }
+                    if m.category_belief {
+                        parts.push(cat.sigmoid());
+                    }
+                    let inst = Tensor::cat(&parts, 1);
+                    let b = match &self.beliefs[a] {
+                        Some(prev) => {
+                            let ema = &inst * alpha + prev * (1.0 - alpha);
+                            inst.where_self(&starting.unsqueeze(1), &ema)
+                        }
+                        None => inst,
+                    };
+                    self.beliefs[a] = Some(b.shallow_clone());
+                    Some(b)
+                }
+                _ => None,
+            };
+            let logits = net.logits(&zh, belief.as_ref());
+            let logp_all = logits.log_softmax(-1, Kind::Float);
+            let action = match choice {
+                ActionChoice::Sample => logp_all.exp().multinomial(1, true).squeeze_dim(1),
+                ActionChoice::Argmax => logp_all.argmax(1, false),
+            };
+            let logp = logp_all
+                .gather(1, &action.unsqueeze(1), false)
+                .squeeze_dim(1);
+            zhs.push(zh);
+            bs.push(belief.as_ref().map(|b| b.shallow_clone()));
+            agents.push(AgentStep {
+                depth,
+                audio,
+                instruction,
+                pose,
+                prev_action: prev,
+                t,
+                belief,
+                action,
+                logp,
+            });
+        }
+        self.cache_len += 1;
+        ActorStep {
+            agents,
+            zhs,
+            beliefs: bs,
+        }
+    }
+
+    /// The team's actions on the current observation, `[env, agent]` row-major as
+    /// `VecEnv::step` takes them; remembers them as the previous actions.
+    pub fn act(&mut self, net: &TeamNet, choice: ActionChoice) -> Result<Vec<u8>> {
+        let step = self.forward(net, choice);
+        self.take_actions(&step.agents)
+    }
+
+    /// Notes the chosen actions as the previous ones and returns them for the env.
+    fn take_actions(&mut self, agents: &[AgentStep]) -> Result<Vec<u8>> {
+        let actions = Tensor::stack(
+            &agents
+                .iter()
+                .map(|s| s.action.shallow_clone())
+                .collect::<Vec<_>>(),
+            1,
+        );
+        self.prev_action = actions.shallow_clone();
+        let acts: Vec<i64> = Vec::try_from(actions.flatten(0, -1).to_device(Device::Cpu))?;
+        Ok(acts.into_iter().map(|a| a as u8).collect())
+    }
+}
+
+/// The trainer: env, team net, optimizer, rollout state.
+pub struct Trainer {
+    pub config: TrainConfig,
+    env: Box<dyn VecEnv>,
+    pub device: Device,
+    pub vs: nn::VarStore,
+    pub net: TeamNet,
+    opt: nn::Optimizer,
+    n: usize,
+    agents: usize,
+    window: i64,
+    actor: Actor,
     ep_return: Vec<f64>,
     pub update: usize,
     pub step: u64,
@@ -235,21 +518,16 @@ impl Trainer {
         vs.set_kind(Kind::Float);
         let n = spec.num_envs;
         let agents = spec.num_agents;
-        let e = config.model.embed_size;
-        let cap = config.model.cache_len + ppo.rollout_steps as i64 + 1;
-        let caches = (0..agents)
-            .map(|_| Cache {
-                tokens: Tensor::zeros([n as i64, cap, e], (Kind::Float, device)),
-                enc: Tensor::zeros([n as i64, cap, e], (Kind::Float, device)),
-            })
-            .collect();
-        let obs = StepObs {
-            keys: HashMap::new(),
-            state: HashMap::new(),
-        };
+        let actor = Actor::new(
+            &config.model,
+            n,
+            agents,
+            spec.horizon as f64,
+            ppo.rollout_steps,
+            device,
+        );
         Ok(Trainer {
             window: config.model.cache_len,
-            horizon: spec.horizon as f64,
             config,
             env,
             device,
@@ -258,18 +536,7 @@ impl Trainer {
             opt,
             n,
             agents,
-            obs,
-            start_pose: Tensor::zeros([n as i64, agents as i64, 3], (Kind::Float, device)),
-            prev_action: Tensor::full(
-                [n as i64, agents as i64],
-                NUM_ACTIONS,
-                (Kind::Int64, device),
-            ),
-            beliefs: (0..agents).map(|_| None).collect(),
-            ep_counter: Tensor::zeros([n as i64], (Kind::Int64, device)),
-            caches,
-            cache_ep: Tensor::full([n as i64, cap], -1, (Kind::Int64, device)),
-            cache_len: 0,
+            actor,
             ep_return: vec![0.0; n],
             update: 0,
             step: 0,
@@ -286,23 +553,17 @@ impl Trainer {
         let t0 = Instant::now();
         let batch = self.env.reset(Some(seed))?;
         let env_s = t0.elapsed().as_secs_f64();
-        self.obs = StepObs::new(batch, self.device);
-        self.cache_len = 0;
-        let _ = self.cache_ep.fill_(-1);
+        self.actor.observe(batch);
+        self.actor.clear_history();
         self.ep_return.iter_mut().for_each(|r| *r = 0.0);
         Ok(env_s)
-    }
-
-    fn pose(&self, agent: usize) -> Tensor {
-        self.obs
-            .agent(Sensor::Pose.name(), agent)
-            .unwrap_or_else(|| Tensor::zeros([self.n as i64, 4], (Kind::Float, self.device)))
     }
 
     /// State features for the critic `[N, S]`.
     fn state_features(&self) -> Result<Tensor> {
         let s = self.config.model.position_scale;
-        let ap = self.obs.state("agent_pose")?; // [N, A, 4]
+        let obs = &self.actor.obs;
+        let ap = obs.state("agent_pose")?; // [N, A, 4]
         let th = ap.select(2, 2);
         let agents = Tensor::cat(
             &[
@@ -313,22 +574,23 @@ impl Trainer {
             2,
         )
         .flatten(1, -1);
-        let tp = self.obs.state("target_position")? / s; // [N, 3, 2]
-        let tc = self.obs.state("target_category")?; // [N, 3, 7]
-        let tf = self.obs.state("target_found")?.unsqueeze(2);
-        let tm = self.obs.state("target_mask")?.unsqueeze(2);
+        let tp = obs.state("target_position")? / s; // [N, 3, 2]
+        let tc = obs.state("target_category")?; // [N, 3, 7]
+        let tf = obs.state("target_found")?.unsqueeze(2);
+        let tm = obs.state("target_mask")?.unsqueeze(2);
         let targets = Tensor::cat(&[tp, tc.shallow_clone(), tf, tm], 2).flatten(1, -1);
-        let progress = self.obs.state("progress")?.shallow_clone();
+        let progress = obs.state("progress")?.shallow_clone();
         Ok(Tensor::cat(&[agents, targets, progress], 1))
     }
 
     /// The belief labels `(goal [N, A, 2] / scale, category [N, A, 7], valid [N, A])`.
     fn belief_labels(&self) -> Result<(Tensor, Tensor, Tensor)> {
         let s = self.config.model.position_scale;
-        let goal = self.obs.state("belief_goal")? / s;
-        let cat = self.obs.state("belief_category")?.shallow_clone();
-        let found = self.obs.state("target_found")?;
-        let mask = self.obs.state("target_mask")?;
+        let obs = &self.actor.obs;
+        let goal = obs.state("belief_goal")? / s;
+        let cat = obs.state("belief_category")?.shallow_clone();
+        let found = obs.state("target_found")?;
+        let mask = obs.state("target_mask")?;
         // Valid while some target is unfound (the goal label is the closest unfound one).
         let unfound = (mask * (found.ones_like() - found))
             .sum_dim_intlist(1, false, Kind::Float)
@@ -340,163 +602,16 @@ impl Trainer {
         Ok((goal, cat, valid))
     }
 
-    /// Relative pose features `[N, 5]` of `agent`, updating the episode start pose.
-    fn pose_features(&mut self, agent: usize) -> (Tensor, Tensor) {
-        let p = self.pose(agent); // [N, 4]
-        let t = p.select(1, 3);
-        let start = t.eq(0.0).unsqueeze(1);
-        let cur = p.narrow(1, 0, 3);
-        let sp = self.start_pose.select(1, agent as i64);
-        let new_sp = cur.where_self(&start, &sp);
-        self.start_pose.select(1, agent as i64).copy_(&new_sp);
-        let d = cur.narrow(1, 0, 2) - new_sp.narrow(1, 0, 2);
-        let th0 = new_sp.select(1, 2);
-        let (c, s) = (th0.cos(), th0.sin());
-        let (dx, dy) = (d.select(1, 0), d.select(1, 1));
-        let scale = self.config.model.position_scale;
-        let rx = (&c * &dx + &s * &dy) / scale;
-        let ry = (-&s * &dx + &c * &dy) / scale;
-        let dth = cur.select(1, 2) - th0;
-        let feats = Tensor::stack(&[rx, ry, dth.cos(), dth.sin(), &t / self.horizon], 1);
-        (feats, t.to_kind(Kind::Int64))
-    }
-
-    /// Shifts the caches so that the last `cache_len` tokens are the prefix, and recomputes
-    /// the encoder outputs of the prefix with the current weights.
-    fn start_rollout(&mut self) {
-        let keep = self.cache_len.min(self.window);
-        let from = self.cache_len - keep;
-        if keep > 0 && from > 0 {
-            let ep = self.cache_ep.narrow(1, from, keep).copy();
-            self.cache_ep.narrow(1, 0, keep).copy_(&ep);
-            for c in &mut self.caches {
-                let t = c.tokens.narrow(1, from, keep).copy();
-                c.tokens.narrow(1, 0, keep).copy_(&t);
-            }
-        }
-        self.cache_len = keep;
-        if keep > 0 {
-            tch::no_grad(|| {
-                let pos = Tensor::arange(keep, (Kind::Int64, self.device));
-                let ep = self.cache_ep.narrow(1, 0, keep);
-                let mask = model::history_mask(&pos, &pos, &ep, &ep, self.window);
-                for (a, c) in self.caches.iter_mut().enumerate() {
-                    let net = &self.net.nets[self.net.agent_net[a]];
-                    let tok = c.tokens.narrow(1, 0, keep);
-                    let enc = net.encoder.forward(&tok, &tok, &mask);
-                    c.enc.narrow(1, 0, keep).copy_(&enc);
-                }
-            });
-        }
-    }
-
     /// The policy and value on the current observation; writes its token into the caches.
     fn forward_policy(&mut self) -> Result<Forward> {
         let _guard = tch::no_grad_guard();
-        let n = self.n as i64;
-        let e = self.config.model.embed_size;
-        let alpha = self.config.model.belief_alpha;
-        let q = self.cache_len;
-        // Episode ids: a new episode starts where t == 0.
-        let t_env = self.pose(0).select(1, 3);
-        let starting = t_env.eq(0.0);
-        self.ep_counter += starting.to_kind(Kind::Int64);
-        self.cache_ep
-            .narrow(1, q, 1)
-            .copy_(&self.ep_counter.unsqueeze(1));
-        let pos = Tensor::arange(q + 1, (Kind::Int64, self.device));
-        let qpos = Tensor::from_slice(&[q]).to_device(self.device);
-        let kep = self.cache_ep.narrow(1, 0, q + 1);
-        let qep = self.cache_ep.narrow(1, q, 1);
-        let mask = model::history_mask(&qpos, &pos, &qep, &kep, self.window);
-        let mut agents = Vec::new();
-        let mut zhs = Vec::new();
-        let mut bs = Vec::new();
-        let prev_all = self.prev_action.where_self(
-            &starting.logical_not().unsqueeze(1),
-            &Tensor::full(
-                [n, self.agents as i64],
-                NUM_ACTIONS,
-                (Kind::Int64, self.device),
-            ),
-        );
-        for a in 0..self.agents {
-            let (pose, t) = self.pose_features(a);
-            let depth = self.obs.agent(Sensor::Depth.name(), a);
-            let audio = self.obs.agent(Sensor::Audio.name(), a);
-            let instruction = self.obs.agent(Sensor::Instruction.name(), a);
-            let prev = prev_all.select(1, a as i64);
-            let net = &self.net.nets[self.net.agent_net[a]];
-            let o = AgentObs {
-                depth: depth.as_ref(),
-                audio: audio.as_ref(),
-                instruction: instruction.as_ref(),
-                pose: &pose,
-                prev_action: &prev,
-            };
-            let x = (net.embed_obs(&o) + model::step_encoding(&t, e)).unsqueeze(1);
-            let c = &mut self.caches[a];
-            c.tokens.narrow(1, q, 1).copy_(&x);
-            let toks = c.tokens.narrow(1, 0, q + 1);
-            let enc_q = net.encoder.forward(&x, &toks, &mask);
-            c.enc.narrow(1, q, 1).copy_(&enc_q);
-            let zh = net
-                .decoder
-                .forward(&x, &toks, &c.enc.narrow(1, 0, q + 1), &mask)
-                .squeeze_dim(1);
-            // Beliefs (audio agents): EMA of the instantaneous predictions, reset at episode start.
-            let belief = match (&net.belief, audio.as_ref()) {
-                (Some(bp), Some(au)) if net.belief_dim > 0 => {
-                    let (goal, cat) = bp.forward(au);
-                    let p = self.pose(a);
-                    let s = self.config.model.position_scale;
-                    let mut parts = Vec::new();
-                    if self.config.model.location_belief {
-                        parts.push(model::to_agent_frame(
-                            &goal,
-                            &(p.narrow(1, 0, 2) / s),
-                            &p.select(1, 2),
-                        ));
-                    }
-                    if self.config.model.category_belief {
-                        parts.push(cat.sigmoid());
-                    }
-                    let inst = Tensor::cat(&parts, 1);
-                    let b = match &self.beliefs[a] {
-                        Some(prev) => {
-                            let ema = &inst * alpha + prev * (1.0 - alpha);
-                            inst.where_self(&starting.unsqueeze(1), &ema)
-                        }
-                        None => inst,
-                    };
-                    self.beliefs[a] = Some(b.shallow_clone());
-                    Some(b)
-                }
-                _ => None,
-            };
-            let logits = net.logits(&zh, belief.as_ref());
-            let logp_all = logits.log_softmax(-1, Kind::Float);
-            let action = logp_all.exp().multinomial(1, true).squeeze_dim(1);
-            let logp = logp_all
-                .gather(1, &action.unsqueeze(1), false)
-                .squeeze_dim(1);
-            zhs.push(zh);
-            bs.push(belief.as_ref().map(|b| b.shallow_clone()));
-            agents.push(AgentStep {
-                depth,
-                audio,
-                instruction,
-                pose,
-                prev_action: prev,
-                t,
-                belief,
-                action,
-                logp,
-            });
-        }
-        self.cache_len += 1;
+        let ActorStep {
+            agents,
+            zhs,
+            beliefs,
+        } = self.actor.forward(&self.net, ActionChoice::Sample);
         let state = self.state_features()?;
-        let value = self.net.value(&zhs, &bs, &state);
+        let value = self.net.value(&zhs, &beliefs, &state);
         Ok(Forward {
             agents,
             state,
@@ -507,18 +622,19 @@ impl Trainer {
     /// The value of the current observation without taking a step (the GAE bootstrap).
     fn bootstrap_value(&mut self) -> Result<Tensor> {
         let beliefs: Vec<Option<Tensor>> = self
+            .actor
             .beliefs
             .iter()
             .map(|b| b.as_ref().map(|t| t.shallow_clone()))
             .collect();
-        let ep = self.ep_counter.copy();
-        let sp = self.start_pose.copy();
-        let len = self.cache_len;
+        let ep = self.actor.ep_counter.copy();
+        let sp = self.actor.start_pose.copy();
+        let len = self.actor.cache_len;
         let f = self.forward_policy()?;
-        self.beliefs = beliefs;
-        self.ep_counter = ep;
-        self.start_pose = sp;
-        self.cache_len = len;
+        self.actor.beliefs = beliefs;
+        self.actor.ep_counter = ep;
+        self.actor.start_pose = sp;
+        self.actor.cache_len = len;
         Ok(f.value)
     }
 
@@ -530,16 +646,7 @@ impl Trainer {
             state,
             value,
         } = self.forward_policy()?;
-        let actions = Tensor::stack(
-            &agents
-                .iter()
-                .map(|s| s.action.shallow_clone())
-                .collect::<Vec<_>>(),
-            1,
-        );
-        self.prev_action = actions.shallow_clone();
-        let acts: Vec<i64> = Vec::try_from(actions.flatten(0, -1).to_device(Device::Cpu))?;
-        let acts: Vec<u8> = acts.into_iter().map(|a| a as u8).collect();
+        let acts = self.actor.take_actions(&agents)?;
         let t0 = Instant::now();
         let batch = self.env.step(&acts)?;
         let env_s = t0.elapsed().as_secs_f64();
@@ -555,14 +662,14 @@ impl Trainer {
                 )
             })
             .collect();
-        self.obs = StepObs::new(batch, self.device);
+        self.actor.observe(batch);
         let rec = StepRecord {
             agents,
             state,
             goal_label,
             cat_label,
             label_valid,
-            ep: self.ep_counter.copy(),
+            ep: self.actor.ep_counter.copy(),
             value,
             reward,
             done,
@@ -614,6 +721,7 @@ pub struct Rollout {
 }
 
 impl Rollout {
+    #[allow(clippy::too_many_arguments)]
     fn new(
         mut recs: Vec<StepRecord>,
         last_value: &Tensor,
@@ -838,6 +946,8 @@ pub struct Losses {
 
 impl Trainer {
     /// Losses on envs `idx` of the rollout with the current weights.
+    // `a = a + b` keeps the loss sums out-of-place (autograd graph as written).
+    #[allow(clippy::assign_op_pattern)]
     pub fn losses(&self, ro: &Rollout, idx: &Tensor) -> Losses {
         let m = &self.config.model;
         let p = &self.config.ppo;
@@ -961,18 +1071,19 @@ impl Trainer {
 
     /// Collects one rollout with the current policy; returns it and the time spent in the env.
     pub fn collect_rollout(&mut self) -> Result<(Rollout, f64)> {
-        if self.obs.keys.is_empty() {
+        if !self.actor.has_observation() {
             let s = self.seed;
             self.reset(s)?;
         }
-        self.start_rollout();
-        let p = self.cache_len;
+        self.actor.start_chunk(&self.net);
+        let p = self.actor.cache_len;
         let prefix: Vec<Tensor> = self
+            .actor
             .caches
             .iter()
             .map(|c| c.tokens.narrow(1, 0, p).copy())
             .collect();
-        let prefix_ep = self.cache_ep.narrow(1, 0, p).copy();
+        let prefix_ep = self.actor.cache_ep.narrow(1, 0, p).copy();
         let mut recs = Vec::with_capacity(self.config.ppo.rollout_steps);
         let mut env_s = 0.0;
         for _ in 0..self.config.ppo.rollout_steps {
@@ -1149,7 +1260,7 @@ pub fn run(mut trainer: Trainer, opts: &RunOptions) -> Result<Vec<UpdateStats>> 
             100.0 * succ_ema.unwrap_or(f64::NAN),
             100.0 * s.env_share
         ));
-        if every > 0 && trainer.update % every == 0 {
+        if every > 0 && trainer.update.is_multiple_of(every) {
             trainer.save(&opts.out)?;
         }
         all.push(s);
@@ -1183,14 +1294,14 @@ pub fn random_policy(config: &TrainConfig, episodes: usize, seed: u64) -> Result
             .map(|_| rng.random_range(0..NUM_ACTIONS as u8))
             .collect();
         let b = env.step(&actions)?;
-        for i in 0..n {
-            ret[i] += b.reward[i] as f64;
+        for (i, r) in ret.iter_mut().enumerate() {
+            *r += b.reward[i] as f64;
             if b.done(i) {
                 count += 1;
-                r_sum += ret[i];
+                r_sum += *r;
                 s_sum += b.metrics[i].succ as f64;
                 spl_sum += b.metrics[i].spl as f64;
-                ret[i] = 0.0;
+                *r = 0.0;
             }
         }
     }
