@@ -6,6 +6,7 @@ mod bench_remote;
 mod client;
 mod demo;
 mod episodes;
+mod eval;
 mod instructions;
 mod leaderboard;
 mod net;
@@ -59,6 +60,9 @@ enum Command {
         #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
         args: Vec<String>,
     },
+    /// Evaluate checkpoints on the benchmark's fixed evaluation episodes and store the results
+    /// (runs crona-train: `crona eval --checkpoint DIR [--seeds 0,1,2] [--scenes S,...|all] [--store PATH]`).
+    Eval(eval::EvalArgs),
     /// Throughput benchmarks.
     #[command(subcommand)]
     Bench(bench::BenchCommand),
@@ -80,6 +84,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Audio(c) => audio::run(c),
         Command::Bench(c) => bench::run(c),
         Command::Leaderboard(a) => leaderboard::run(a),
+        Command::Eval(a) => eval::run(a),
         Command::Train { args } => train::hand_over("train", &args),
         Command::Plot { args } => train::hand_over("plot", &args),
     }

@@ -6,7 +6,7 @@ use std::process::Command;
 
 /// Where `crona-train` may be: `$CRONA_TRAIN_BIN`, beside this executable, the crate's own
 /// release build in this checkout, then `PATH`.
-fn find_trainer() -> Option<PathBuf> {
+pub(crate) fn find_trainer() -> Option<PathBuf> {
     if let Some(p) = std::env::var_os("CRONA_TRAIN_BIN") {
         return Some(PathBuf::from(p));
     }
