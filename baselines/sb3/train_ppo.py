@@ -110,6 +110,10 @@ def main() -> None:
     p.add_argument("--threads", type=int, default=1, help="torch threads (1: the machine is small and shared)")
     p.add_argument("--out", default="runs/sb3-ppo.jsonl")
     p.add_argument("--verbose", action="store_true")
+    p.add_argument("--evaluate", action="store_true",
+                   help="then evaluate the policy on the scene's fixed test episodes (crona.eval) and store the result")
+    p.add_argument("--method", default=None, help="leaderboard name (default: sb3-ppo / sb3-random)")
+    p.add_argument("--store", default=None, help="result store for --evaluate (native backend; default $CRONA_STORE)")
     args = p.parse_args()
     torch.set_num_threads(args.threads)
     env = CronaSB3VecEnv(args.scene, args.num_envs, args.team, backend=args.backend, seed=args.seed)
@@ -149,6 +153,29 @@ def main() -> None:
     writer.close()
     env.close()
     print({k: last.get(k) for k in ("iteration", "step", "episodes", "success_rate", "spl", "return_mean", "wall_s")})
+    if args.evaluate:
+        from crona.eval import evaluate, random_policy, sb3_policy
+
+        policy = random_policy(args.seed) if args.policy == "random" else sb3_policy(model)
+        results = evaluate(
+            policy, [args.scene], args.team, method=args.method or f"sb3-{args.policy}", backend=args.backend,
+            training_seed=args.seed, config=vars(args), curve=read_curve(args.out),
+            store=args.store if args.backend == "native" else None,
+        )
+        for scene, r in results.items():
+            m = r["means"]
+            print(f"evaluation on {scene}: {r['episodes']} episodes, succ {100 * m['succ']:.1f} %, "
+                  f"spl {m['spl']:.3f}, stored as evaluation {r['evaluation_id']}")
+
+
+def read_curve(path: str) -> list[dict[str, float]]:
+    """The training curve (agent-steps, success rate, mean return) of a metrics JSONL file."""
+    import json
+
+    with open(path) as f:
+        rows = [json.loads(line) for line in f if line.strip()]
+    return [{"step": int(r["agent_steps"]), "succ": float(r.get("success_rate") or 0.0),
+             "ret": float(r.get("return_mean") or 0.0)} for r in rows if "agent_steps" in r]
 
 
 if __name__ == "__main__":

@@ -48,7 +48,7 @@ def start_server(args: argparse.Namespace) -> tuple[subprocess.Popen[bytes], str
         s.bind(("127.0.0.1", 0))
         endpoint = f"tcp/127.0.0.1:{s.getsockname()[1]}"
     cmd = ([args.crona_bin] if args.crona_bin else ["cargo", "run", "--quiet", "--release", "--bin", "crona", "--"]) + [
-        "serve", "--listen", endpoint, "--id", "bench",
+        "serve", "--no-store", "--listen", endpoint, "--id", "bench",
     ]
     proc = subprocess.Popen(cmd, cwd=ROOT, stderr=subprocess.DEVNULL)
     deadline = time.monotonic() + 600

@@ -23,7 +23,25 @@ use crona_sim::env::{
 use crona_sim::task::METRIC_NAMES;
 use crona_sim::task::runner::NUM_ACTIONS;
 
+use crona_eval::{EvalPlan, EvalRecord, EvalTracker, PolicyMode, Submission};
+
 use crate::{Options, Team, env_config, numpy_dtype};
+
+/// What [`NativeVecEnv::run`] does.
+#[derive(Clone, Copy)]
+enum Op {
+    Reset(Option<u64>),
+    Step,
+}
+
+impl Op {
+    fn apply<'e>(self, env: &'e mut SimVecEnv, actions: &[u8]) -> Result<&'e Batch, EnvError> {
+        match self {
+            Op::Reset(seed) => env.reset(seed),
+            Op::Step => env.step(actions),
+        }
+    }
+}
 
 create_exception!(
     crona,
@@ -51,6 +69,18 @@ create_exception!(
 );
 create_exception!(
     crona,
+    ForbiddenError,
+    CronaError,
+    "The call is not allowed on this env: an evaluation refuses reseeding, a second reset, stepping past its end and privileged options."
+);
+create_exception!(
+    crona,
+    StoreError,
+    CronaError,
+    "The result store could not be opened or written (the message names the file)."
+);
+create_exception!(
+    crona,
     SimulationError,
     CronaError,
     "The simulator failed while resetting or stepping (an internal error: please report it)."
@@ -59,6 +89,7 @@ create_exception!(
 fn env_error(e: EnvError) -> PyErr {
     match e {
         EnvError::NotReset => StateError::new_err(e.to_string()),
+        EnvError::Forbidden(_) => ForbiddenError::new_err(e.to_string()),
         EnvError::ActionCount { .. } | EnvError::ActionOutOfRange { .. } => {
             ActionError::new_err(e.to_string())
         }
@@ -432,6 +463,8 @@ fn batch_dict<'py>(
 #[pyclass(module = "crona._native", name = "NativeVecEnv")]
 pub struct NativeVecEnv {
     env: Option<SimVecEnv>,
+    /// Set for an evaluation env (`evaluation=True`).
+    eval: Option<EvalTracker>,
     num_envs: usize,
     num_agents: usize,
     actions: Vec<u8>,
@@ -445,13 +478,17 @@ impl NativeVecEnv {
             .ok_or_else(|| StateError::new_err("the env is closed"))
     }
 
-    /// Runs `f` on the env without the GIL (catching panics), then converts its batch.
+    /// Runs a reset or step on the env without the GIL (catching panics; an evaluation env
+    /// checks and records it), then converts its batch.
     fn run<'py>(
         slf: &Bound<'py, Self>,
-        what: &str,
-        f: impl for<'e> FnOnce(&'e mut SimVecEnv, &[u8]) -> Result<&'e Batch, EnvError> + Send,
+        op: Op,
         actions: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyDict>> {
+        let what = match op {
+            Op::Reset(_) => "resetting",
+            Op::Step => "stepping",
+        };
         let py = slf.py();
         let mut this = slf
             .try_borrow_mut()
@@ -465,11 +502,30 @@ impl NativeVecEnv {
             .env
             .as_mut()
             .ok_or_else(|| StateError::new_err("the env is closed"))?;
+        if let Some(tracker) = &this.eval {
+            match op {
+                Op::Reset(seed) => tracker.check_reset(seed),
+                Op::Step => tracker.check_step(),
+            }
+            .map_err(|e| env_error(e.into()))?;
+        }
         let acts = &this.actions;
         let batch = py
-            .detach(|| catch_unwind(AssertUnwindSafe(|| f(env, acts))))
+            .detach(|| {
+                catch_unwind(AssertUnwindSafe(move || {
+                    // Moved, not reborrowed: the batch borrows the env for the caller.
+                    let env = env;
+                    op.apply(env, acts)
+                }))
+            })
             .map_err(|p| panic_error(what, p))?
             .map_err(env_error)?;
+        if let Some(tracker) = &mut this.eval {
+            match op {
+                Op::Reset(_) => tracker.on_reset(),
+                Op::Step => tracker.on_step(batch).map_err(|e| env_error(e.into()))?,
+            }
+        }
         batch_dict(py, batch, &mut this.cache, n, a)
     }
 }
@@ -480,7 +536,8 @@ impl NativeVecEnv {
     #[new]
     #[pyo3(signature = (
         scene, num_envs, team = None, *, split = "train", seed = 0, horizon = None,
-        state = false, order = "random", depth_resolution = 16, threads = None
+        state = false, order = "random", depth_resolution = 16, threads = None,
+        evaluation = false
     ))]
     #[allow(clippy::too_many_arguments)]
     fn new(
@@ -495,6 +552,7 @@ impl NativeVecEnv {
         order: &str,
         depth_resolution: i64,
         threads: Option<i64>,
+        evaluation: bool,
     ) -> PyResult<NativeVecEnv> {
         let count = |field: &str, v: i64| -> PyResult<usize> {
             usize::try_from(v)
@@ -518,6 +576,13 @@ impl NativeVecEnv {
         options.depth_resolution = count("depth_resolution", depth_resolution)?;
         options.threads = threads.map(|t| count("threads", t)).transpose()?;
         let config = env_config(&options).map_err(|e| ConfigError::new_err(e.to_string()))?;
+        let plan = if evaluation {
+            let plan = EvalPlan::for_scene(&config.scene).map_err(|e| env_error(e.into()))?;
+            crona_eval::protocol::check_config(&config, &plan).map_err(|e| env_error(e.into()))?;
+            Some(plan)
+        } else {
+            None
+        };
         // Building may cast rays and load acoustics for seconds: without the GIL.
         let env = py
             .detach(|| catch_unwind(AssertUnwindSafe(|| SimVecEnv::new(&config))))
@@ -526,7 +591,12 @@ impl NativeVecEnv {
         let spec = env.spec();
         let (n, a) = (spec.num_envs, spec.num_agents);
         let cache = Cache::new(py, spec);
+        let eval = plan
+            .map(|plan| EvalTracker::new(plan, spec))
+            .transpose()
+            .map_err(|e| env_error(e.into()))?;
         Ok(NativeVecEnv {
+            eval,
             env: Some(env),
             num_envs: n,
             num_agents: a,
@@ -568,7 +638,7 @@ impl NativeVecEnv {
                     .map_err(|_| ConfigError::new_err(format!("seed: is {s}, must be >= 0")))
             })
             .transpose()?;
-        Self::run(slf, "resetting", move |env, _| env.reset(seed), None)
+        Self::run(slf, Op::Reset(seed), None)
     }
 
     /// Steps every env with one action per (env, agent): an integer array shaped
@@ -577,7 +647,46 @@ impl NativeVecEnv {
         slf: &Bound<'py, Self>,
         actions: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        Self::run(slf, "stepping", |env, acts| env.step(acts), Some(actions))
+        Self::run(slf, Op::Step, Some(actions))
+    }
+
+    /// An evaluation env's plan: `{"episode_ids", "episode_set", "protocol_version"}`
+    /// (`None` for an ordinary env).
+    #[getter]
+    fn eval_plan<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        let Some(tracker) = &self.eval else {
+            return Ok(None);
+        };
+        let d = PyDict::new(py);
+        d.set_item("episode_ids", tracker.plan().episode_ids.clone())?;
+        d.set_item("episode_set", tracker.plan().episode_set.clone())?;
+        d.set_item("protocol_version", crona_eval::PROTOCOL_VERSION)?;
+        Ok(Some(d))
+    }
+
+    /// An evaluation env's progress: `(episodes recorded, episodes in the plan)`.
+    #[getter]
+    fn eval_progress(&self) -> Option<(usize, usize)> {
+        self.eval.as_ref().map(|t| {
+            let p = t.progress();
+            (p.done, p.total)
+        })
+    }
+
+    /// An evaluation env's record as JSON, once complete (`None` before).
+    #[pyo3(signature = (policy_mode = "deterministic"))]
+    fn eval_record(&self, policy_mode: &str) -> PyResult<Option<String>> {
+        let Some(tracker) = &self.eval else {
+            return Err(StateError::new_err(
+                "not an evaluation env (evaluation=False)",
+            ));
+        };
+        let mode: PolicyMode = policy_mode.parse().map_err(ConfigError::new_err)?;
+        tracker
+            .record(mode)
+            .map(|r| serde_json::to_string(&r))
+            .transpose()
+            .map_err(|e| SimulationError::new_err(e.to_string()))
     }
 
     /// Frees the envs; later calls raise `StateError`.
@@ -602,12 +711,51 @@ impl NativeVecEnv {
     }
 }
 
+/// Writes one evaluation (`submission` and `record` as JSON, the shapes of crona-eval's
+/// `Submission` and `EvalRecord`) to the SQLite result store at `path`; returns its id there.
+#[pyfunction]
+fn store_insert(py: Python<'_>, path: &str, submission: &str, record: &str) -> PyResult<i64> {
+    let submission: Submission = serde_json::from_str(submission)
+        .map_err(|e| ConfigError::new_err(format!("submission: {e}")))?;
+    let record: EvalRecord =
+        serde_json::from_str(record).map_err(|e| ConfigError::new_err(format!("record: {e}")))?;
+    let path = std::path::PathBuf::from(path);
+    py.detach(|| {
+        let mut store = crona_eval::store::Store::open(&path)?;
+        store.insert(&submission, &record)
+    })
+    .map_err(|e| StoreError::new_err(e.to_string()))
+}
+
+/// The evaluation plan of benchmark scene `scene`: `{"episode_ids", "episode_set",
+/// "protocol_version"}`.
+#[pyfunction]
+fn eval_plan<'py>(py: Python<'py>, scene: &str) -> PyResult<Bound<'py, PyDict>> {
+    let plan = EvalPlan::for_scene(scene).map_err(|e| env_error(e.into()))?;
+    let d = PyDict::new(py);
+    d.set_item("episode_ids", plan.episode_ids)?;
+    d.set_item("episode_set", plan.episode_set)?;
+    d.set_item("protocol_version", crona_eval::PROTOCOL_VERSION)?;
+    Ok(d)
+}
+
+/// The default result store path ($CRONA_STORE, else ~/.local/share/crona/results.sqlite).
+#[pyfunction]
+fn store_default_path() -> String {
+    crona_eval::store::default_path().display().to_string()
+}
+
 /// The native module.
 #[pymodule]
 #[pyo3(name = "_native")]
 fn native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
     m.add_class::<NativeVecEnv>()?;
+    m.add_function(wrap_pyfunction!(store_insert, m)?)?;
+    m.add_function(wrap_pyfunction!(store_default_path, m)?)?;
+    m.add_function(wrap_pyfunction!(eval_plan, m)?)?;
+    m.add("ForbiddenError", py.get_type::<ForbiddenError>())?;
+    m.add("StoreError", py.get_type::<StoreError>())?;
     m.add("CronaError", py.get_type::<CronaError>())?;
     m.add("ConfigError", py.get_type::<ConfigError>())?;
     m.add("ActionError", py.get_type::<ActionError>())?;

@@ -5,11 +5,15 @@ from __future__ import annotations
 
 import os
 import subprocess
+import tempfile
 import time
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+
+#: The result store of the test server (evaluation sessions write there), in a fresh folder.
+SERVER_STORE = Path(tempfile.mkdtemp(prefix="crona-test-store-")) / "server.sqlite"
 
 BACKENDS = [b.strip() for b in os.environ.get("CRONA_TEST_BACKENDS", "native").split(",") if b.strip()]
 
@@ -33,7 +37,8 @@ def start_server(endpoint: str, server_id: str) -> subprocess.Popen[bytes]:
     binary = os.environ.get("CRONA_BIN", str(root / "target" / "debug" / "crona"))
     if not Path(binary).exists():
         pytest.skip(f"no crona binary at {binary}: build it (cargo build --bin crona) or set CRONA_BIN")
-    return subprocess.Popen([binary, "serve", "--listen", endpoint, "--id", server_id], stderr=subprocess.DEVNULL)
+    return subprocess.Popen([binary, "serve", "--listen", endpoint, "--id", server_id, "--store", str(SERVER_STORE)],
+                            stderr=subprocess.DEVNULL)
 
 
 def wait_until_up(endpoint: str, timeout_s: float = 60.0) -> None:

@@ -330,19 +330,16 @@ mod tests {
         let plan = EvalPlan::for_scene("studio").unwrap();
         let good = protocol::env_config("studio", TeamPreset::Vla.agents(), 4);
         protocol::check_config(&good, &plan).unwrap();
-        let cases: Vec<(&str, Box<dyn Fn(&mut crona_sim::EnvConfig)>)> = vec![
-            (
-                "val split",
-                Box::new(|c| c.split = crona_sim::task::Split::Train),
-            ),
-            (
-                "fixed order",
-                Box::new(|c| c.order = crona_sim::env::EpisodeOrder::Random),
-            ),
-            ("seed", Box::new(|c| c.seed = 5)),
-            ("state group", Box::new(|c| c.state = true)),
-            ("horizon", Box::new(|c| c.horizon = Some(10))),
-            ("sharded", Box::new(|c| c.first_env = 2)),
+        type Change = fn(&mut crona_sim::EnvConfig);
+        let cases: [(&str, Change); 6] = [
+            ("val split", |c| c.split = crona_sim::task::Split::Train),
+            ("fixed order", |c| {
+                c.order = crona_sim::env::EpisodeOrder::Random
+            }),
+            ("seed", |c| c.seed = 5),
+            ("state group", |c| c.state = true),
+            ("horizon", |c| c.horizon = Some(10)),
+            ("sharded", |c| c.first_env = 2),
         ];
         for (what, change) in cases {
             let mut c = good.clone();

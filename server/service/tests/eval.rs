@@ -142,6 +142,9 @@ fn make_code(
     }
 }
 
+/// A change to a wire config.
+type Change = dyn Fn(&mut pb::EnvConfig);
+
 #[test]
 fn evaluation_sessions_refuse_what_the_protocol_forbids() {
     let (server, endpoint, sink) = eval_server("eval-forbid");
@@ -159,7 +162,7 @@ fn evaluation_sessions_refuse_what_the_protocol_forbids() {
         f(&mut c);
         c
     };
-    let forbidden: [(&str, &dyn Fn(&mut pb::EnvConfig)); 6] = [
+    let forbidden: [(&str, &Change); 6] = [
         ("train split", &|c| c.split = pb::Split::Train as i32),
         ("random order", &|c| {
             c.order = pb::EpisodeOrder::Random as i32
@@ -179,7 +182,7 @@ fn evaluation_sessions_refuse_what_the_protocol_forbids() {
             "{what}"
         );
     }
-    let invalid: [(&str, &dyn Fn(&mut pb::EnvConfig), pb::EvalRequest); 4] = [
+    let invalid: [(&str, &Change, pb::EvalRequest); 4] = [
         ("too many envs", &|c| c.num_envs = 1000, request("m")),
         ("bad method", &|_| {}, request("no spaces allowed")),
         (

@@ -20,6 +20,11 @@ __all__ = [
     "SCENES",
     "SimulationError",
     "StateError",
+    "ForbiddenError",
+    "StoreError",
+    "store_insert",
+    "store_default_path",
+    "eval_plan",
 ]
 
 class CronaError(Exception):
@@ -36,6 +41,21 @@ class StateError(CronaError):
 
 class SimulationError(CronaError):
     """The simulator failed while resetting or stepping (an internal error)."""
+
+class ForbiddenError(CronaError):
+    """Not allowed on this env: an evaluation refuses reseeding, a second reset, stepping past its end."""
+
+class StoreError(CronaError):
+    """The result store could not be opened or written."""
+
+def store_insert(path: str, submission: str, record: str) -> int:
+    """Writes one evaluation (JSON of crona-eval's Submission and EvalRecord) to the SQLite store at ``path``."""
+
+def eval_plan(scene: str) -> dict[str, Any]:
+    """The fixed test set of benchmark ``scene``: ``episode_ids`` (in order), ``episode_set`` (hash), ``protocol_version``."""
+
+def store_default_path() -> str:
+    """``$CRONA_STORE``, else ``~/.local/share/crona/results.sqlite``."""
 
 @final
 class NativeVecEnv:
@@ -60,6 +80,7 @@ class NativeVecEnv:
         order: str = "random",
         depth_resolution: int = 16,
         threads: int | None = None,
+        evaluation: bool = False,
     ) -> NativeVecEnv: ...
     @property
     def spec(self) -> dict[str, Any]: ...
@@ -72,3 +93,8 @@ class NativeVecEnv:
     def reset(self, seed: int | None = None) -> dict[str, Any]: ...
     def step(self, actions: npt.NDArray[np.integer[Any]]) -> dict[str, Any]: ...
     def close(self) -> None: ...
+    @property
+    def eval_plan(self) -> dict[str, Any] | None: ...
+    @property
+    def eval_progress(self) -> tuple[int, int] | None: ...
+    def eval_record(self, policy_mode: str = "deterministic") -> str | None: ...

@@ -6,7 +6,7 @@ its own subclasses here, so ``except crona.CronaError`` catches everything crona
 
 from __future__ import annotations
 
-from crona._native import ActionError, ConfigError, CronaError, SimulationError, StateError
+from crona._native import ActionError, ConfigError, CronaError, ForbiddenError, SimulationError, StateError, StoreError
 
 
 class BackendUnavailableError(CronaError):
@@ -22,7 +22,9 @@ __all__ = [
     "BackendUnavailableError",
     "ConfigError",
     "CronaError",
+    "ForbiddenError",
     "RemoteError",
     "SimulationError",
     "StateError",
+    "StoreError",
 ]

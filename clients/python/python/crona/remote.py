@@ -22,7 +22,7 @@ import numpy as np
 import numpy.typing as npt
 
 from crona.backend import Batch, Team
-from crona.errors import ActionError, ConfigError, RemoteError, StateError
+from crona.errors import ActionError, ConfigError, ForbiddenError, RemoteError, StateError
 from crona.spec import EnvSpec
 from crona.v1 import env_pb2, error_pb2, service_pb2, tensor_pb2
 
@@ -55,6 +55,8 @@ def _error(server: str, e: error_pb2.Error) -> Exception:
         return ActionError(text)
     if e.code == error_pb2.NOT_RESET:
         return StateError(text)
+    if e.code == error_pb2.FORBIDDEN:
+        return ForbiddenError(text)
     if e.code in _CONFIG_CODES:
         return ConfigError(text)
     err = RemoteError(text)
@@ -146,8 +148,11 @@ class RemoteBackend:
 
     _OPTIONS = {
         "split", "horizon", "state", "order", "depth_resolution", "connect", "servers",
-        "timeout_s", "make_timeout_s", "zenoh_config",
+        "timeout_s", "make_timeout_s", "zenoh_config", "evaluation",
     }
+
+    #: Keys of the ``evaluation`` option (an ``EvalRequest``: the session is an evaluation).
+    _EVAL_KEYS = {"method", "training_seed", "policy_mode", "checkpoint", "checkpoint_hash", "config", "source"}
 
     def __init__(self, scene: str, num_envs: int, team: Team = "crona", *, seed: int = 0, **options: Any) -> None:
         unknown = set(options) - self._OPTIONS
@@ -167,7 +172,21 @@ class RemoteBackend:
         order = options.get("order", "random")
         if order not in _ORDERS:
             raise ConfigError(f"order: is {order!r}; allowed: random, sequential")
+        evaluation = options.get("evaluation")
+        if evaluation is not None:
+            if not isinstance(evaluation, dict) or "method" not in evaluation:
+                raise ConfigError("evaluation: must be a dict with at least 'method'")
+            extra = set(evaluation) - self._EVAL_KEYS
+            if extra:
+                raise ConfigError(
+                    f"evaluation: unknown key(s) {', '.join(sorted(extra))}; allowed: {', '.join(sorted(self._EVAL_KEYS))}"
+                )
+            if options.get("servers", 1) != 1:
+                raise ConfigError("evaluation: an evaluation session lives on one server (servers=1)")
         self._args: dict[str, Any] = dict(scene=scene, num_envs=num_envs, team=team, seed=seed, **options)
+        #: Evaluation sessions: what the session plays, and its progress after the last reply.
+        self.eval_plan: dict[str, Any] | None = None
+        self.eval_progress: dict[str, Any] | None = None
         self._spec: EnvSpec | None = None
         self._zenoh: Any = None
         self._shards: list[_Shard] = []
@@ -184,6 +203,8 @@ class RemoteBackend:
         self._zenoh = None
         self._shards = []
         self._closed = False
+        self.eval_plan = None
+        self.eval_progress = None
 
     @property
     def options(self) -> dict[str, Any]:
@@ -283,6 +304,14 @@ class RemoteBackend:
             if a.get("horizon") is not None:
                 config.horizon = int(a["horizon"])
             request = service_pb2.MakeRequest(schema_version=SCHEMA_VERSION, client_id=self._client_id, config=config)
+            if a.get("evaluation") is not None:
+                request.eval.CopyFrom(_eval_request(a["evaluation"]))
+                # Unset split and order mean val and sequential in an evaluation.
+                if "split" not in a:
+                    config.split = env_pb2.SPLIT_UNSPECIFIED
+                if "order" not in a:
+                    config.order = env_pb2.EPISODE_ORDER_UNSPECIFIED
+                request.config.CopyFrom(config)
             pending.append((server, offset, self._send(f"crona/v1/server/{server}/make", request, timeout)))
             offset += size
         error: Exception | None = None
@@ -290,6 +319,13 @@ class RemoteBackend:
             reply = self._finish(p, server, service_pb2.MakeReply, timeout, "make")
             if reply.WhichOneof("result") == "session":
                 self._shards.append(_Shard(server, reply.session, off))
+                if reply.session.HasField("eval"):
+                    e = reply.session.eval
+                    self.eval_plan = {
+                        "episode_ids": list(e.episode_ids),
+                        "episode_set": e.episode_set,
+                        "protocol_version": e.protocol_version,
+                    }
             elif error is None:
                 error = _error(server, reply.error)
         if error is not None:
@@ -439,6 +475,14 @@ class RemoteBackend:
             final_ids[envs] = _array(b.finals.episode_id)
         for i in b.instructions:
             s.texts[i.env][i.agent] = i.text
+        if b.HasField("eval"):
+            self.eval_progress = {
+                "episodes_done": b.eval.episodes_done,
+                "episodes_total": b.eval.episodes_total,
+                "complete": b.eval.complete,
+                "result_id": b.eval.result_id,
+                "store_error": b.eval.store_error,
+            }
         return {
             "observations": observations,
             "final_observations": final_obs,
@@ -452,6 +496,25 @@ class RemoteBackend:
             "instruction": [tuple(row) for row in s.texts],
             "state": {t.name: _array(t) for t in b.state},
         }
+
+
+def _eval_request(e: dict[str, Any]) -> service_pb2.EvalRequest:
+    """The ``EvalRequest`` of the ``evaluation`` option."""
+    modes = {"deterministic": service_pb2.POLICY_MODE_DETERMINISTIC, "sampled": service_pb2.POLICY_MODE_SAMPLED}
+    mode = e.get("policy_mode", "deterministic")
+    if mode not in modes:
+        raise ConfigError(f"evaluation.policy_mode: is {mode!r}; allowed: deterministic, sampled")
+    r = service_pb2.EvalRequest(
+        method=str(e["method"]),
+        policy_mode=modes[mode],
+        checkpoint=str(e.get("checkpoint") or ""),
+        checkpoint_hash=str(e.get("checkpoint_hash") or ""),
+        config_json=json.dumps(e["config"]) if e.get("config") is not None else "",
+        source=str(e.get("source") or "python"),
+    )
+    if e.get("training_seed") is not None:
+        r.training_seed = int(e["training_seed"])
+    return r
 
 
 def _concat(parts: list[Batch]) -> Batch:

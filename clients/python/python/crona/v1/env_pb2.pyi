@@ -154,7 +154,7 @@ class Instruction(_message.Message):
     def __init__(self, env: _Optional[int] = ..., agent: _Optional[int] = ..., text: _Optional[str] = ...) -> None: ...
 
 class Batch(_message.Message):
-    __slots__ = ("observations", "reward", "terminated", "truncated", "collided", "episode_id", "state", "finals", "instructions")
+    __slots__ = ("observations", "reward", "terminated", "truncated", "collided", "episode_id", "state", "finals", "instructions", "eval")
     OBSERVATIONS_FIELD_NUMBER: _ClassVar[int]
     REWARD_FIELD_NUMBER: _ClassVar[int]
     TERMINATED_FIELD_NUMBER: _ClassVar[int]
@@ -164,6 +164,7 @@ class Batch(_message.Message):
     STATE_FIELD_NUMBER: _ClassVar[int]
     FINALS_FIELD_NUMBER: _ClassVar[int]
     INSTRUCTIONS_FIELD_NUMBER: _ClassVar[int]
+    EVAL_FIELD_NUMBER: _ClassVar[int]
     observations: _containers.RepeatedCompositeFieldContainer[_tensor_pb2.Tensor]
     reward: _tensor_pb2.Tensor
     terminated: _tensor_pb2.Tensor
@@ -173,4 +174,19 @@ class Batch(_message.Message):
     state: _containers.RepeatedCompositeFieldContainer[_tensor_pb2.Tensor]
     finals: Finals
     instructions: _containers.RepeatedCompositeFieldContainer[Instruction]
-    def __init__(self, observations: _Optional[_Iterable[_Union[_tensor_pb2.Tensor, _Mapping]]] = ..., reward: _Optional[_Union[_tensor_pb2.Tensor, _Mapping]] = ..., terminated: _Optional[_Union[_tensor_pb2.Tensor, _Mapping]] = ..., truncated: _Optional[_Union[_tensor_pb2.Tensor, _Mapping]] = ..., collided: _Optional[_Union[_tensor_pb2.Tensor, _Mapping]] = ..., episode_id: _Optional[_Union[_tensor_pb2.Tensor, _Mapping]] = ..., state: _Optional[_Iterable[_Union[_tensor_pb2.Tensor, _Mapping]]] = ..., finals: _Optional[_Union[Finals, _Mapping]] = ..., instructions: _Optional[_Iterable[_Union[Instruction, _Mapping]]] = ...) -> None: ...
+    eval: EvalProgress
+    def __init__(self, observations: _Optional[_Iterable[_Union[_tensor_pb2.Tensor, _Mapping]]] = ..., reward: _Optional[_Union[_tensor_pb2.Tensor, _Mapping]] = ..., terminated: _Optional[_Union[_tensor_pb2.Tensor, _Mapping]] = ..., truncated: _Optional[_Union[_tensor_pb2.Tensor, _Mapping]] = ..., collided: _Optional[_Union[_tensor_pb2.Tensor, _Mapping]] = ..., episode_id: _Optional[_Union[_tensor_pb2.Tensor, _Mapping]] = ..., state: _Optional[_Iterable[_Union[_tensor_pb2.Tensor, _Mapping]]] = ..., finals: _Optional[_Union[Finals, _Mapping]] = ..., instructions: _Optional[_Iterable[_Union[Instruction, _Mapping]]] = ..., eval: _Optional[_Union[EvalProgress, _Mapping]] = ...) -> None: ...
+
+class EvalProgress(_message.Message):
+    __slots__ = ("episodes_done", "episodes_total", "complete", "result_id", "store_error")
+    EPISODES_DONE_FIELD_NUMBER: _ClassVar[int]
+    EPISODES_TOTAL_FIELD_NUMBER: _ClassVar[int]
+    COMPLETE_FIELD_NUMBER: _ClassVar[int]
+    RESULT_ID_FIELD_NUMBER: _ClassVar[int]
+    STORE_ERROR_FIELD_NUMBER: _ClassVar[int]
+    episodes_done: int
+    episodes_total: int
+    complete: bool
+    result_id: int
+    store_error: str
+    def __init__(self, episodes_done: _Optional[int] = ..., episodes_total: _Optional[int] = ..., complete: _Optional[bool] = ..., result_id: _Optional[int] = ..., store_error: _Optional[str] = ...) -> None: ...

@@ -2,12 +2,22 @@ from crona.v1 import env_pb2 as _env_pb2
 from crona.v1 import error_pb2 as _error_pb2
 from crona.v1 import tensor_pb2 as _tensor_pb2
 from google.protobuf.internal import containers as _containers
+from google.protobuf.internal import enum_type_wrapper as _enum_type_wrapper
 from google.protobuf import descriptor as _descriptor
 from google.protobuf import message as _message
 from collections.abc import Iterable as _Iterable, Mapping as _Mapping
 from typing import ClassVar as _ClassVar, Optional as _Optional, Union as _Union
 
 DESCRIPTOR: _descriptor.FileDescriptor
+
+class PolicyMode(int, metaclass=_enum_type_wrapper.EnumTypeWrapper):
+    __slots__ = ()
+    POLICY_MODE_UNSPECIFIED: _ClassVar[PolicyMode]
+    POLICY_MODE_DETERMINISTIC: _ClassVar[PolicyMode]
+    POLICY_MODE_SAMPLED: _ClassVar[PolicyMode]
+POLICY_MODE_UNSPECIFIED: PolicyMode
+POLICY_MODE_DETERMINISTIC: PolicyMode
+POLICY_MODE_SAMPLED: PolicyMode
 
 class InfoRequest(_message.Message):
     __slots__ = ("schema_version",)
@@ -82,26 +92,58 @@ class InfoReply(_message.Message):
     def __init__(self, info: _Optional[_Union[ServerInfo, _Mapping]] = ..., error: _Optional[_Union[_error_pb2.Error, _Mapping]] = ...) -> None: ...
 
 class MakeRequest(_message.Message):
-    __slots__ = ("schema_version", "client_id", "config")
+    __slots__ = ("schema_version", "client_id", "config", "eval")
     SCHEMA_VERSION_FIELD_NUMBER: _ClassVar[int]
     CLIENT_ID_FIELD_NUMBER: _ClassVar[int]
     CONFIG_FIELD_NUMBER: _ClassVar[int]
+    EVAL_FIELD_NUMBER: _ClassVar[int]
     schema_version: int
     client_id: str
     config: _env_pb2.EnvConfig
-    def __init__(self, schema_version: _Optional[int] = ..., client_id: _Optional[str] = ..., config: _Optional[_Union[_env_pb2.EnvConfig, _Mapping]] = ...) -> None: ...
+    eval: EvalRequest
+    def __init__(self, schema_version: _Optional[int] = ..., client_id: _Optional[str] = ..., config: _Optional[_Union[_env_pb2.EnvConfig, _Mapping]] = ..., eval: _Optional[_Union[EvalRequest, _Mapping]] = ...) -> None: ...
+
+class EvalRequest(_message.Message):
+    __slots__ = ("method", "training_seed", "policy_mode", "checkpoint", "checkpoint_hash", "config_json", "source")
+    METHOD_FIELD_NUMBER: _ClassVar[int]
+    TRAINING_SEED_FIELD_NUMBER: _ClassVar[int]
+    POLICY_MODE_FIELD_NUMBER: _ClassVar[int]
+    CHECKPOINT_FIELD_NUMBER: _ClassVar[int]
+    CHECKPOINT_HASH_FIELD_NUMBER: _ClassVar[int]
+    CONFIG_JSON_FIELD_NUMBER: _ClassVar[int]
+    SOURCE_FIELD_NUMBER: _ClassVar[int]
+    method: str
+    training_seed: int
+    policy_mode: PolicyMode
+    checkpoint: str
+    checkpoint_hash: str
+    config_json: str
+    source: str
+    def __init__(self, method: _Optional[str] = ..., training_seed: _Optional[int] = ..., policy_mode: _Optional[_Union[PolicyMode, str]] = ..., checkpoint: _Optional[str] = ..., checkpoint_hash: _Optional[str] = ..., config_json: _Optional[str] = ..., source: _Optional[str] = ...) -> None: ...
+
+class EvalPlan(_message.Message):
+    __slots__ = ("protocol_version", "episode_set", "episode_ids")
+    PROTOCOL_VERSION_FIELD_NUMBER: _ClassVar[int]
+    EPISODE_SET_FIELD_NUMBER: _ClassVar[int]
+    EPISODE_IDS_FIELD_NUMBER: _ClassVar[int]
+    protocol_version: int
+    episode_set: str
+    episode_ids: _containers.RepeatedScalarFieldContainer[int]
+    def __init__(self, protocol_version: _Optional[int] = ..., episode_set: _Optional[str] = ..., episode_ids: _Optional[_Iterable[int]] = ...) -> None: ...
 
 class Session(_message.Message):
-    __slots__ = ("server_id", "session_id", "token", "spec")
+    __slots__ = ("server_id", "session_id", "token", "spec", "eval")
     SERVER_ID_FIELD_NUMBER: _ClassVar[int]
     SESSION_ID_FIELD_NUMBER: _ClassVar[int]
     TOKEN_FIELD_NUMBER: _ClassVar[int]
     SPEC_FIELD_NUMBER: _ClassVar[int]
+    EVAL_FIELD_NUMBER: _ClassVar[int]
     server_id: str
     session_id: str
     token: str
     spec: _env_pb2.EnvSpec
-    def __init__(self, server_id: _Optional[str] = ..., session_id: _Optional[str] = ..., token: _Optional[str] = ..., spec: _Optional[_Union[_env_pb2.EnvSpec, _Mapping]] = ...) -> None: ...
+    eval: EvalPlan
+    def __init__(self, server_id: _Optional[str] = ..., session_id: _Optional[str] = ..., token: _Optional[str] = ..., spec: _Optional[_Union[_env_pb2.EnvSpec, _Mapping]] = ..., eval: _Optional[_Union[EvalPlan, _Mapping]] = ...) -> None: ...
 
 class MakeReply(_message.Message):
     __slots__ = ("session", "error")
