@@ -131,12 +131,13 @@ pub fn method_name(config: &TrainConfig) -> String {
 /// One line of `metrics.jsonl`, the keys the curve reads.
 #[derive(Deserialize)]
 struct MetricsLine {
-    step: u64,
+    agent_steps: u64,
     success_rate: Option<f64>,
     return_mean: Option<f64>,
 }
 
-/// Reads a `metrics.jsonl` into curve points (step = env steps; updates without a finished
+/// Reads a `metrics.jsonl` into curve points (step = agent-steps, as every trainer's curve on
+/// the leaderboard; updates without a finished
 /// episode have no point). An absent file is an empty curve.
 pub fn read_curve(path: &Path) -> Result<Vec<CurvePoint>> {
     let file = match std::fs::File::open(path) {
@@ -154,7 +155,7 @@ pub fn read_curve(path: &Path) -> Result<Vec<CurvePoint>> {
             .with_context(|| format!("{} line {}: not a metrics line", path.display(), i + 1))?;
         if let (Some(succ), Some(ret)) = (m.success_rate, m.return_mean) {
             curve.push(CurvePoint {
-                step: m.step,
+                step: m.agent_steps,
                 succ,
                 ret,
             });

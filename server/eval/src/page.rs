@@ -467,7 +467,7 @@ fn curves(h: &mut String, lb: &Leaderboard) {
     }
     let _ = write!(
         h,
-        "<text class=\"muted\" x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"middle\">environment steps</text>",
+        "<text class=\"muted\" x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"middle\">agent-steps</text>",
         left + (w - left - right) / 2.0,
         ht - 4.0
     );

@@ -86,7 +86,16 @@ fn a_killed_clients_sessions_are_reclaimed_within_the_lease() {
 #[test]
 fn a_killed_server_is_a_clear_error_and_a_restarted_one_serves() {
     let endpoint = free_endpoint();
-    let serve = || crona(&["serve", "--no-store", "--listen", &endpoint, "--id", "faults-restart"]);
+    let serve = || {
+        crona(&[
+            "serve",
+            "--no-store",
+            "--listen",
+            &endpoint,
+            "--id",
+            "faults-restart",
+        ])
+    };
     let mut first = serve();
     let conn = connect_when_up(&endpoint, Duration::from_secs(4));
     let id = conn
@@ -128,8 +137,22 @@ fn a_killed_server_is_a_clear_error_and_a_restarted_one_serves() {
 fn a_router_joins_two_server_processes_into_one_fabric() {
     let router_ep = free_endpoint();
     let _router = crona(&["router", "--listen", &router_ep]);
-    let _a = crona(&["serve", "--no-store", "--connect", &router_ep, "--id", "fabric-a"]);
-    let _b = crona(&["serve", "--no-store", "--connect", &router_ep, "--id", "fabric-b"]);
+    let _a = crona(&[
+        "serve",
+        "--no-store",
+        "--connect",
+        &router_ep,
+        "--id",
+        "fabric-a",
+    ]);
+    let _b = crona(&[
+        "serve",
+        "--no-store",
+        "--connect",
+        &router_ep,
+        "--id",
+        "fabric-b",
+    ]);
     let conn = connect_when_up(&router_ep, Duration::from_secs(30));
     let servers = conn.wait_for_servers(2, Duration::from_secs(30)).unwrap();
     assert_eq!(servers, ["fabric-a", "fabric-b"]);

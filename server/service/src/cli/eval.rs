@@ -18,8 +18,19 @@ use super::train::find_trainer;
 pub struct EvalArgs {
     /// crona-train run directory (config.toml + checkpoint.safetensors); with --seeds it may
     /// contain `{seed}`, replaced by each seed.
-    #[arg(long)]
-    checkpoint: String,
+    #[arg(
+        long,
+        required_unless_present = "remote_policy",
+        conflicts_with = "remote_policy"
+    )]
+    checkpoint: Option<String>,
+    /// A policy program (run with `sh -c`) that evaluates through evaluation sessions on
+    /// $CRONA_CONNECT, in any language (e.g. `python my_policy.py` calling
+    /// crona.eval.evaluate(..., backend="remote")); crona starts a private evaluation server
+    /// that records every episode into the store. $CRONA_EVAL_SCENES and $CRONA_EVAL_METHOD
+    /// carry --scenes and --method.
+    #[arg(long, value_name = "CMD")]
+    remote_policy: Option<String>,
     /// Training seeds, comma-separated: evaluates the checkpoint of each (`{seed}` in
     /// --checkpoint).
     #[arg(long, value_delimiter = ',')]
@@ -53,10 +64,8 @@ enum PolicySource {
         /// The seed it was asked for with --seeds.
         seed: Option<u64>,
     },
-    // ----------------------------------------------------------------------------------------
-    // Reserved for the lead: `--remote-policy CMD` (a policy process that acts through an
-    // evaluation session) becomes a variant here, with its arm in `evaluate` below.
-    // ----------------------------------------------------------------------------------------
+    // `--remote-policy CMD` is not a source here: the program makes its own evaluation
+    // sessions, recorded by the server that `eval_remote` starts.
 }
 
 impl PolicySource {
@@ -76,16 +85,18 @@ struct EvalOutput {
 
 /// The sources --checkpoint and --seeds name.
 fn sources(args: &EvalArgs) -> Result<Vec<PolicySource>> {
-    let templated = args.checkpoint.contains("{seed}");
+    let Some(checkpoint) = args.checkpoint.as_deref() else {
+        bail!(
+            "give --checkpoint DIR (a crona-train run) or --remote-policy CMD (a policy program)"
+        );
+    };
+    let templated = checkpoint.contains("{seed}");
     if args.seeds.is_empty() {
         if templated {
-            bail!(
-                "--checkpoint {} contains {{seed}}: give the seeds with --seeds 0,1,2",
-                args.checkpoint
-            );
+            bail!("--checkpoint {checkpoint} contains {{seed}}: give the seeds with --seeds 0,1,2");
         }
         return Ok(vec![PolicySource::Checkpoint {
-            dir: PathBuf::from(&args.checkpoint),
+            dir: PathBuf::from(checkpoint),
             seed: None,
         }]);
     }
@@ -97,14 +108,14 @@ fn sources(args: &EvalArgs) -> Result<Vec<PolicySource>> {
                 .map(u64::to_string)
                 .collect::<Vec<_>>()
                 .join(","),
-            args.checkpoint
+            checkpoint
         );
     }
     Ok(args
         .seeds
         .iter()
         .map(|&s| PolicySource::Checkpoint {
-            dir: PathBuf::from(args.checkpoint.replace("{seed}", &s.to_string())),
+            dir: PathBuf::from(checkpoint.replace("{seed}", &s.to_string())),
             seed: Some(s),
         })
         .collect())
@@ -193,8 +204,12 @@ pub fn run(args: EvalArgs) -> Result<()> {
     if args.envs == Some(0) {
         bail!("--envs must be at least 1");
     }
-    let sources = sources(&args)?;
     let store_path = args.store.clone().unwrap_or_else(store::default_path);
+    if let Some(command) = &args.remote_policy {
+        let scenes = args.scenes.as_deref().unwrap_or("all");
+        return super::eval_remote::run(command, args.method.as_deref(), scenes, &store_path);
+    }
+    let sources = sources(&args)?;
     let mut store = Store::open(&store_path)?;
     let scratch = std::env::temp_dir().join(format!("crona-eval-{}", std::process::id()));
     std::fs::create_dir_all(&scratch).with_context(|| format!("creating {}", scratch.display()))?;
@@ -237,7 +252,8 @@ mod tests {
 
     fn args(checkpoint: &str, seeds: &[u64]) -> EvalArgs {
         EvalArgs {
-            checkpoint: checkpoint.into(),
+            checkpoint: Some(checkpoint.into()),
+            remote_policy: None,
             seeds: seeds.to_vec(),
             scenes: None,
             mode: PolicyMode::Deterministic,

@@ -7,6 +7,7 @@ mod client;
 mod demo;
 mod episodes;
 mod eval;
+mod eval_remote;
 mod instructions;
 mod leaderboard;
 mod net;
@@ -61,7 +62,9 @@ enum Command {
         args: Vec<String>,
     },
     /// Evaluate checkpoints on the benchmark's fixed evaluation episodes and store the results
-    /// (runs crona-train: `crona eval --checkpoint DIR [--seeds 0,1,2] [--scenes S,...|all] [--store PATH]`).
+    /// (a checkpoint runs through crona-train: `crona eval --checkpoint DIR [--seeds 0,1,2]
+    /// [--scenes S,...|all] [--store PATH]`; any program through evaluation sessions:
+    /// `crona eval --remote-policy CMD`).
     Eval(eval::EvalArgs),
     /// Throughput benchmarks.
     #[command(subcommand)]
