@@ -189,8 +189,9 @@ fn batch() -> impl Strategy<Value = pb::Batch> {
         )),
         prop::collection::vec((0u32..9, 0u32..3, ".{0,30}"), 0..4),
     )
-        .prop_map(
-            |(observations, reward, collided, state, finals, texts)| pb::Batch {
+        .prop_map(|(observations, reward, collided, state, finals, texts)| {
+            let texts_len = texts.len() as u32;
+            pb::Batch {
                 observations,
                 reward,
                 terminated: None,
@@ -208,8 +209,16 @@ fn batch() -> impl Strategy<Value = pb::Batch> {
                     .into_iter()
                     .map(|(env, agent, text)| pb::Instruction { env, agent, text })
                     .collect(),
-            },
-        )
+                // Sometimes an evaluation session's progress too.
+                eval: (texts_len % 2 == 1).then(|| pb::EvalProgress {
+                    episodes_done: texts_len,
+                    episodes_total: 73,
+                    complete: false,
+                    result_id: 0,
+                    store_error: String::new(),
+                }),
+            }
+        })
 }
 
 fn env_config() -> impl Strategy<Value = pb::EnvConfig> {
@@ -276,7 +285,17 @@ proptest! {
         round_trips(&pb::ResetRequest { schema_version: version, token: token.clone(), seed });
         round_trips(&pb::CloseRequest { schema_version: version, token: token.clone() });
         round_trips(&pb::RenderRequest { schema_version: version, token: token.clone(), env: version % 7, pixels_per_m: seed.map(|s| s as u32) });
-        round_trips(&pb::MakeRequest { schema_version: version, client_id: token.clone(), config: Some(c.clone()) });
+        round_trips(&pb::MakeRequest { schema_version: version, client_id: token.clone(), config: Some(c.clone()), eval: None });
+        let eval = pb::EvalRequest {
+            method: token.clone(),
+            training_seed: seed,
+            policy_mode: (version % 3) as i32,
+            checkpoint: token.clone(),
+            checkpoint_hash: token.clone(),
+            config_json: String::new(),
+            source: "proptest".into(),
+        };
+        round_trips(&pb::MakeRequest { schema_version: version, client_id: token.clone(), config: Some(c.clone()), eval: Some(eval) });
         round_trips(&pb::MakeReply { result: Some(pb::make_reply::Result::Error(e.clone())) });
         round_trips(&pb::InfoRequest { schema_version: version });
         round_trips(&pb::CloseReply { result: Some(pb::close_reply::Result::Closed(pb::Closed { envs: version })) });
