@@ -22,6 +22,7 @@ if __name__ == "__main__":
         method=os.environ.get("CRONA_EVAL_METHOD", "random"),
         backend="remote",
         num_envs=16,
+        policy_mode="sampled",  # random actions are draws, not an argmax
     )
     for scene, r in results.items():
         print(f"{scene}: {r['episodes']} episodes, succ {100 * r['means']['succ']:.1f} %")
