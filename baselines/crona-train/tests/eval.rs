@@ -133,7 +133,8 @@ fn evaluating_a_checkpoint_twice_gives_identical_records() {
     );
     let config: TrainConfig = serde_json::from_value(s.config.clone().unwrap()).unwrap();
     assert_eq!(config, cfg);
-    assert!(s.curve.len() <= 2 && s.curve.iter().all(|p| p.step == 40 || p.step == 80));
+    // Curve steps are agent-steps: 40 env steps per update × 2 agents.
+    assert!(s.curve.len() <= 2 && s.curve.iter().all(|p| p.step == 80 || p.step == 160));
 
     // Sampled: the same seed gives the same records, and they are marked sampled.
     let c = eval_cli(
