@@ -262,6 +262,22 @@ fn legend(h: &mut String, lb: &Leaderboard) {
     h.push_str("</div>");
 }
 
+/// Horizontal grid lines and labels at 0, 20, …, 100 % of a plot whose y(fraction) is `y`,
+/// from x = `left` to `x_end`.
+fn percent_grid(h: &mut String, y: &dyn Fn(f64) -> f64, left: f64, x_end: f64) {
+    for k in 0..=5 {
+        let v = f64::from(k) * 0.2;
+        let _ = write!(
+            h,
+            "<line class=\"grid\" x1=\"{left}\" x2=\"{x_end}\" y1=\"{yv:.1}\" y2=\"{yv:.1}\"/><text class=\"muted\" x=\"{}\" y=\"{:.1}\" text-anchor=\"end\">{}%</text>",
+            left - 6.0,
+            y(v) + 4.0,
+            k * 20,
+            yv = y(v)
+        );
+    }
+}
+
 fn success_bars(h: &mut String, lb: &Leaderboard) {
     let (w, ht) = (1240.0f64, 300.0f64);
     let (left, right, top, bottom) = (48.0, 10.0, 12.0, 34.0);
@@ -272,18 +288,7 @@ fn success_bars(h: &mut String, lb: &Leaderboard) {
         h,
         "<svg width=\"{w}\" height=\"{ht}\" viewBox=\"0 0 {w} {ht}\" role=\"img\" aria-label=\"success per scene\">"
     );
-    for k in 0..=5 {
-        let v = f64::from(k) * 0.2;
-        let _ = write!(
-            h,
-            "<line class=\"grid\" x1=\"{left}\" x2=\"{}\" y1=\"{y0:.1}\" y2=\"{y0:.1}\"/><text class=\"muted\" x=\"{}\" y=\"{:.1}\" text-anchor=\"end\">{}%</text>",
-            w - right,
-            left - 6.0,
-            y(v) + 4.0,
-            k * 20,
-            y0 = y(v)
-        );
-    }
+    percent_grid(h, &y, left, w - right);
     let n_scenes = lb.scenes.len().max(1) as f64;
     let n_rows = lb.entries.len().max(1) as f64;
     let group = plot_w / n_scenes;
@@ -443,18 +448,7 @@ fn curves(h: &mut String, lb: &Leaderboard) {
         h,
         "<svg width=\"{w}\" height=\"{ht}\" viewBox=\"0 0 {w} {ht}\" role=\"img\" aria-label=\"training curves\">"
     );
-    for k in 0..=5 {
-        let v = f64::from(k) * 0.2;
-        let _ = write!(
-            h,
-            "<line class=\"grid\" x1=\"{left}\" x2=\"{}\" y1=\"{yv:.1}\" y2=\"{yv:.1}\"/><text class=\"muted\" x=\"{}\" y=\"{:.1}\" text-anchor=\"end\">{}%</text>",
-            w - right,
-            left - 6.0,
-            y(v) + 4.0,
-            k * 20,
-            yv = y(v)
-        );
-    }
+    percent_grid(h, &y, left, w - right);
     for k in 0..=4 {
         let s = max_step * f64::from(k) / 4.0;
         let _ = write!(

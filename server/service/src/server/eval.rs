@@ -38,29 +38,15 @@ pub(crate) fn eval_error(e: &EvalError) -> WireError {
     }
 }
 
-/// Fills the protocol's meaning of unset fields (split: val, order: sequential) into an
-/// evaluation's wire config, refusing explicit contradictions.
-pub(crate) fn eval_wire_config(config: &mut pb::EnvConfig) -> Result<(), WireError> {
-    let forbid = |why: &str| Err(WireError::new(ErrorCode::Forbidden, why.to_string()));
-    match pb::Split::try_from(config.split) {
-        Ok(pb::Split::Unspecified) | Ok(pb::Split::Val) => config.split = pb::Split::Val as i32,
-        Ok(pb::Split::Train) => {
-            return forbid("evaluations play the val split (leave split unset or set it to val)");
-        }
-        Err(_) => {} // the ordinary conversion names the bad value
+/// Fills the protocol's meaning of unset fields into an evaluation's wire config (split: val,
+/// order: sequential); explicit other values are refused by `protocol::check_config`.
+pub(crate) fn eval_wire_config(config: &mut pb::EnvConfig) {
+    if config.split == pb::Split::Unspecified as i32 {
+        config.split = pb::Split::Val as i32;
     }
-    match pb::EpisodeOrder::try_from(config.order) {
-        Ok(pb::EpisodeOrder::Unspecified) | Ok(pb::EpisodeOrder::Sequential) => {
-            config.order = pb::EpisodeOrder::Sequential as i32;
-        }
-        Ok(pb::EpisodeOrder::Random) => {
-            return forbid(
-                "evaluations play the episodes in their fixed order (leave order unset or set it to sequential)",
-            );
-        }
-        Err(_) => {}
+    if config.order == pb::EpisodeOrder::Unspecified as i32 {
+        config.order = pb::EpisodeOrder::Sequential as i32;
     }
-    Ok(())
 }
 
 /// Checks an evaluation request and its config; returns the plan and the submission.

@@ -205,7 +205,7 @@ fn make(payload: &[u8], sessions: &Sessions) -> Result<Vec<u8>, WireError> {
         WireError::invalid("config", "missing: a make request needs an EnvConfig")
     })?;
     if request.eval.is_some() {
-        eval::eval_wire_config(&mut wire)?;
+        eval::eval_wire_config(&mut wire);
     }
     let config = env_config_from_pb(&wire)?;
     let eval_request = request
