@@ -29,6 +29,9 @@ pub enum EnvError {
     /// that backend's own typed error.
     #[error("{0}")]
     Backend(#[source] Box<dyn std::error::Error + Send + Sync>),
+    /// Caller-owned output buffers do not match the spec (see `SimVecEnv::step_into`).
+    #[error("buffers: {0}")]
+    Buffers(String),
     #[error("step before reset: call reset first")]
     NotReset,
     /// The request is not allowed on this env (an evaluation env refuses reseeding, for

@@ -19,7 +19,7 @@ use std::sync::Arc;
 pub use config::{EnvConfig, EpisodeOrder, MAX_ENVS};
 pub use error::EnvError;
 pub use sim::{SimVecEnv, check_actions};
-pub use tensor::{DType, Tensor, TensorData, TensorSpec};
+pub use tensor::{DType, ObservationsMut, Tensor, TensorData, TensorMut, TensorSpec};
 
 use crate::sensors::SensorSet;
 use crate::task::{EpisodeMetrics, RewardConfig, Split};

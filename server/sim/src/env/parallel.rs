@@ -9,44 +9,10 @@ use crate::sensors::audio::AudioWorld;
 use crate::sensors::depth::ImageCache;
 use crate::task::EpisodeMetrics;
 
-use super::Batch;
 use super::observe::{self, View};
 use super::sim::{ResetContext, Slot};
-use super::tensor::{Tensor, TensorData};
-
-/// Rows of one tensor for a run of envs.
-pub enum Rows<'a> {
-    F32(&'a mut [f32]),
-    U8(&'a mut [u8]),
-    U32(&'a mut [u32]),
-}
-
-impl<'a> Rows<'a> {
-    fn of(tensor: &'a mut Tensor) -> Rows<'a> {
-        match &mut tensor.data {
-            TensorData::F32(v) => Rows::F32(v),
-            TensorData::U8(v) => Rows::U8(v),
-            TensorData::U32(v) => Rows::U32(v),
-        }
-    }
-
-    fn split_at(self, at: usize) -> (Rows<'a>, Rows<'a>) {
-        match self {
-            Rows::F32(v) => {
-                let (a, b) = v.split_at_mut(at);
-                (Rows::F32(a), Rows::F32(b))
-            }
-            Rows::U8(v) => {
-                let (a, b) = v.split_at_mut(at);
-                (Rows::U8(a), Rows::U8(b))
-            }
-            Rows::U32(v) => {
-                let (a, b) = v.split_at_mut(at);
-                (Rows::U32(a), Rows::U32(b))
-            }
-        }
-    }
-}
+use super::tensor::{ObservationsMut, TensorData, TensorMut};
+use super::{Batch, EnvSpec};
 
 const SENSORS: usize = Sensor::ALL.len();
 const STATE_KEYS: usize = 8;
@@ -70,8 +36,8 @@ pub struct Layout {
 
 /// Every output buffer's rows for a run of envs.
 pub struct Out<'a> {
-    obs: [Option<Rows<'a>>; SENSORS],
-    finals: [Option<Rows<'a>>; SENSORS],
+    obs: [Option<TensorMut<'a>>; SENSORS],
+    finals: [Option<TensorMut<'a>>; SENSORS],
     state: [Option<&'a mut [f32]>; STATE_KEYS],
     reward: &'a mut [f32],
     terminated: &'a mut [u8],
@@ -81,53 +47,94 @@ pub struct Out<'a> {
     episode_id: &'a mut [u32],
     final_episode_id: &'a mut [u32],
     texts: &'a mut [Arc<str>],
+    /// Write instruction rows on every step, not only at reset (the rows are not known to
+    /// hold the episode's instruction already).
+    instructions_every_step: bool,
 }
 
 impl<'a> Out<'a> {
-    /// All of a batch's buffers.
-    pub fn of(batch: &'a mut Batch) -> Out<'a> {
-        let mut obs: [Option<Rows<'a>>; SENSORS] = std::array::from_fn(|_| None);
-        for t in batch.observations.iter_mut() {
-            if let Some(s) = Sensor::from_name(&t.spec.name) {
-                obs[s as usize] = Some(Rows::of(t));
+    /// The batch's scalar buffers, and for the tensors `buffers` when given, else the
+    /// batch's own. `instructions_every_step`: see the field.
+    pub fn new(
+        batch: &'a mut Batch,
+        buffers: Option<ObservationsMut<'a>>,
+        spec: &EnvSpec,
+        instructions_every_step: bool,
+    ) -> Out<'a> {
+        let Batch {
+            observations,
+            final_observations,
+            reward,
+            terminated,
+            truncated,
+            collided,
+            metrics,
+            episode_id,
+            final_episode_id,
+            instruction_text,
+            state,
+        } = batch;
+        let mut obs: [Option<TensorMut<'a>>; SENSORS] = std::array::from_fn(|_| None);
+        let mut finals: [Option<TensorMut<'a>>; SENSORS] = std::array::from_fn(|_| None);
+        let mut state_rows: [Option<&'a mut [f32]>; STATE_KEYS] = std::array::from_fn(|_| None);
+        // Tensors come in spec order; the pass looks them up by sensor.
+        let place = |rows: &mut [Option<TensorMut<'a>>; SENSORS],
+                     tensors: &mut dyn Iterator<Item = TensorMut<'a>>| {
+            for (t, s) in tensors.zip(&spec.observations) {
+                if let Some(sensor) = Sensor::from_name(&s.name) {
+                    rows[sensor as usize] = Some(t);
+                }
+            }
+        };
+        match buffers {
+            Some(b) => {
+                place(&mut obs, &mut b.observations.into_iter());
+                place(&mut finals, &mut b.final_observations.into_iter());
+                for (slot, rows) in state_rows.iter_mut().zip(b.state) {
+                    *slot = Some(rows);
+                }
+            }
+            None => {
+                place(
+                    &mut obs,
+                    &mut observations.iter_mut().map(|t| t.data.as_mut()),
+                );
+                place(
+                    &mut finals,
+                    &mut final_observations.iter_mut().map(|t| t.data.as_mut()),
+                );
+                let f32_rows = state.iter_mut().filter_map(|t| match &mut t.data {
+                    TensorData::F32(v) => Some(v.as_mut_slice()),
+                    _ => None,
+                });
+                for (slot, rows) in state_rows.iter_mut().zip(f32_rows) {
+                    *slot = Some(rows);
+                }
             }
         }
-        let mut finals: [Option<Rows<'a>>; SENSORS] = std::array::from_fn(|_| None);
-        for t in batch.final_observations.iter_mut() {
-            if let Some(s) = Sensor::from_name(&t.spec.name) {
-                finals[s as usize] = Some(Rows::of(t));
-            }
-        }
-        let mut state_tensors = batch.state.iter_mut();
-        let state = std::array::from_fn(|_| match state_tensors.next() {
-            Some(Tensor {
-                data: TensorData::F32(v),
-                ..
-            }) => Some(v.as_mut_slice()),
-            _ => None,
-        });
         Out {
             obs,
             finals,
-            state,
-            reward: &mut batch.reward,
-            terminated: &mut batch.terminated,
-            truncated: &mut batch.truncated,
-            collided: &mut batch.collided,
-            metrics: &mut batch.metrics,
-            episode_id: &mut batch.episode_id,
-            final_episode_id: &mut batch.final_episode_id,
-            texts: &mut batch.instruction_text,
+            state: state_rows,
+            reward,
+            terminated,
+            truncated,
+            collided,
+            metrics,
+            episode_id,
+            final_episode_id,
+            texts: instruction_text,
+            instructions_every_step,
         }
     }
 
     /// Splits after `k` envs.
     fn split_at(self, k: usize, layout: &Layout) -> (Out<'a>, Out<'a>) {
         let a = layout.agents;
-        let mut left_obs: [Option<Rows<'a>>; SENSORS] = std::array::from_fn(|_| None);
-        let mut right_obs: [Option<Rows<'a>>; SENSORS] = std::array::from_fn(|_| None);
-        let mut left_finals: [Option<Rows<'a>>; SENSORS] = std::array::from_fn(|_| None);
-        let mut right_finals: [Option<Rows<'a>>; SENSORS] = std::array::from_fn(|_| None);
+        let mut left_obs: [Option<TensorMut<'a>>; SENSORS] = std::array::from_fn(|_| None);
+        let mut right_obs: [Option<TensorMut<'a>>; SENSORS] = std::array::from_fn(|_| None);
+        let mut left_finals: [Option<TensorMut<'a>>; SENSORS] = std::array::from_fn(|_| None);
+        let mut right_finals: [Option<TensorMut<'a>>; SENSORS] = std::array::from_fn(|_| None);
         for (s, (rows, finals)) in self.obs.into_iter().zip(self.finals).enumerate() {
             if let Some(rows) = rows {
                 let (l, r) = rows.split_at(k * layout.per_env[s]);
@@ -170,6 +177,7 @@ impl<'a> Out<'a> {
                 episode_id: e0,
                 final_episode_id: f0,
                 texts: x0,
+                instructions_every_step: self.instructions_every_step,
             },
             Out {
                 obs: right_obs,
@@ -183,6 +191,7 @@ impl<'a> Out<'a> {
                 episode_id: e1,
                 final_episode_id: f1,
                 texts: x1,
+                instructions_every_step: self.instructions_every_step,
             },
         )
     }
@@ -266,7 +275,13 @@ fn process(
         out.texts[k * a..(k + 1) * a].clone_from_slice(&slot.texts[..a]);
     }
     out.episode_id[k] = slot.episode_id;
-    write_rows(&mut out.obs, k, slot, layout, ended);
+    write_rows(
+        &mut out.obs,
+        k,
+        slot,
+        layout,
+        ended || out.instructions_every_step,
+    );
     if !layout.state_per_env.is_empty() {
         let mut rows: [&mut [f32]; STATE_KEYS] = std::array::from_fn(|_| &mut [][..]);
         for (i, (row, buf)) in rows.iter_mut().zip(out.state.iter_mut()).enumerate() {
@@ -282,7 +297,7 @@ fn process(
 /// Writes env `k`'s observation rows; instruction rows only when `fresh` (they change only
 /// at reset). Audio rows advance each audio agent's streams by one second: call once per step.
 fn write_rows(
-    tensors: &mut [Option<Rows<'_>>; SENSORS],
+    tensors: &mut [Option<TensorMut<'_>>; SENSORS],
     k: usize,
     slot: &mut Slot,
     layout: &Layout,
@@ -327,32 +342,32 @@ fn write_rows(
         let per = layout.per_env[s];
         let range = k * per..(k + 1) * per;
         match (Sensor::ALL[s], rows) {
-            (Sensor::Pose, Rows::F32(v)) => {
+            (Sensor::Pose, TensorMut::F32(v)) => {
                 observe::write_pose(runner, &view, carriers, &mut v[range])
             }
-            (Sensor::Depth, Rows::F32(v)) => {
+            (Sensor::Depth, TensorMut::F32(v)) => {
                 if let Some(cache) = &layout.depth {
                     observe::write_images(cache, &view, carriers, &mut v[range]);
                 }
             }
-            (Sensor::Rgb, Rows::U8(v)) => {
+            (Sensor::Rgb, TensorMut::U8(v)) => {
                 if let Some(cache) = &layout.rgb {
                     observe::write_images(cache, &view, carriers, &mut v[range]);
                 }
             }
-            (Sensor::Audio, Rows::F32(v)) => {
+            (Sensor::Audio, TensorMut::F32(v)) => {
                 let rows = v[range].chunks_exact_mut(crate::sensors::audio::AUDIO_LEN);
                 for (row, &a) in rows.zip(carriers) {
                     row.copy_from_slice(listeners[a].spectrogram());
                 }
             }
-            (Sensor::AudioWave, Rows::F32(v)) => {
+            (Sensor::AudioWave, TensorMut::F32(v)) => {
                 let rows = v[range].chunks_exact_mut(2 * crona_acoustics::BLOCK_LEN);
                 for (row, &a) in rows.zip(carriers) {
                     row.copy_from_slice(listeners[a].waveform());
                 }
             }
-            (Sensor::Instruction, Rows::F32(v)) if fresh => {
+            (Sensor::Instruction, TensorMut::F32(v)) if fresh => {
                 observe::write_instructions(&view, carriers, &mut v[range]);
             }
             _ => {}

@@ -23,7 +23,7 @@ use super::config::{EnvConfig, EpisodeOrder, MAX_ENVS};
 use super::error::EnvError;
 use super::observe;
 use super::parallel::{self, Layout, Out, Pass};
-use super::tensor::Tensor;
+use super::tensor::{DType, ObservationsMut, Tensor, TensorMut};
 use super::{Batch, EnvSpec, VecEnv};
 
 /// One env's state beside its episode runner.
@@ -66,6 +66,9 @@ pub struct SimVecEnv {
     /// Envs of the whole vectorized env this one is a shard of.
     total_envs: usize,
     started: bool,
+    /// A pass wrote its tensors to the caller's buffers since the batch's own were last
+    /// written: the batch's instruction rows may be behind (see `pass`).
+    tensors_elsewhere: bool,
 }
 
 /// Fewest envs one parallel task steps (see `pass`).
@@ -286,6 +289,7 @@ impl SimVecEnv {
             order: config.order,
             total_envs,
             started: false,
+            tensors_elsewhere: false,
         })
     }
 
@@ -326,7 +330,40 @@ impl SimVecEnv {
         }
     }
 
-    fn pass(&mut self, pass: Pass<'_>) {
+    /// Resets like [`VecEnv::reset`], writing the tensors into `out` instead of the batch
+    /// (see [`SimVecEnv::step_into`]).
+    pub fn reset_into(
+        &mut self,
+        seed: Option<u64>,
+        out: ObservationsMut<'_>,
+    ) -> Result<&Batch, EnvError> {
+        check_buffers(&out, &self.spec)?;
+        self.run(|env| env.pass(Pass::Reset(seed), Some(out)));
+        self.started = true;
+        Ok(&self.batch)
+    }
+
+    /// Steps like [`VecEnv::step`], writing the observation, final-observation and state
+    /// tensors into the caller's buffers `out` instead of the batch's own: a caller that
+    /// keeps its own arrays (numpy, say) saves a copy per step. The returned batch holds
+    /// the rest (rewards, flags, metrics, episode ids, instruction texts); its own tensors
+    /// keep their earlier contents. Every element of `out`'s observations and state is
+    /// written; of its final observations, the rows of envs whose episode ended.
+    pub fn step_into(
+        &mut self,
+        actions: &[u8],
+        out: ObservationsMut<'_>,
+    ) -> Result<&Batch, EnvError> {
+        if !self.started {
+            return Err(EnvError::NotReset);
+        }
+        check_actions(actions, &self.spec)?;
+        check_buffers(&out, &self.spec)?;
+        self.run(|env| env.pass(Pass::Step(actions), Some(out)));
+        Ok(&self.batch)
+    }
+
+    fn pass(&mut self, pass: Pass<'_>, buffers: Option<ObservationsMut<'_>>) {
         let ctx = ResetContext {
             episodes: &self.episodes,
             agents: &self.agents,
@@ -346,7 +383,13 @@ impl SimVecEnv {
             .len()
             .div_ceil(threads * 2)
             .max(MIN_ENVS_PER_TASK);
-        let out = Out::of(&mut self.batch);
+        // Instruction rows change only at reset, so the batch's own are written only then;
+        // other buffers get them on every step, and so does the batch on its first pass
+        // after passes that wrote elsewhere.
+        let elsewhere = buffers.is_some();
+        let every_step = elsewhere || self.tensors_elsewhere;
+        self.tensors_elsewhere = elsewhere;
+        let out = Out::new(&mut self.batch, buffers, &self.spec, every_step);
         parallel::run(pass, &mut self.slots, 0, out, &self.layout, &ctx, leaf);
     }
 }
@@ -447,6 +490,51 @@ pub fn check_actions(actions: &[u8], spec: &EnvSpec) -> Result<(), EnvError> {
     Ok(())
 }
 
+/// Checks caller-owned buffers against a spec: one per tensor, in spec order, each of the
+/// tensor's dtype and length.
+fn check_buffers(out: &ObservationsMut<'_>, spec: &EnvSpec) -> Result<(), EnvError> {
+    let check = |group: &str,
+                 buffers: &mut dyn ExactSizeIterator<Item = (DType, usize)>,
+                 specs: &[super::TensorSpec]| {
+        if buffers.len() != specs.len() {
+            return Err(EnvError::Buffers(format!(
+                "{group}: {} buffers, expected {} (one per tensor of the spec, in order)",
+                buffers.len(),
+                specs.len()
+            )));
+        }
+        for ((dtype, len), t) in buffers.zip(specs) {
+            if dtype != t.dtype || len != t.len() {
+                return Err(EnvError::Buffers(format!(
+                    "{group} `{}`: {len} {} elements, expected {} {} (shape {:?})",
+                    t.name,
+                    dtype.name(),
+                    t.len(),
+                    t.dtype.name(),
+                    t.shape
+                )));
+            }
+        }
+        Ok(())
+    };
+    let of = |t: &TensorMut<'_>| (t.dtype(), t.len());
+    check(
+        "observations",
+        &mut out.observations.iter().map(of),
+        &spec.observations,
+    )?;
+    check(
+        "final_observations",
+        &mut out.final_observations.iter().map(of),
+        &spec.observations,
+    )?;
+    check(
+        "state",
+        &mut out.state.iter().map(|s| (DType::F32, s.len())),
+        &spec.state,
+    )
+}
+
 /// The language modality of an agent: its instruction family follows its senses.
 fn modality(sensors: SensorSet) -> Modality {
     match (sensors.has_hearing(), sensors.has_vision()) {
@@ -465,7 +553,7 @@ impl VecEnv for SimVecEnv {
     fn reset(&mut self, seed: Option<u64>) -> Result<&Batch, EnvError> {
         // The first reset starts every env's stream from the configured seed (set at
         // construction); later resets continue the streams unless reseeded.
-        self.run(|env| env.pass(Pass::Reset(seed)));
+        self.run(|env| env.pass(Pass::Reset(seed), None));
         self.started = true;
         Ok(&self.batch)
     }
@@ -475,7 +563,7 @@ impl VecEnv for SimVecEnv {
             return Err(EnvError::NotReset);
         }
         check_actions(actions, &self.spec)?;
-        self.run(|env| env.pass(Pass::Step(actions)));
+        self.run(|env| env.pass(Pass::Step(actions), None));
         Ok(&self.batch)
     }
 }

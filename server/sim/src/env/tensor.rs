@@ -73,6 +73,82 @@ pub enum TensorData {
     U32(Vec<u32>),
 }
 
+impl TensorData {
+    /// The elements, borrowed mutably.
+    pub fn as_mut(&mut self) -> TensorMut<'_> {
+        match self {
+            TensorData::F32(v) => TensorMut::F32(v),
+            TensorData::U8(v) => TensorMut::U8(v),
+            TensorData::U32(v) => TensorMut::U32(v),
+        }
+    }
+}
+
+/// A tensor's elements borrowed mutably: the buffer a step writes one key into, either the
+/// batch's own or one the caller owns (see [`super::SimVecEnv::step_into`]).
+#[derive(Debug)]
+pub enum TensorMut<'a> {
+    F32(&'a mut [f32]),
+    U8(&'a mut [u8]),
+    U32(&'a mut [u32]),
+}
+
+impl<'a> TensorMut<'a> {
+    pub fn dtype(&self) -> DType {
+        match self {
+            TensorMut::F32(_) => DType::F32,
+            TensorMut::U8(_) => DType::U8,
+            TensorMut::U32(_) => DType::U32,
+        }
+    }
+
+    /// Elements.
+    pub fn len(&self) -> usize {
+        match self {
+            TensorMut::F32(v) => v.len(),
+            TensorMut::U8(v) => v.len(),
+            TensorMut::U32(v) => v.len(),
+        }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The first `at` elements and the rest.
+    pub fn split_at(self, at: usize) -> (TensorMut<'a>, TensorMut<'a>) {
+        match self {
+            TensorMut::F32(v) => {
+                let (a, b) = v.split_at_mut(at);
+                (TensorMut::F32(a), TensorMut::F32(b))
+            }
+            TensorMut::U8(v) => {
+                let (a, b) = v.split_at_mut(at);
+                (TensorMut::U8(a), TensorMut::U8(b))
+            }
+            TensorMut::U32(v) => {
+                let (a, b) = v.split_at_mut(at);
+                (TensorMut::U32(a), TensorMut::U32(b))
+            }
+        }
+    }
+}
+
+/// Buffers the caller owns for every tensor a step writes: one per observation key, one per
+/// final-observation key and one per state key, each in spec order, of the spec's dtype and
+/// length (see [`super::SimVecEnv::step_into`]).
+#[derive(Debug, Default)]
+pub struct ObservationsMut<'a> {
+    /// Current observations: every element is written.
+    pub observations: Vec<TensorMut<'a>>,
+    /// Final observations: only the rows of envs whose episode ended are written; the others
+    /// keep what they held.
+    pub final_observations: Vec<TensorMut<'a>>,
+    /// Centralized-training tensors (empty unless the env has the state group): every
+    /// element is written.
+    pub state: Vec<&'a mut [f32]>,
+}
+
 /// A batched tensor: spec and data.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Tensor {
