@@ -224,3 +224,57 @@ def test_python_runs_while_a_step_is_in_rust() -> None:
         seen += inside
     t.join()
     assert total > 0 and seen / total > 0.3, (seen, total)
+
+
+def _assert_same_batch(want: dict, got: dict, step: int) -> None:
+    """``got`` (a copy=False batch) holds what ``want`` (a fresh batch) holds: every key, dtype
+    and shape; final observations where done."""
+    assert set(got) == KEYS
+    done = want["terminated"] | want["truncated"]
+    for k, v in want["observations"].items():
+        g = got["observations"][k]
+        assert g.dtype == v.dtype and g.shape == v.shape, (step, k)
+        np.testing.assert_array_equal(g, v, err_msg=f"step {step}: {k}")
+        np.testing.assert_array_equal(got["final_observations"][k][done], want["final_observations"][k][done])
+    for k, v in want["state"].items():
+        np.testing.assert_array_equal(got["state"][k], v, err_msg=f"step {step}: state {k}")
+    for k in ("reward", "terminated", "truncated", "collided", "episode_id", "final_episode_id"):
+        assert got[k].dtype == want[k].dtype and got[k].shape == want[k].shape, (step, k)
+        np.testing.assert_array_equal(got[k], want[k], err_msg=f"step {step}: {k}")
+    for k, v in want["metrics"].items():
+        np.testing.assert_array_equal(got["metrics"][k], v, err_msg=f"step {step}: {k}")
+    assert got["instruction"] == want["instruction"], step
+
+
+def test_copy_false_rewrites_its_own_arrays_with_the_same_values() -> None:
+    """copy=False gives, batch for batch, what fresh batches give, in arrays the env keeps."""
+    kwargs = dict(seed=5, state=True)
+    fresh = crona.make_backend("studio", 5, "crona", **kwargs)
+    own = crona.make_backend("studio", 5, "crona", copy=False, **kwargs)
+    rng = np.random.default_rng(1)
+    first = own.reset()
+    _assert_same_batch(fresh.reset(), first, 0)
+    ended = 0
+    for step in range(1, 60):
+        actions = rng.integers(0, 4, size=(5, 2))
+        want = fresh.step(actions)
+        got = own.step(actions)
+        _assert_same_batch(want, got, step)
+        ended += int((want["terminated"] | want["truncated"]).sum())
+        # Fresh dicts, the same arrays, rewritten in place.
+        assert got is not first and got["observations"] is not first["observations"]
+        for k, v in got["observations"].items():
+            assert v is first["observations"][k]
+        assert got["reward"] is first["reward"] and got["metrics"]["succ"] is first["metrics"]["succ"]
+        assert got["instruction"] is first["instruction"]
+    assert ended > 5, "random agents end episodes"
+    assert type(bool(got["terminated"][0])) is bool
+
+
+def test_copy_false_survives_pickling_and_is_accepted_everywhere(backend: str) -> None:
+    b = crona.make_backend("studio", 2, "vla", backend=backend, seed=11, copy=False)
+    want = b.reset()["observations"]["depth"].copy()
+    clone = pickle.loads(pickle.dumps(b))
+    np.testing.assert_array_equal(clone.reset()["observations"]["depth"], want)
+    clone.close()
+    b.close()

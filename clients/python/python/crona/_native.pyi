@@ -65,7 +65,12 @@ class NativeVecEnv:
     ``final_observations`` (dict[str, ndarray]), ``reward`` (float32 [N]), ``terminated``,
     ``truncated`` (bool [N]), ``collided`` (bool [N, A]), ``metrics`` (dict[str, float32 [N]]),
     ``episode_id``, ``final_episode_id`` (uint32 [N]), ``instruction`` (list[tuple[str, ...]]),
-    ``state`` (dict[str, ndarray])."""
+    ``state`` (dict[str, ndarray]).
+
+    With ``copy=False`` the dict is fresh but its arrays and instruction list are the env's
+    own, rewritten in place by the next call (the simulator writes straight into them; no copy,
+    no allocation), as with Gymnasium's ``copy=False``; final-observation rows of envs that are
+    not done then hold whatever they held before."""
 
     def __new__(
         cls,
@@ -81,6 +86,7 @@ class NativeVecEnv:
         depth_resolution: int = 16,
         threads: int | None = None,
         evaluation: bool = False,
+        copy: bool = True,
     ) -> NativeVecEnv: ...
     @property
     def spec(self) -> dict[str, Any]: ...

@@ -6,7 +6,9 @@ plugs in without changing any adapter. A backend:
 - is built from the same options (:func:`make_backend`) and validates them,
 - is picklable: pickling keeps the options, never a live env or connection; the copy builds (or
   connects) lazily on first use, so SuperSuit and subprocess vector envs work,
-- returns a fresh :class:`Batch` dict from ``reset`` and ``step`` (arrays never reused across calls).
+- returns a fresh :class:`Batch` dict from ``reset`` and ``step`` (arrays never reused across calls),
+  unless built with ``copy=False``: then the arrays may be the backend's own, rewritten in place by
+  the next call (the native backend's fastest loop; the caller copies what it keeps).
 
 Batch keys (``N`` = num_envs, ``A`` = num_agents; every array is a fresh, C-contiguous numpy array):
 
@@ -113,7 +115,8 @@ def make_backend(
     """Builds a backend by name (``"native"``: in-process; ``"remote"``: a crona server over Zenoh).
 
     ``options`` go to the backend: ``split``, ``horizon``, ``state``, ``order``, ``depth_resolution``,
-    ``threads`` (native), and for the remote backend its connection options."""
+    ``copy`` (default True; see the module docs), ``threads`` (native), and for the remote backend its
+    connection options."""
     try:
         module_name, attr = BACKENDS[backend]
     except KeyError:

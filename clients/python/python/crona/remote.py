@@ -144,11 +144,12 @@ class RemoteBackend:
     else the local server ``tcp/127.0.0.1:7447``),
     ``servers`` (how many live servers to spread over, default 1, or a list of server ids),
     ``timeout_s`` (per request, default 30), ``make_timeout_s`` (default 600) and ``zenoh_config``
-    (a Zenoh JSON5 file for TLS, authentication, ...)."""
+    (a Zenoh JSON5 file for TLS, authentication, ...). ``copy`` is accepted for the native
+    backend's sake: every remote batch is decoded into fresh arrays either way."""
 
     _OPTIONS = {
         "split", "horizon", "state", "order", "depth_resolution", "connect", "servers",
-        "timeout_s", "make_timeout_s", "zenoh_config", "evaluation",
+        "timeout_s", "make_timeout_s", "zenoh_config", "evaluation", "copy",
     }
 
     #: Keys of the ``evaluation`` option (an ``EvalRequest``: the session is an evaluation).

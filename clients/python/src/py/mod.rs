@@ -1,15 +1,19 @@
 //! `crona._native`: the in-process vectorized env for Python.
 //!
-//! Every output is a fresh numpy array (never a view of a buffer the next step rewrites), the
-//! GIL is released while the envs step, and every failure is a subclass of `crona.CronaError`
-//! (a panic inside the simulator too: it is caught and raised as `SimulationError`).
+//! By default every output is a fresh numpy array (never a view of a buffer the next step
+//! rewrites); with `copy=False` the env returns its own arrays, rewritten in place
+//! (`in_place`). The GIL is released while the envs step, and every failure is a subclass of
+//! `crona.CronaError` (a panic inside the simulator too: it is caught and raised as
+//! `SimulationError`).
+
+mod in_place;
 
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::sync::Arc;
 
-use numpy::ndarray::{ArrayD, IxDyn};
+use numpy::ndarray::{ArrayViewD, IxDyn};
 use numpy::{
-    Element, PyArray, PyArrayDescrMethods, PyArrayDyn, PyArrayMethods, PyUntypedArray,
+    Element, PyArray, PyArray1, PyArrayDescrMethods, PyArrayDyn, PyArrayMethods, PyUntypedArray,
     PyUntypedArrayMethods,
 };
 use pyo3::create_exception;
@@ -18,7 +22,8 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyString, PyTuple};
 
 use crona_sim::env::{
-    Batch, DType, EnvError, EnvSpec, SimVecEnv, Tensor, TensorData, TensorSpec, VecEnv,
+    Batch, DType, EnvError, EnvSpec, ObservationsMut, SimVecEnv, Tensor, TensorData, TensorSpec,
+    VecEnv,
 };
 use crona_sim::task::METRIC_NAMES;
 use crona_sim::task::runner::NUM_ACTIONS;
@@ -35,10 +40,18 @@ enum Op {
 }
 
 impl Op {
-    fn apply<'e>(self, env: &'e mut SimVecEnv, actions: &[u8]) -> Result<&'e Batch, EnvError> {
-        match self {
-            Op::Reset(seed) => env.reset(seed),
-            Op::Step => env.step(actions),
+    /// Runs on the env, writing the tensors into `out` when given, else into the env's batch.
+    fn apply<'e>(
+        self,
+        env: &'e mut SimVecEnv,
+        actions: &[u8],
+        out: Option<ObservationsMut<'_>>,
+    ) -> Result<&'e Batch, EnvError> {
+        match (self, out) {
+            (Op::Reset(seed), None) => env.reset(seed),
+            (Op::Step, None) => env.step(actions),
+            (Op::Reset(seed), Some(out)) => env.reset_into(seed, out),
+            (Op::Step, Some(out)) => env.step_into(actions, out),
         }
     }
 }
@@ -93,7 +106,7 @@ fn env_error(e: EnvError) -> PyErr {
         EnvError::ActionCount { .. } | EnvError::ActionOutOfRange { .. } => {
             ActionError::new_err(e.to_string())
         }
-        EnvError::Acoustics(_) => SimulationError::new_err(e.to_string()),
+        EnvError::Acoustics(_) | EnvError::Buffers(_) => SimulationError::new_err(e.to_string()),
         _ => ConfigError::new_err(e.to_string()),
     }
 }
@@ -107,31 +120,30 @@ fn panic_error(what: &str, payload: Box<dyn std::any::Any + Send>) -> PyErr {
     SimulationError::new_err(format!("internal error while {what}: {message}"))
 }
 
-/// A fresh numpy array holding a copy of `data`, shaped `shape`.
+/// A fresh numpy array holding a copy of `data`, shaped `shape` (one Python object, its
+/// memory numpy's own).
 fn array<'py, T: Element + Copy>(
     py: Python<'py>,
     data: &[T],
     shape: &[usize],
 ) -> PyResult<Bound<'py, PyAny>> {
-    owned(py, data.to_vec(), shape)
-}
-
-fn owned<'py, T: Element>(
-    py: Python<'py>,
-    data: Vec<T>,
-    shape: &[usize],
-) -> PyResult<Bound<'py, PyAny>> {
-    let a = ArrayD::from_shape_vec(IxDyn(shape), data)
+    let view = ArrayViewD::from_shape(IxDyn(shape), data)
         .map_err(|e| SimulationError::new_err(format!("internal error: array shape: {e}")))?;
-    Ok(PyArray::from_owned_array(py, a).into_any())
+    Ok(PyArray::from_array(py, &view).into_any())
 }
 
 fn bools<'py>(py: Python<'py>, flags: &[u8], shape: &[usize]) -> PyResult<Bound<'py, PyAny>> {
-    owned(
-        py,
-        flags.iter().map(|&f| f != 0).collect::<Vec<bool>>(),
-        shape,
-    )
+    let a = PyArray::<bool, _>::zeros(py, IxDyn(shape), false);
+    {
+        let mut w = a.readwrite();
+        let to = w
+            .as_slice_mut()
+            .map_err(|e| SimulationError::new_err(format!("internal error: {e}")))?;
+        for (t, &f) in to.iter_mut().zip(flags) {
+            *t = f != 0;
+        }
+    }
+    Ok(a.into_any())
 }
 
 fn tensor_array<'py>(py: Python<'py>, t: &Tensor) -> PyResult<Bound<'py, PyAny>> {
@@ -142,13 +154,25 @@ fn tensor_array<'py>(py: Python<'py>, t: &Tensor) -> PyResult<Bound<'py, PyAny>>
     }
 }
 
-/// Rows `i` of `data` (`per` elements each) where `done[i]`, zero elsewhere.
-fn rows_where<T: Copy + Default>(data: &[T], per: usize, done: &[bool]) -> Vec<T> {
-    let mut out = vec![T::default(); data.len()];
-    for (i, _) in done.iter().enumerate().filter(|(_, d)| **d) {
-        out[i * per..(i + 1) * per].copy_from_slice(&data[i * per..(i + 1) * per]);
+/// A zero-filled array with the rows `i` of `data` (`per` elements each) where `done[i]`.
+fn rows_where<'py, T: Element + Copy>(
+    py: Python<'py>,
+    data: &[T],
+    shape: &[usize],
+    per: usize,
+    done: &[bool],
+) -> PyResult<Bound<'py, PyAny>> {
+    let a = PyArray::<T, _>::zeros(py, IxDyn(shape), false);
+    {
+        let mut w = a.readwrite();
+        let to = w
+            .as_slice_mut()
+            .map_err(|e| SimulationError::new_err(format!("internal error: {e}")))?;
+        for (i, _) in done.iter().enumerate().filter(|(_, d)| **d) {
+            to[i * per..(i + 1) * per].copy_from_slice(&data[i * per..(i + 1) * per]);
+        }
     }
-    out
+    Ok(a.into_any())
 }
 
 fn final_array<'py>(
@@ -168,9 +192,9 @@ fn final_array<'py>(
         });
     }
     match &t.data {
-        TensorData::F32(v) => owned(py, rows_where(v, per, done), shape),
-        TensorData::U8(v) => owned(py, rows_where(v, per, done), shape),
-        TensorData::U32(v) => owned(py, rows_where(v, per, done), shape),
+        TensorData::F32(v) => rows_where(py, v, shape, per, done),
+        TensorData::U8(v) => rows_where(py, v, shape, per, done),
+        TensorData::U32(v) => rows_where(py, v, shape, per, done),
     }
 }
 
@@ -429,7 +453,7 @@ fn batch_dict<'py>(
         }
     }
     for (column, key) in columns.into_iter().zip(&cache.metric_keys) {
-        metrics.set_item(key.bind(py), owned(py, column, &[n])?)?;
+        metrics.set_item(key.bind(py), PyArray1::from_vec(py, column))?;
     }
     d.set_item(pyo3::intern!(py, "metrics"), metrics)?;
     d.set_item(
@@ -444,12 +468,13 @@ fn batch_dict<'py>(
     }
     d.set_item(
         pyo3::intern!(py, "final_episode_id"),
-        owned(py, final_ids, &[n])?,
+        PyArray1::from_vec(py, final_ids),
     )?;
-    let texts = PyList::empty(py);
-    for (i, row) in batch.instruction_text.chunks_exact(a).enumerate() {
-        texts.append(cache.instruction(py, i, row)?)?;
-    }
+    let rows = batch.instruction_text.chunks_exact(a).enumerate();
+    let tuples = rows
+        .map(|(i, row)| cache.instruction(py, i, row))
+        .collect::<PyResult<Vec<_>>>()?;
+    let texts = PyList::new(py, tuples)?;
     d.set_item(pyo3::intern!(py, "instruction"), texts)?;
     let state = PyDict::new(py);
     for (t, key) in batch.state.iter().zip(&cache.state_keys) {
@@ -469,6 +494,8 @@ pub struct NativeVecEnv {
     num_agents: usize,
     actions: Vec<u8>,
     cache: Cache,
+    /// Set for a `copy=False` env: the arrays every call rewrites.
+    in_place: Option<in_place::InPlace>,
 }
 
 impl NativeVecEnv {
@@ -510,12 +537,22 @@ impl NativeVecEnv {
             .map_err(|e| env_error(e.into()))?;
         }
         let acts = &this.actions;
+        // A copy=False env's arena stays borrowed (no other native code may touch it) until
+        // every output is written.
+        let mut borrowed = this.in_place.as_ref().map(|a| a.borrow(py)).transpose()?;
+        let (out, scalars) = match (&mut borrowed, &this.in_place) {
+            (Some(b), Some(arrays)) => {
+                let (out, scalars) = b.regions(arrays.layout())?.split();
+                (Some(out), Some(scalars))
+            }
+            _ => (None, None),
+        };
         let batch = py
             .detach(|| {
                 catch_unwind(AssertUnwindSafe(move || {
                     // Moved, not reborrowed: the batch borrows the env for the caller.
                     let env = env;
-                    op.apply(env, acts)
+                    op.apply(env, acts, out)
                 }))
             })
             .map_err(|p| panic_error(what, p))?
@@ -526,7 +563,16 @@ impl NativeVecEnv {
                 Op::Step => tracker.on_step(batch).map_err(|e| env_error(e.into()))?,
             }
         }
-        batch_dict(py, batch, &mut this.cache, n, a)
+        match (&this.in_place, scalars) {
+            (Some(arrays), Some(scalars)) => arrays.finish(
+                py,
+                batch,
+                scalars,
+                matches!(op, Op::Reset(_)),
+                &mut this.cache,
+            ),
+            _ => batch_dict(py, batch, &mut this.cache, n, a),
+        }
     }
 }
 
@@ -537,7 +583,7 @@ impl NativeVecEnv {
     #[pyo3(signature = (
         scene, num_envs, team = None, *, split = "train", seed = 0, horizon = None,
         state = false, order = "random", depth_resolution = 16, threads = None,
-        evaluation = false
+        evaluation = false, copy = true
     ))]
     #[allow(clippy::too_many_arguments)]
     fn new(
@@ -553,6 +599,7 @@ impl NativeVecEnv {
         depth_resolution: i64,
         threads: Option<i64>,
         evaluation: bool,
+        copy: bool,
     ) -> PyResult<NativeVecEnv> {
         let count = |field: &str, v: i64| -> PyResult<usize> {
             usize::try_from(v)
@@ -591,6 +638,9 @@ impl NativeVecEnv {
         let spec = env.spec();
         let (n, a) = (spec.num_envs, spec.num_agents);
         let cache = Cache::new(py, spec);
+        let in_place = (!copy)
+            .then(|| in_place::InPlace::new(py, spec, &cache))
+            .transpose()?;
         let eval = plan
             .map(|plan| EvalTracker::new(plan, spec))
             .transpose()
@@ -602,6 +652,7 @@ impl NativeVecEnv {
             num_agents: a,
             actions: Vec::with_capacity(n * a),
             cache,
+            in_place,
         })
     }
 
