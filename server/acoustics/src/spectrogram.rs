@@ -7,11 +7,16 @@
 //! frames × 257 bins. Then 4 × 4 mean pooling with zero padding (257 × 101 → 65 × 26: cells
 //! beyond the edge count as zeros in the mean over 16), then log1p. Layout
 //! `[channel][frequency bin 0..65][frame 0..26]`, row-major.
+//!
+//! Both channels go through one complex FFT per frame (left as the real part, right as the
+//! imaginary part; each channel's spectrum is then the conjugate-symmetric or the
+//! antisymmetric part), and the 101 frames through one batched call: a quarter of the work of
+//! 202 separate real FFTs.
 
 use std::sync::{Arc, OnceLock};
 
-use realfft::num_complex::Complex32;
-use realfft::{RealFftPlanner, RealToComplex};
+use rustfft::num_complex::Complex32;
+use rustfft::{Fft, FftPlanner};
 
 use crate::convolve::BLOCK_LEN;
 use crate::error::{AcousticsError, Result};
@@ -36,7 +41,7 @@ pub const SPECTROGRAM_LEN: usize =
 
 /// Computes spectrograms; holds the FFT plan and window (build once, reuse; `Sync`).
 pub struct Spectrogrammer {
-    fft: Arc<dyn RealToComplex<f32>>,
+    fft: Arc<dyn Fft<f32>>,
     window: [f32; N_FFT],
 }
 
@@ -52,6 +57,12 @@ impl Default for Spectrogrammer {
     }
 }
 
+/// Per-thread work buffers: every frame of a second, and the FFT's scratch.
+struct Frames {
+    frames: Vec<Complex32>,
+    scratch: Vec<Complex32>,
+}
+
 impl Spectrogrammer {
     /// Plans the FFT and builds the window.
     pub fn new() -> Self {
@@ -62,60 +73,89 @@ impl Spectrogrammer {
             window[offset + n] = (0.5 - 0.5 * phase.cos()) as f32;
         }
         Spectrogrammer {
-            fft: RealFftPlanner::<f32>::new().plan_fft_forward(N_FFT),
+            fft: FftPlanner::<f32>::new().plan_fft_forward(N_FFT),
             window,
         }
     }
 
-    /// Calls `visit(frame, magnitudes)` for each of the 101 frames of one channel of
-    /// [`BLOCK_LEN`] samples, without allocating (stack frames, a per-thread FFT scratch).
+    /// Calls `visit(frame, left magnitudes, right magnitudes)` for each of the 101 frames of
+    /// a pair of channels of [`BLOCK_LEN`] samples each, without allocating (per-thread
+    /// buffers).
     fn for_each_frame(
         &self,
-        channel: &[f32],
-        mut visit: impl FnMut(usize, &[f32; BINS]),
+        left: &[f32],
+        right: &[f32],
+        mut visit: impl FnMut(usize, &[f32; BINS], &[f32; BINS]),
     ) -> Result<()> {
-        if channel.len() != BLOCK_LEN {
-            return Err(AcousticsError::WrongLength {
-                what: "spectrogram channel",
-                got: channel.len(),
-                expected: BLOCK_LEN,
-            });
+        for channel in [left, right] {
+            if channel.len() != BLOCK_LEN {
+                return Err(AcousticsError::WrongLength {
+                    what: "spectrogram channel",
+                    got: channel.len(),
+                    expected: BLOCK_LEN,
+                });
+            }
         }
         thread_local! {
-            static SCRATCH: std::cell::RefCell<Vec<Complex32>> = const { std::cell::RefCell::new(Vec::new()) };
+            static BUFFERS: std::cell::RefCell<Frames> = const {
+                std::cell::RefCell::new(Frames { frames: Vec::new(), scratch: Vec::new() })
+            };
         }
-        SCRATCH.with_borrow_mut(|scratch| {
-            scratch.resize(self.fft.get_scratch_len(), Complex32::ZERO);
+        BUFFERS.with_borrow_mut(|Frames { frames, scratch }| {
+            frames.resize(FRAMES * N_FFT, Complex32::ZERO);
+            scratch.resize(self.fft.get_inplace_scratch_len(), Complex32::ZERO);
             let pad = N_FFT / 2;
-            let mut frame = [0.0f32; N_FFT];
-            let mut spectrum = [Complex32::ZERO; BINS];
-            let mut mags = [0.0f32; BINS];
-            for f in 0..FRAMES {
+            for (f, frame) in frames.chunks_exact_mut(N_FFT).enumerate() {
+                // Sample n of the frame is sample f·HOP + n − pad of the zero-padded signal.
                 match (f * HOP).checked_sub(pad) {
-                    // Inside the signal: a plain windowed copy.
-                    Some(start) if start + N_FFT <= channel.len() => {
-                        let samples = &channel[start..start + N_FFT];
-                        for ((x, s), w) in frame.iter_mut().zip(samples).zip(&self.window) {
-                            *x = s * w;
+                    Some(start) if start + N_FFT <= BLOCK_LEN => {
+                        let (l, r) = (&left[start..start + N_FFT], &right[start..start + N_FFT]);
+                        for (((z, l), r), w) in frame.iter_mut().zip(l).zip(r).zip(&self.window) {
+                            *z = Complex32::new(l * w, r * w);
                         }
                     }
                     _ => {
-                        for (n, x) in frame.iter_mut().enumerate() {
-                            // Index into the zero-padded signal.
-                            let at = (f * HOP + n).checked_sub(pad);
-                            let s = at.and_then(|i| channel.get(i)).copied().unwrap_or(0.0);
-                            *x = s * self.window[n];
+                        for (n, z) in frame.iter_mut().enumerate() {
+                            let at = (f * HOP + n).checked_sub(pad).filter(|&i| i < BLOCK_LEN);
+                            let w = self.window[n];
+                            *z = match at {
+                                Some(i) => Complex32::new(left[i] * w, right[i] * w),
+                                None => Complex32::ZERO,
+                            };
                         }
                     }
                 }
-                self.fft
-                    .process_with_scratch(&mut frame, &mut spectrum, scratch)
-                    .expect("buffers sized for the plan");
-                // √(re² + im²), not `norm` (hypot): several times faster, same to rounding.
-                for (m, c) in mags.iter_mut().zip(&spectrum) {
-                    *m = (c.re * c.re + c.im * c.im).sqrt();
+            }
+            // Every frame in one call.
+            self.fft.process_with_scratch(frames, scratch);
+            let mut mags = [[0.0f32; BINS]; 2];
+            let mut mirrored = [Complex32::ZERO; BINS];
+            for (f, z) in frames.chunks_exact(N_FFT).enumerate() {
+                // With z = l + i·r: L[k] = (Z[k] + conj Z[N−k]) / 2, R[k] = (Z[k] − conj Z[N−k]) / 2i,
+                // for k = 0 (Z[N] is Z[0]) and 1..=N/2 (Z[N−k] runs down from Z[N−1] to Z[N/2]).
+                mirrored[0] = z[0].conj();
+                for (m, b) in mirrored[1..].iter_mut().zip(z[N_FFT / 2..].iter().rev()) {
+                    *m = b.conj();
                 }
-                visit(f, &mags);
+                // Plain loops over arrays, so that they vectorise: squared magnitudes, then
+                // roots (√(re² + im²), not `norm`'s hypot: several times faster, same to rounding).
+                let [left, right] = &mut mags;
+                for (((a, b), l), r) in z[..BINS]
+                    .iter()
+                    .zip(&mirrored)
+                    .zip(left.iter_mut())
+                    .zip(right.iter_mut())
+                {
+                    let (sum, diff) = (a + b, a - b);
+                    *l = sum.re * sum.re + sum.im * sum.im;
+                    *r = diff.re * diff.re + diff.im * diff.im;
+                }
+                for channel in [left, right] {
+                    for m in channel.iter_mut() {
+                        *m = 0.5 * m.sqrt();
+                    }
+                }
+                visit(f, &mags[0], &mags[1]);
             }
         });
         Ok(())
@@ -124,7 +164,8 @@ impl Spectrogrammer {
     /// |STFT| of one channel of [`BLOCK_LEN`] samples, `[frame][bin]` (101 × 257).
     pub fn magnitudes(&self, channel: &[f32]) -> Result<Vec<[f32; BINS]>> {
         let mut out = Vec::with_capacity(FRAMES);
-        self.for_each_frame(channel, |_, mags| out.push(*mags))?;
+        let silence = vec![0.0; channel.len()];
+        self.for_each_frame(channel, &silence, |_, mags, _| out.push(*mags))?;
         Ok(out)
     }
 
@@ -146,18 +187,18 @@ impl Spectrogrammer {
             });
         }
         let [_, fq, tq] = SPECTROGRAM_SHAPE;
-        for (c, channel) in wave.chunks_exact(BLOCK_LEN).enumerate() {
-            let plane = &mut out[c * fq * tq..(c + 1) * fq * tq];
-            plane.iter_mut().for_each(|v| *v = 0.0);
-            self.for_each_frame(channel, |t, frame| {
-                for (k, m) in frame.iter().enumerate() {
-                    plane[(k / POOL) * tq + t / POOL] += m;
+        out.iter_mut().for_each(|v| *v = 0.0);
+        let (left, right) = wave.split_at(BLOCK_LEN);
+        let (left_plane, right_plane) = out.split_at_mut(fq * tq);
+        self.for_each_frame(left, right, |t, l, r| {
+            for (plane, frame) in [(&mut *left_plane, l), (&mut *right_plane, r)] {
+                for (j, group) in frame.chunks(POOL).enumerate() {
+                    plane[j * tq + t / POOL] += group.iter().sum::<f32>();
                 }
-            })?;
-            plane
-                .iter_mut()
-                .for_each(|v| *v = (*v / (POOL * POOL) as f32).ln_1p());
-        }
+            }
+        })?;
+        out.iter_mut()
+            .for_each(|v| *v = (*v / (POOL * POOL) as f32).ln_1p());
         Ok(())
     }
 
@@ -220,6 +261,39 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// Both channels share each FFT; each must come out as if computed alone, even when one
+    /// ear is 30 dB quieter than the other.
+    #[test]
+    fn each_channel_is_unaffected_by_the_other() {
+        let signal = |seed: usize, gain: f32| -> Vec<f32> {
+            (0..BLOCK_LEN)
+                .map(|n| gain * (((n * seed) % 1000) as f32 / 500.0 - 0.7))
+                .collect()
+        };
+        let (left, right) = (signal(7919, 1.0), signal(104_729, 0.03));
+        let silence = vec![0.0; BLOCK_LEN];
+        let both = spectrogram(&[left.clone(), right.clone()].concat()).expect("length");
+        let alone_left = spectrogram(&[left, silence.clone()].concat()).expect("length");
+        let alone_right = spectrogram(&[silence, right].concat()).expect("length");
+        let half = SPECTROGRAM_LEN / 2;
+        for (i, (&got, want)) in both
+            .iter()
+            .zip(alone_left[..half].iter().chain(&alone_right[half..]))
+            .enumerate()
+        {
+            assert!(
+                (got - want).abs() <= 1e-5 * want.max(1.0),
+                "value {i}: {got} vs {want}"
+            );
+        }
+        // The silent channel of a single-channel run holds only the other's rounding.
+        let leak = alone_left[half..]
+            .iter()
+            .chain(&alone_right[..half])
+            .fold(0.0f32, |m, v| m.max(v.abs()));
+        assert!(leak < 1e-4, "{leak}");
     }
 
     #[test]

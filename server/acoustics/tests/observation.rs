@@ -87,7 +87,7 @@ fn observation_shape_determinism_and_golden_checksum() {
     assert_eq!(checksum(&spec), GOLDEN_SPECTROGRAM);
 }
 
-const GOLDEN_SPECTROGRAM: &str = "dd2fee5164a6ebc5";
+const GOLDEN_SPECTROGRAM: &str = "50a618f187faffba";
 
 #[test]
 fn the_cache_returns_what_was_built_and_rejects_damaged_files() {
