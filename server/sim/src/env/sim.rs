@@ -69,10 +69,14 @@ pub struct SimVecEnv {
     /// A pass wrote its tensors to the caller's buffers since the batch's own were last
     /// written: the batch's instruction rows may be behind (see `pass`).
     tensors_elsewhere: bool,
+    /// Smoothed CPU time of one env's part of a pass, nanoseconds (see `pass`).
+    ns_per_env: Option<f64>,
 }
 
-/// Fewest envs one parallel task steps (see `pass`).
+/// Envs per parallel task before a pass has been timed (see `pass`).
 const MIN_ENVS_PER_TASK: usize = 128;
+/// Work one parallel task should hold, nanoseconds (see `pass`).
+const TASK_NS: f64 = 50_000.0;
 
 fn config_error(field: &'static str, problem: String) -> EnvError {
     EnvError::Config { field, problem }
@@ -290,6 +294,7 @@ impl SimVecEnv {
             total_envs,
             started: false,
             tensors_elsewhere: false,
+            ns_per_env: None,
         })
     }
 
@@ -374,15 +379,18 @@ impl SimVecEnv {
             audio: self.layout.audio.as_deref(),
         };
         let threads = rayon::current_num_threads().max(1);
+        let n = self.slots.len();
         // A step of one env with cached cameras costs well under a microsecond, while handing
         // work to another thread costs microseconds (measured with `crona bench env`: on 2
-        // cores, 64 envs step 2.5× faster on the calling thread than split four ways), so envs
-        // are only split across threads in runs of at least MIN_ENVS_PER_TASK.
-        let leaf = self
-            .slots
-            .len()
-            .div_ceil(threads * 2)
-            .max(MIN_ENVS_PER_TASK);
+        // cores, 64 envs step 2.5× faster on the calling thread than split four ways); one
+        // that computes its hearing costs a millisecond. So a task gets enough envs for
+        // TASK_NS of work at the cost per env measured on earlier passes (until there is a
+        // measurement, MIN_ENVS_PER_TASK), and at most a (2 × threads)th of the envs.
+        let by_cost = match self.ns_per_env {
+            Some(ns) => (TASK_NS / ns.max(1.0)).ceil() as usize,
+            None => MIN_ENVS_PER_TASK,
+        };
+        let leaf = by_cost.max(n.div_ceil(threads * 2)).max(1);
         // Instruction rows change only at reset, so the batch's own are written only then;
         // other buffers get them on every step, and so does the batch on its first pass
         // after passes that wrote elsewhere.
@@ -390,7 +398,16 @@ impl SimVecEnv {
         let every_step = elsewhere || self.tensors_elsewhere;
         self.tensors_elsewhere = elsewhere;
         let out = Out::new(&mut self.batch, buffers, &self.spec, every_step);
+        let start = std::time::Instant::now();
         parallel::run(pass, &mut self.slots, 0, out, &self.layout, &ctx, leaf);
+        // CPU time per env: the wall time times the tasks that ran side by side. Only the
+        // split depends on it; what the envs compute does not.
+        let parallel = n.div_ceil(leaf).min(threads) as f64;
+        let ns = start.elapsed().as_nanos() as f64 * parallel / n.max(1) as f64;
+        self.ns_per_env = Some(match self.ns_per_env {
+            Some(old) => 0.8 * old + 0.2 * ns,
+            None => ns,
+        });
     }
 }
 
