@@ -76,7 +76,7 @@ pub struct SimVecEnv {
 /// Envs per parallel task before a pass has been timed (see `pass`).
 const MIN_ENVS_PER_TASK: usize = 128;
 /// Work one parallel task should hold, nanoseconds (see `pass`).
-const TASK_NS: f64 = 50_000.0;
+const TASK_NS: f64 = 20_000.0;
 
 fn config_error(field: &'static str, problem: String) -> EnvError {
     EnvError::Config { field, problem }
