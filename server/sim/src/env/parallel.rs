@@ -200,8 +200,12 @@ impl<'a> Out<'a> {
 /// What a pass does to each env.
 #[derive(Clone, Copy)]
 pub enum Pass<'a> {
-    /// Step with these actions (`[env, agent]`, validated), resetting finished envs.
-    Step(&'a [u8]),
+    /// Step with these actions (`[env, agent]`, validated), resetting finished envs; envs
+    /// whose `hold` flag is set do not move (see `SimVecEnv::step_holding`).
+    Step {
+        actions: &'a [u8],
+        hold: Option<&'a [bool]>,
+    },
     /// Start a new episode in every env, reseeding first when `Some`.
     Reset(Option<u64>),
 }
@@ -243,7 +247,18 @@ fn process(
 ) {
     let a = layout.agents;
     let ended = match pass {
-        Pass::Step(actions) => {
+        Pass::Step {
+            hold: Some(hold), ..
+        } if hold[env] => {
+            // Held: nothing moves, and its rows keep what they hold.
+            out.reward[k] = 0.0;
+            out.terminated[k] = 0;
+            out.truncated[k] = 0;
+            out.collided[k * a..(k + 1) * a].fill(0);
+            out.episode_id[k] = slot.episode_id;
+            return;
+        }
+        Pass::Step { actions, .. } => {
             let collided = &mut out.collided[k * a..(k + 1) * a];
             let result = slot.runner.step(&actions[env * a..(env + 1) * a], collided);
             out.reward[k] = result.reward;

@@ -364,7 +364,53 @@ impl SimVecEnv {
         }
         check_actions(actions, &self.spec)?;
         check_buffers(&out, &self.spec)?;
-        self.run(|env| env.pass(Pass::Step(actions), Some(out)));
+        self.run(|env| {
+            env.pass(
+                Pass::Step {
+                    actions,
+                    hold: None,
+                },
+                Some(out),
+            )
+        });
+        Ok(&self.batch)
+    }
+
+    /// Steps like [`VecEnv::step`], except that the envs with `hold[env]` set do not move:
+    /// their episode, clock and audio streams stay where they are, their observation rows
+    /// keep what they hold (the batch's own, or `out`'s when given), and their reward, flags
+    /// and collisions read zero. Gymnasium's NEXT_STEP autoreset is this: one step after an
+    /// episode ended, the env shows its next episode's first observation (made on the step
+    /// the last one ended) while the others step. The action of a held env is checked and
+    /// ignored.
+    pub fn step_holding(
+        &mut self,
+        actions: &[u8],
+        hold: &[bool],
+        out: Option<ObservationsMut<'_>>,
+    ) -> Result<&Batch, EnvError> {
+        if !self.started {
+            return Err(EnvError::NotReset);
+        }
+        check_actions(actions, &self.spec)?;
+        if hold.len() != self.spec.num_envs {
+            return Err(EnvError::Config {
+                field: "hold",
+                problem: format!(
+                    "{} flags, expected one per env ({})",
+                    hold.len(),
+                    self.spec.num_envs
+                ),
+            });
+        }
+        if let Some(out) = &out {
+            check_buffers(out, &self.spec)?;
+        }
+        let pass = Pass::Step {
+            actions,
+            hold: Some(hold),
+        };
+        self.run(|env| env.pass(pass, out));
         Ok(&self.batch)
     }
 
@@ -580,7 +626,15 @@ impl VecEnv for SimVecEnv {
             return Err(EnvError::NotReset);
         }
         check_actions(actions, &self.spec)?;
-        self.run(|env| env.pass(Pass::Step(actions), None));
+        self.run(|env| {
+            env.pass(
+                Pass::Step {
+                    actions,
+                    hold: None,
+                },
+                None,
+            )
+        });
         Ok(&self.batch)
     }
 }
