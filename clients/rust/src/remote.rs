@@ -49,6 +49,57 @@ fn backend(e: ClientError) -> EnvError {
 }
 
 impl RemoteVecEnv {
+    /// Steps like [`VecEnv::step`], except that the envs with `hold[env]` set do not move
+    /// (as `SimVecEnv::step_holding`: they show what they showed, with reward 0 and no
+    /// flags).
+    pub fn step_holding(&mut self, actions: &[u8], hold: &[bool]) -> Result<&Batch, EnvError> {
+        if hold.len() != self.spec.num_envs {
+            return Err(EnvError::Config {
+                field: "hold",
+                problem: format!(
+                    "{} flags, expected one per env ({})",
+                    hold.len(),
+                    self.spec.num_envs
+                ),
+            });
+        }
+        self.step_with(actions, Some(hold))
+    }
+
+    fn step_with(&mut self, actions: &[u8], hold: Option<&[bool]>) -> Result<&Batch, EnvError> {
+        // Checked here first, so a bad batch reaches no shard (and none steps alone).
+        check_actions(actions, &self.spec)?;
+        let a = self.spec.num_agents;
+        self.exchange(SessionOp::Step, "step", |s| {
+            let rows = &actions[s.offset * a..(s.offset + s.num_envs) * a];
+            let tensor = |name: &str, shape: Vec<u32>, data: Vec<u8>| pb::Tensor {
+                name: name.into(),
+                dtype: pb::DType::DtypeU8 as i32,
+                shape,
+                data: data.into(),
+            };
+            pb::StepRequest {
+                schema_version: SCHEMA_VERSION,
+                token: s.token.clone(),
+                actions: Some(tensor(
+                    "actions",
+                    vec![s.num_envs as u32, a as u32],
+                    rows.to_vec(),
+                )),
+                hold: hold.map(|hold| {
+                    let flags = &hold[s.offset..s.offset + s.num_envs];
+                    tensor(
+                        "hold",
+                        vec![s.num_envs as u32],
+                        flags.iter().map(|&h| u8::from(h)).collect(),
+                    )
+                }),
+            }
+            .encode_to_vec()
+        })
+        .map_err(backend)
+    }
+
     /// Makes the env as one session on `server`.
     pub fn make(
         conn: &Arc<Connection>,
@@ -419,23 +470,6 @@ impl VecEnv for RemoteVecEnv {
     }
 
     fn step(&mut self, actions: &[u8]) -> Result<&Batch, EnvError> {
-        // Checked here first, so a bad batch reaches no shard (and none steps alone).
-        check_actions(actions, &self.spec)?;
-        let a = self.spec.num_agents;
-        self.exchange(SessionOp::Step, "step", |s| {
-            let rows = &actions[s.offset * a..(s.offset + s.num_envs) * a];
-            pb::StepRequest {
-                schema_version: SCHEMA_VERSION,
-                token: s.token.clone(),
-                actions: Some(pb::Tensor {
-                    name: "actions".into(),
-                    dtype: pb::DType::DtypeU8 as i32,
-                    shape: vec![s.num_envs as u32, a as u32],
-                    data: bytes::Bytes::copy_from_slice(rows),
-                }),
-            }
-            .encode_to_vec()
-        })
-        .map_err(backend)
+        self.step_with(actions, None)
     }
 }

@@ -281,7 +281,8 @@ proptest! {
         round_trips(&c);
         round_trips(&pb::StepReply { result: Some(pb::step_reply::Result::Batch(b.clone())) });
         round_trips(&pb::StepReply { result: Some(pb::step_reply::Result::Error(e.clone())) });
-        round_trips(&pb::StepRequest { schema_version: version, token: token.clone(), actions: Some(t.clone()) });
+        round_trips(&pb::StepRequest { schema_version: version, token: token.clone(), actions: Some(t.clone()), hold: None });
+        round_trips(&pb::StepRequest { schema_version: version, token: token.clone(), actions: Some(t.clone()), hold: Some(t.clone()) });
         round_trips(&pb::ResetRequest { schema_version: version, token: token.clone(), seed });
         round_trips(&pb::CloseRequest { schema_version: version, token: token.clone() });
         round_trips(&pb::RenderRequest { schema_version: version, token: token.clone(), env: version % 7, pixels_per_m: seed.map(|s| s as u32) });

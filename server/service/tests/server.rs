@@ -78,6 +78,16 @@ fn envs_spread_over_two_servers_equal_one_in_process_env() {
     let mut local = SimVecEnv::new(&config).unwrap();
     let finished = lockstep(&mut remote, &mut local, 200);
     assert!(finished > 0);
+    // Holding envs on both shards (the flags split at the shard boundary as the envs do).
+    let mut policy = RandomPolicy::new(5);
+    let mut actions = vec![0u8; 10];
+    for t in 0..20 {
+        policy.act(&mut actions);
+        let hold: Vec<bool> = (0..5).map(|i| (i + t) % 3 == 0).collect();
+        let r = remote.step_holding(&actions, &hold).unwrap().clone();
+        let l = local.step_holding(&actions, &hold, None).unwrap();
+        assert_same_batch(&r, l, &format!("held step {t}"));
+    }
     // Client-side checks: a bad batch reaches no server.
     let err = remote.step(&[9; 10]).err().unwrap();
     assert!(matches!(err, EnvError::ActionOutOfRange { .. }), "{err}");
@@ -119,6 +129,7 @@ impl Raw {
             schema_version: SCHEMA_VERSION,
             token: token.to_string(),
             actions: Some(actions),
+            hold: None,
         };
         self.send(
             &keys::session(&self.server, session, SessionOp::Step),
@@ -282,10 +293,29 @@ fn every_bad_request_gets_a_typed_error_and_the_server_keeps_serving() {
     );
     let r: pb::StepReply = raw.send(&keys::session(&id, sid, SessionOp::Step), vec![0x0a, 0xff]);
     assert_eq!(step_code(&r), ErrorCode::MalformedRequest);
+    for (shape, data) in [(vec![3u32], vec![0u8; 3]), (vec![4], vec![0, 1, 2, 0])] {
+        let request = pb::StepRequest {
+            schema_version: SCHEMA_VERSION,
+            token: token.into(),
+            actions: Some(actions(4, 2, 1)),
+            hold: Some(pb::Tensor {
+                name: "hold".into(),
+                dtype: pb::DType::DtypeU8 as i32,
+                shape,
+                data: data.into(),
+            }),
+        };
+        let r: pb::StepReply = raw.send(
+            &keys::session(&id, sid, SessionOp::Step),
+            request.encode_to_vec(),
+        );
+        assert_eq!(step_code(&r), ErrorCode::ActionShape);
+    }
     let big = pb::StepRequest {
         schema_version: SCHEMA_VERSION,
         token: token.into(),
         actions: Some(actions(4, 2, 1)),
+        hold: None,
     };
     let mut big = big.encode_to_vec();
     big.resize(5000, 0);

@@ -298,7 +298,11 @@ fn session(key: &str, payload: &[u8], sessions: &Sessions) -> Result<Vec<u8>, Wi
             }
             let (n, a) = (sim.spec().num_envs, sim.spec().num_agents);
             check_actions(&actions, n, a)?;
-            let batch = sim.step(&actions.data).map_err(|e| env_error(&e))?;
+            let batch = match r.hold.as_ref().map(|t| hold_flags(t, n)).transpose()? {
+                Some(hold) => sim.step_holding(&actions.data, &hold, None),
+                None => sim.step(&actions.data),
+            }
+            .map_err(|e| env_error(&e))?;
             let progress = match eval.as_mut() {
                 Some(eval) => {
                     eval.on_step(batch, sessions.sink.as_ref())?;
@@ -351,6 +355,36 @@ fn check_actions(t: &pb::Tensor, n: usize, a: usize) -> Result<(), WireError> {
         return Err(bad(format!("data has {} bytes", t.data.len())));
     }
     Ok(())
+}
+
+/// The hold flags of a step request: `u8 [n]`, each 0 or 1.
+fn hold_flags(t: &pb::Tensor, n: usize) -> Result<Vec<bool>, WireError> {
+    let expected = format!("hold: u8 [{n}], each 0 or 1");
+    let bad = |problem: String| {
+        WireError::new(
+            ErrorCode::ActionShape,
+            format!("hold: {problem}; expected {expected}"),
+        )
+        .detail("expected", expected.clone())
+    };
+    if t.dtype != pb::DType::DtypeU8 as i32 {
+        return Err(bad(format!("dtype is {}", t.dtype)));
+    }
+    if t.shape != [n as u32] || t.data.len() != n {
+        return Err(bad(format!(
+            "shape is {:?} with {} bytes",
+            t.shape,
+            t.data.len()
+        )));
+    }
+    t.data
+        .iter()
+        .enumerate()
+        .map(|(i, &v)| match v {
+            0 | 1 => Ok(v == 1),
+            _ => Err(bad(format!("hold[{i}] is {v}"))),
+        })
+        .collect()
 }
 
 fn render_env(entry: &Entry, r: &pb::RenderRequest) -> Result<Vec<u8>, WireError> {
