@@ -89,6 +89,24 @@ def test_make_vec_next_step(backend: str) -> None:
     np.testing.assert_array_equal(obs["pose"][..., 3], 1.0)
 
 
+def test_next_step_holds_only_the_envs_that_ended(backend: str) -> None:
+    env = crona.make_vec("studio", 2, team="vla", backend=backend, seed=2, horizon=3, autoreset_mode="next_step")
+    env.reset(seed=1)
+    stop, left = crona.STOP, crona.TURN_LEFT
+    # Env 0's agents both stop: its episode ends now, env 1's goes on.
+    obs, reward, term, trunc, info = env.step(np.array([[stop, stop], [left, left]]))
+    assert term.tolist() == [True, False] and info["_final_info"].tolist() == [True, False]
+    np.testing.assert_array_equal(obs["pose"][:, :, 3], [[1, 1], [1, 1]])
+    # Env 0 stands still on its next episode's first observation; env 1 steps.
+    obs, reward, term, trunc, info = env.step(np.full((2, 2), left))
+    np.testing.assert_array_equal(obs["pose"][:, :, 3], [[0, 0], [2, 2]])
+    assert reward[0] == 0 and not term.any() and not trunc.any()
+    obs, reward, term, trunc, info = env.step(np.full((2, 2), left))
+    assert trunc.tolist() == [False, True]
+    np.testing.assert_array_equal(obs["pose"][:, :, 3], [[1, 1], [3, 3]])
+    env.close()
+
+
 def test_single_agent_vector_squeezes_the_agent_axis(backend: str) -> None:
     env = gymnasium.make_vec("crona/Ranch-single-v0", num_envs=2, backend=backend)
     obs, _ = env.reset(seed=0)
@@ -122,6 +140,26 @@ def test_pettingzoo_agents_empty_at_episode_end(backend: str) -> None:
     assert trunc == {"agent_0": True, "agent_1": True} and all(type(v) is bool for v in trunc.values())
     assert env.agents == []
     assert obs["agent_0"]["pose"][3] == 2.0
+
+
+def test_supersuit_vectorises_the_parallel_env(backend: str) -> None:
+    """SuperSuit's Markov vector env over copies of the PettingZoo env (it copies by pickling)."""
+    import supersuit as ss
+
+    from crona.pettingzoo import parallel_env
+
+    env = parallel_env("studio", team="vla", backend=backend, seed=3, horizon=4)
+    vec = ss.concat_vec_envs_v1(ss.pettingzoo_env_to_vec_env_v1(env), 2, num_cpus=0, base_class="gymnasium")
+    assert vec.num_envs == 4  # two copies × two agents
+    obs, _ = vec.reset(seed=0)
+    assert obs["depth"].shape == (4, 16, 16) and obs["depth"].dtype == np.float32
+    truncations = 0
+    for _ in range(9):
+        obs, reward, term, trunc, _ = vec.step(np.array([crona.TURN_LEFT] * 4))
+        assert reward.shape == (4,) and obs["pose"].shape == (4, 4)
+        truncations += int(trunc.sum())
+    assert truncations == 8, "both copies' agents truncate at steps 4 and 8"
+    vec.close()
 
 
 def test_pettingzoo_pickles(backend: str) -> None:

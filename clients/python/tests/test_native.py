@@ -278,3 +278,15 @@ def test_copy_false_survives_pickling_and_is_accepted_everywhere(backend: str) -
     np.testing.assert_array_equal(clone.reset()["observations"]["depth"], want)
     clone.close()
     b.close()
+
+
+def test_hold_masks_are_validated(backend: str) -> None:
+    b = crona.make_backend("studio", 2, "vla", backend=backend, seed=1)
+    b.reset()
+    acts = np.ones((2, 2), dtype=np.int64)
+    for bad in (np.array([True]), np.array([1, 0]), [[True, False]]):
+        with pytest.raises(crona.ActionError, match="hold"):
+            b.step(acts, hold=bad)
+    held = b.step(acts, hold=np.array([True, False]))
+    assert held["reward"][0] == 0 and not held["terminated"][0]
+    b.close()

@@ -87,8 +87,12 @@ class Backend(Protocol):
         """Starts every env on a new episode; ``seed`` reseeds every env's stream from (seed, env index)."""
         ...
 
-    def step(self, actions: npt.ArrayLike) -> Batch:
+    def step(self, actions: npt.ArrayLike, hold: npt.ArrayLike | None = None) -> Batch:
         """One integer action per (env, agent), shaped ``[num_envs, num_agents]`` or flat.
+
+        ``hold`` (a bool array ``[num_envs]``): the envs flagged do not move this step; they show
+        what they showed, with reward 0 and no flags, and their actions are ignored (how
+        Gymnasium's NEXT_STEP autoreset is built on the same-step reset).
 
         Raises :class:`crona.ActionError` on a wrong dtype, shape or value, :class:`crona.StateError`
         before the first reset."""

@@ -52,10 +52,13 @@ class NativeBackend:
     def reset(self, seed: int | None = None) -> Batch:
         return self.env.reset(seed)  # type: ignore[return-value]
 
-    def step(self, actions: npt.ArrayLike) -> Batch:
+    def step(self, actions: npt.ArrayLike, hold: npt.ArrayLike | None = None) -> Batch:
+        env = self._env if self._env is not None else self.env
         if not isinstance(actions, np.ndarray):
             actions = np.asarray(actions)
-        return self.env.step(actions)  # type: ignore[return-value]
+        if hold is None:
+            return env.step(actions)  # type: ignore[return-value]
+        return env.step(actions, np.asarray(hold))  # type: ignore[return-value]
 
     def close(self) -> None:
         if self._env is not None:

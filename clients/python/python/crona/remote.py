@@ -73,6 +73,14 @@ def _team_text(team: Team) -> str:
     return ",".join(agents)
 
 
+def _check_hold(hold: npt.ArrayLike, n: int) -> npt.NDArray[np.uint8]:
+    """A hold mask as wire bytes: a bool array shaped ``[num_envs]``."""
+    flags = np.asarray(hold)
+    if flags.dtype != np.bool_ or flags.shape != (n,):
+        raise ActionError(f"hold: expected a numpy bool array shaped [{n}] (True: the env does not move this step)")
+    return flags.astype(np.uint8)
+
+
 def _array(t: tensor_pb2.Tensor) -> npt.NDArray[Any]:
     """A fresh array of a wire tensor (little-endian bytes, row-major)."""
     dtype = _DTYPES.get(t.dtype)
@@ -372,15 +380,20 @@ class RemoteBackend:
 
         return self._exchange("reset", request)
 
-    def step(self, actions: npt.ArrayLike) -> Batch:
+    def step(self, actions: npt.ArrayLike, hold: npt.ArrayLike | None = None) -> Batch:
         self._ready()
         n, a = self.num_envs, self.num_agents
         acts = self._check_actions(actions, n, a)
+        flags = None if hold is None else _check_hold(hold, n)
 
         def request(s: _Shard) -> Any:
             rows = acts[s.offset : s.offset + s.num_envs]
             tensor = tensor_pb2.Tensor(name="actions", dtype=tensor_pb2.DTYPE_U8, shape=[s.num_envs, a], data=rows.tobytes())
-            return service_pb2.StepRequest(schema_version=SCHEMA_VERSION, token=s.token, actions=tensor)
+            r = service_pb2.StepRequest(schema_version=SCHEMA_VERSION, token=s.token, actions=tensor)
+            if flags is not None:
+                mine = flags[s.offset : s.offset + s.num_envs]
+                r.hold.CopyFrom(tensor_pb2.Tensor(name="hold", dtype=tensor_pb2.DTYPE_U8, shape=[s.num_envs], data=mine.tobytes()))
+            return r
 
         return self._exchange("step", request)
 

@@ -7,9 +7,10 @@ Autoreset, declared in ``metadata["autoreset_mode"]``:
   ``infos["final_obs"]`` (a dict of ``[N, ...]`` arrays, rows valid where ``infos["_final_obs"]``)
   and its metrics in ``infos["final_info"]``.
 - ``NEXT_STEP``: an env that ends returns its last observation; on the next step its action is
-  ignored and it returns the new episode's first observation with reward 0. The core resets on the
-  same step and cannot hold one env while the others step, so this mode runs one backend of one env
-  per env (env i seeded ``seed * 65536 + i``): exact, but slower than ``SAME_STEP``.
+  ignored and it returns the new episode's first observation with reward 0. Built on the core's
+  same-step reset: the step after an episode ended holds that env (``Backend.step(..., hold=)``),
+  so it shows the first observation the core made when the last episode ended while the others
+  step. The same envs, seeds and episodes as ``SAME_STEP``, at the same speed.
 """
 
 from __future__ import annotations
@@ -65,11 +66,7 @@ class CronaVectorEnv(VectorEnv[dict[str, np.ndarray], np.ndarray, np.ndarray]):
             return make_backend(scene, n, team, backend=backend, seed=s, **options)
 
         self._factory = factory
-        if mode == AutoresetMode.SAME_STEP:
-            self._backends = [factory(num_envs, seed)]
-        else:
-            self._backends = [factory(1, self._sub_seed(seed, i)) for i in range(num_envs)]
-        self.backend = self._backends[0]
+        self.backend = factory(num_envs, seed)
         spec = self.backend.spec
         self.spec_ = spec
         self.num_envs = num_envs
@@ -84,12 +81,8 @@ class CronaVectorEnv(VectorEnv[dict[str, np.ndarray], np.ndarray, np.ndarray]):
         else:
             self.single_action_space = spaces.MultiDiscrete([spec.num_actions] * spec.num_agents)
         self.action_space = batch_space(self.single_action_space, num_envs)
+        #: NEXT_STEP: the envs whose episode ended on the last step (held on the next).
         self._pending = np.zeros(num_envs, dtype=bool)
-        self._stash: list[dict[str, np.ndarray] | None] = [None] * num_envs
-
-    @staticmethod
-    def _sub_seed(seed: int, i: int) -> int:
-        return (seed * 65536 + i) % (1 << 63)
 
     def _obs(self, obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         if not self._squeeze:
@@ -111,14 +104,8 @@ class CronaVectorEnv(VectorEnv[dict[str, np.ndarray], np.ndarray, np.ndarray]):
             seed = seed[0]
         super().reset(seed=seed)
         self._pending[:] = False
-        if len(self._backends) == 1 and self.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP:
-            b = self.backend.reset(seed)
-            return self._obs(b["observations"]), self._info(b)
-        batches = [
-            be.reset(None if seed is None else self._sub_seed(seed, i)) for i, be in enumerate(self._backends)
-        ]
-        merged = _concat(batches)
-        return self._obs(merged["observations"]), self._info(merged)
+        b = self.backend.reset(seed)
+        return self._obs(b["observations"]), self._info(b)
 
     def step(
         self, actions: np.ndarray
@@ -139,57 +126,27 @@ class CronaVectorEnv(VectorEnv[dict[str, np.ndarray], np.ndarray, np.ndarray]):
     def _step_next(
         self, actions: np.ndarray
     ) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
-        batches: list[Batch] = []
-        for i, be in enumerate(self._backends):
-            if self._pending[i]:
-                # The new episode began when the last one ended; show its first observation now.
-                stash = self._stash[i]
-                assert stash is not None
-                batches.append(stash)  # type: ignore[arg-type]
-                self._stash[i] = None
-                continue
-            b = be.step(actions[i : i + 1])
-            if b["terminated"][0] or b["truncated"][0]:
-                reset: dict[str, Any] = dict(b)
-                reset["reward"] = np.zeros(1, dtype=np.float32)
-                reset["terminated"] = np.zeros(1, dtype=bool)
-                reset["truncated"] = np.zeros(1, dtype=bool)
-                reset["collided"] = np.zeros_like(b["collided"])
-                reset["final_episode_id"] = np.zeros(1, dtype=np.uint32)
-                reset["metrics"] = {k: np.zeros_like(v) for k, v in b["metrics"].items()}
-                self._stash[i] = reset  # type: ignore[assignment]
-                ended: dict[str, Any] = dict(b)
-                ended["observations"] = b["final_observations"]
-                ended["episode_id"] = b["final_episode_id"]
-                batches.append(ended)  # type: ignore[arg-type]
-            else:
-                batches.append(b)
-        merged = _concat(batches)
-        done = merged["terminated"] | merged["truncated"]
+        # Envs that ended on the last step stand still now: they show the first observation of
+        # their next episode (made when the last one ended), with reward 0 and no flags.
+        hold = self._pending
+        b = self.backend.step(actions, hold=hold.copy()) if hold.any() else self.backend.step(actions)
+        done = b["terminated"] | b["truncated"]
+        observations = b["observations"]
+        if done.any():
+            # Envs that end show their episode's last observation now, the next one's first on
+            # the next step. New arrays: a copy=False backend's own must keep the first.
+            batch: dict[str, Any] = dict(b)
+            observations = {}
+            for k, v in b["observations"].items():
+                v = v.copy()
+                v[done] = b["final_observations"][k][done]
+                observations[k] = v
+            episode_id = b["episode_id"].copy()
+            episode_id[done] = b["final_episode_id"][done]
+            batch["episode_id"] = episode_id
+            b = batch  # type: ignore[assignment]
         self._pending = done.copy()
-        return (
-            self._obs(merged["observations"]),
-            merged["reward"],
-            merged["terminated"],
-            merged["truncated"],
-            self._info(merged),
-        )
+        return self._obs(observations), b["reward"], b["terminated"], b["truncated"], self._info(b)
 
     def close_extras(self, **kwargs: Any) -> None:
-        for be in self._backends:
-            be.close()
-
-
-def _concat(batches: list[Batch] | list[dict[str, Any]]) -> Batch:
-    """Joins single-env batches along the env axis."""
-    rows: list[dict[str, Any]] = [dict(b) for b in batches]
-    first = rows[0]
-    out: dict[str, Any] = {}
-    for key, value in first.items():
-        if isinstance(value, dict):
-            out[key] = {k: np.concatenate([b[key][k] for b in rows]) for k in value}
-        elif isinstance(value, list):
-            out[key] = [row for b in rows for row in b[key]]
-        else:
-            out[key] = np.concatenate([b[key] for b in rows])
-    return out  # type: ignore[return-value]
+        self.backend.close()

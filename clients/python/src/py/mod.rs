@@ -36,7 +36,10 @@ use crate::{Options, Team, env_config, numpy_dtype};
 #[derive(Clone, Copy)]
 enum Op {
     Reset(Option<u64>),
-    Step,
+    /// A step; `hold`: with the env's hold flags.
+    Step {
+        hold: bool,
+    },
 }
 
 impl Op {
@@ -45,13 +48,15 @@ impl Op {
         self,
         env: &'e mut SimVecEnv,
         actions: &[u8],
+        hold: &[bool],
         out: Option<ObservationsMut<'_>>,
     ) -> Result<&'e Batch, EnvError> {
         match (self, out) {
             (Op::Reset(seed), None) => env.reset(seed),
-            (Op::Step, None) => env.step(actions),
             (Op::Reset(seed), Some(out)) => env.reset_into(seed, out),
-            (Op::Step, Some(out)) => env.step_into(actions, out),
+            (Op::Step { hold: true }, out) => env.step_holding(actions, hold, out),
+            (Op::Step { hold: false }, None) => env.step(actions),
+            (Op::Step { hold: false }, Some(out)) => env.step_into(actions, out),
         }
     }
 }
@@ -356,6 +361,20 @@ fn read_actions(
     )))
 }
 
+/// Reads a hold mask: a numpy bool array shaped `[num_envs]`.
+fn read_hold(hold: &Bound<'_, PyAny>, num_envs: usize) -> PyResult<Vec<bool>> {
+    let bad = || {
+        ActionError::new_err(format!(
+            "hold: expected a numpy bool array shaped [{num_envs}] (True: the env does not move this step)"
+        ))
+    };
+    let array = hold.cast::<PyArrayDyn<bool>>().map_err(|_| bad())?;
+    if array.shape() != [num_envs] {
+        return Err(bad());
+    }
+    Ok(array.readonly().as_array().iter().copied().collect())
+}
+
 /// Python objects reused across batches: interned keys, and each env's instruction tuple (the text
 /// only changes at reset; tuples are immutable, so sharing one across batches is safe).
 struct Cache {
@@ -493,6 +512,8 @@ pub struct NativeVecEnv {
     num_envs: usize,
     num_agents: usize,
     actions: Vec<u8>,
+    /// The hold flags of the latest step that had them.
+    hold: Vec<bool>,
     cache: Cache,
     /// Set for a `copy=False` env: the arrays every call rewrites.
     in_place: Option<in_place::InPlace>,
@@ -514,7 +535,7 @@ impl NativeVecEnv {
     ) -> PyResult<Bound<'py, PyDict>> {
         let what = match op {
             Op::Reset(_) => "resetting",
-            Op::Step => "stepping",
+            Op::Step { .. } => "stepping",
         };
         let py = slf.py();
         let mut this = slf
@@ -532,11 +553,11 @@ impl NativeVecEnv {
         if let Some(tracker) = &this.eval {
             match op {
                 Op::Reset(seed) => tracker.check_reset(seed),
-                Op::Step => tracker.check_step(),
+                Op::Step { .. } => tracker.check_step(),
             }
             .map_err(|e| env_error(e.into()))?;
         }
-        let acts = &this.actions;
+        let (acts, hold) = (&this.actions, &this.hold);
         // A copy=False env's arena stays borrowed (no other native code may touch it) until
         // every output is written.
         let mut borrowed = this.in_place.as_ref().map(|a| a.borrow(py)).transpose()?;
@@ -552,7 +573,7 @@ impl NativeVecEnv {
                 catch_unwind(AssertUnwindSafe(move || {
                     // Moved, not reborrowed: the batch borrows the env for the caller.
                     let env = env;
-                    op.apply(env, acts, out)
+                    op.apply(env, acts, hold, out)
                 }))
             })
             .map_err(|p| panic_error(what, p))?
@@ -560,7 +581,7 @@ impl NativeVecEnv {
         if let Some(tracker) = &mut this.eval {
             match op {
                 Op::Reset(_) => tracker.on_reset(),
-                Op::Step => tracker.on_step(batch).map_err(|e| env_error(e.into()))?,
+                Op::Step { .. } => tracker.on_step(batch).map_err(|e| env_error(e.into()))?,
             }
         }
         match (&this.in_place, scalars) {
@@ -651,6 +672,7 @@ impl NativeVecEnv {
             num_envs: n,
             num_agents: a,
             actions: Vec::with_capacity(n * a),
+            hold: Vec::with_capacity(n),
             cache,
             in_place,
         })
@@ -693,12 +715,29 @@ impl NativeVecEnv {
     }
 
     /// Steps every env with one action per (env, agent): an integer array shaped
-    /// `[num_envs, num_agents]` or flat. Returns the batch dict.
+    /// `[num_envs, num_agents]` or flat. With `hold` (a bool array `[num_envs]`), the envs
+    /// flagged do not move: they show what they showed, with reward 0 and no flags, and their
+    /// actions are ignored (Gymnasium's NEXT_STEP autoreset). Returns the batch dict.
+    #[pyo3(signature = (actions, hold = None))]
     fn step<'py>(
         slf: &Bound<'py, Self>,
         actions: &Bound<'py, PyAny>,
+        hold: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        Self::run(slf, Op::Step, Some(actions))
+        if let Some(hold) = hold {
+            let n = slf.borrow().num_envs;
+            let flags = read_hold(hold, n)?;
+            slf.try_borrow_mut()
+                .map_err(|_| StateError::new_err("the env is in use by another thread"))?
+                .hold = flags;
+        }
+        Self::run(
+            slf,
+            Op::Step {
+                hold: hold.is_some(),
+            },
+            Some(actions),
+        )
     }
 
     /// An evaluation env's plan: `{"episode_ids", "episode_set", "protocol_version"}`

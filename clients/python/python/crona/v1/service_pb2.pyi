@@ -164,14 +164,16 @@ class ResetRequest(_message.Message):
     def __init__(self, schema_version: _Optional[int] = ..., token: _Optional[str] = ..., seed: _Optional[int] = ...) -> None: ...
 
 class StepRequest(_message.Message):
-    __slots__ = ("schema_version", "token", "actions")
+    __slots__ = ("schema_version", "token", "actions", "hold")
     SCHEMA_VERSION_FIELD_NUMBER: _ClassVar[int]
     TOKEN_FIELD_NUMBER: _ClassVar[int]
     ACTIONS_FIELD_NUMBER: _ClassVar[int]
+    HOLD_FIELD_NUMBER: _ClassVar[int]
     schema_version: int
     token: str
     actions: _tensor_pb2.Tensor
-    def __init__(self, schema_version: _Optional[int] = ..., token: _Optional[str] = ..., actions: _Optional[_Union[_tensor_pb2.Tensor, _Mapping]] = ...) -> None: ...
+    hold: _tensor_pb2.Tensor
+    def __init__(self, schema_version: _Optional[int] = ..., token: _Optional[str] = ..., actions: _Optional[_Union[_tensor_pb2.Tensor, _Mapping]] = ..., hold: _Optional[_Union[_tensor_pb2.Tensor, _Mapping]] = ...) -> None: ...
 
 class StepReply(_message.Message):
     __slots__ = ("batch", "error")
