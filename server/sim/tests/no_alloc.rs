@@ -1,5 +1,7 @@
 //! Stepping allocates nothing in steady state: a counting global allocator watches 200 steps
-//! of 32 envs (episodes that do not end within them, so no resets happen).
+//! of 32 envs (episodes that do not end within them, so no resets happen) on the calling
+//! thread. (Spread over threads, rayon's job queue allocates a block every few dozen
+//! hand-offs; that is rayon's, not the simulator's.)
 #![allow(clippy::unwrap_used)]
 // A counting allocator needs `unsafe impl GlobalAlloc`; it only forwards to the system one.
 #![allow(unsafe_code)]
@@ -34,6 +36,7 @@ static GLOBAL: Counting = Counting;
 fn stepping_allocates_nothing() {
     let mut config = EnvConfig::new("maze", 32, TeamPreset::Vla.agents());
     config.state = true;
+    config.threads = Some(1);
     let mut env = SimVecEnv::new(&config).unwrap();
     env.reset(None).unwrap();
     // Turning in place: no episode ends before the 1500-step horizon.

@@ -62,6 +62,8 @@ pub struct SimVecEnv {
     batch: Batch,
     layout: Layout,
     pool: Option<rayon::ThreadPool>,
+    /// `threads: Some(1)`: every pass runs on the calling thread, unsplit.
+    single_threaded: bool,
     order: EpisodeOrder,
     /// Envs of the whole vectorized env this one is a shard of.
     total_envs: usize,
@@ -273,6 +275,8 @@ impl SimVecEnv {
                     "must be > 0 (or unset for all cores)".into(),
                 ));
             }
+            // One thread: the calling one, with no pool to hand work to.
+            Some(1) => None,
             Some(t) => Some(
                 rayon::ThreadPoolBuilder::new()
                     .num_threads(t)
@@ -290,6 +294,7 @@ impl SimVecEnv {
             batch,
             layout,
             pool,
+            single_threaded: config.threads == Some(1),
             order: config.order,
             total_envs,
             started: false,
@@ -424,7 +429,11 @@ impl SimVecEnv {
             world: &self.world,
             audio: self.layout.audio.as_deref(),
         };
-        let threads = rayon::current_num_threads().max(1);
+        let threads = if self.single_threaded {
+            1
+        } else {
+            rayon::current_num_threads().max(1)
+        };
         let n = self.slots.len();
         // A step of one env with cached cameras costs well under a microsecond, while handing
         // work to another thread costs microseconds (measured with `crona bench env`: on 2
@@ -436,7 +445,10 @@ impl SimVecEnv {
             Some(ns) => (TASK_NS / ns.max(1.0)).ceil() as usize,
             None => MIN_ENVS_PER_TASK,
         };
-        let leaf = by_cost.max(n.div_ceil(threads * 2)).max(1);
+        let leaf = match threads {
+            1 => n.max(1),
+            _ => by_cost.max(n.div_ceil(threads * 2)).max(1),
+        };
         // Instruction rows change only at reset, so the batch's own are written only then;
         // other buffers get them on every step, and so does the batch on its first pass
         // after passes that wrote elsewhere.
