@@ -147,10 +147,17 @@ fn a_found_target_falls_silent_and_cached_hearing_equals_computed() {
     listener.reset(&audio, &[picture], 0);
     let mut computed = [vec![0.0; AUDIO_LEN], vec![0.0; AUDIO_LEN]];
     audio.clear_caches();
-    // The whole two-second clip, computed.
+    let start = audio.cache_lookups();
+    // The whole two-second clip, computed (the node's IRs rendered once, then found).
     for (t, out) in computed.iter_mut().enumerate() {
         listener.observe(&audio, pose, t as u32, &[false], out);
     }
+    let lookups = audio.cache_lookups().since(&start);
+    assert_eq!((lookups.ir_misses, lookups.ir_hits), (1, 1));
+    assert_eq!(
+        (lookups.observation_misses, lookups.observation_hits),
+        (2, 0)
+    );
     let heard: f32 = computed.iter().flatten().sum();
     assert!(heard > 1.0, "heard {heard}");
     assert_eq!(audio.cached_observations(), 2);
@@ -161,6 +168,12 @@ fn a_found_target_falls_silent_and_cached_hearing_equals_computed() {
         assert_eq!(again, computed[t as usize % 2], "step {t}");
     }
     assert_eq!(audio.cached_observations(), 2);
+    let lookups = audio.cache_lookups().since(&start);
+    assert_eq!(
+        (lookups.observation_misses, lookups.observation_hits),
+        (2, 4)
+    );
+    assert_eq!(lookups.observation_hit_rate(), Some(4.0 / 6.0));
     // Found: silence.
     listener.observe(&audio, pose, 4, &[true], &mut again);
     assert!(

@@ -90,12 +90,19 @@ fn env(args: EnvArgs) -> anyhow::Result<()> {
         for k in 0..warmup {
             env.step(&actions[k % actions.len()])?;
         }
+        let audio_world = env.audio().cloned();
+        let lookups = || audio_world.as_ref().map(|a| a.cache_lookups());
+        let lookups_start = lookups();
         let (start, cpu_start) = (Instant::now(), process_cpu_seconds());
         for k in 0..args.steps {
             env.step(&actions[k % actions.len()])?;
         }
         let env_s = start.elapsed().as_secs_f64();
         let cpu_s = process_cpu_seconds() - cpu_start;
+        // Hearing: how often the audio caches answered during the timed steps.
+        let audio = lookups()
+            .zip(lookups_start)
+            .map(|(end, start)| end.since(&start));
         let copy_s = copy_limit_seconds(obs_bytes, args.steps, warmup);
         let agent_steps = (args.steps * n * a) as f64;
         let env_rate = agent_steps / env_s;
@@ -114,24 +121,40 @@ fn env(args: EnvArgs) -> anyhow::Result<()> {
             "agent_steps_per_cpu_s": agent_steps / cpu_s,
             "copy_limit_agent_steps_per_s": copy_rate,
             "ratio_to_copy_limit": env_rate / copy_rate,
+            "audio_ir_cache_hit_rate": audio.and_then(|a| a.ir_hit_rate()),
+            "audio_observation_cache_hit_rate": audio.and_then(|a| a.observation_hit_rate()),
         }));
     }
     if args.json {
         println!("{}", serde_json::to_string_pretty(&rows)?);
     } else {
         println!(
-            "{:>6} {:>7} {:>16} {:>16} {:>20} {:>8}",
-            "envs", "agents", "agent-steps/s", "per CPU-second", "copy limit /s", "ratio"
+            "{:>6} {:>7} {:>16} {:>16} {:>20} {:>8} {:>12} {:>12}",
+            "envs",
+            "agents",
+            "agent-steps/s",
+            "per CPU-second",
+            "copy limit /s",
+            "ratio",
+            "IR hits",
+            "obs hits"
         );
         for r in &rows {
+            let percent = |key: &str| {
+                r[key]
+                    .as_f64()
+                    .map_or_else(|| "-".to_string(), |v| format!("{:.1} %", 100.0 * v))
+            };
             println!(
-                "{:>6} {:>7} {:>16.0} {:>16.0} {:>20.0} {:>8.3}",
+                "{:>6} {:>7} {:>16.0} {:>16.0} {:>20.0} {:>8.3} {:>12} {:>12}",
                 r["envs"].to_string(),
                 r["agents"].to_string(),
                 r["agent_steps_per_s"].as_f64().unwrap_or(0.0),
                 r["agent_steps_per_cpu_s"].as_f64().unwrap_or(0.0),
                 r["copy_limit_agent_steps_per_s"].as_f64().unwrap_or(0.0),
-                r["ratio_to_copy_limit"].as_f64().unwrap_or(0.0)
+                r["ratio_to_copy_limit"].as_f64().unwrap_or(0.0),
+                percent("audio_ir_cache_hit_rate"),
+                percent("audio_observation_cache_hit_rate"),
             );
         }
     }

@@ -308,6 +308,11 @@ impl SimVecEnv {
         &self.world
     }
 
+    /// The acoustics the envs hear (`None` when no agent hears).
+    pub fn audio(&self) -> Option<&Arc<AudioWorld>> {
+        self.layout.audio.as_ref()
+    }
+
     /// Current poses of env `i`'s agents.
     pub fn poses(&self, i: usize) -> &[AgentPose] {
         self.slots[i].runner.poses()

@@ -23,6 +23,7 @@
 
 use std::collections::HashMap;
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, OnceLock};
 
 use crona_acoustics::{
@@ -153,7 +154,52 @@ pub struct AudioWorld {
     inverse: Arc<dyn ComplexToReal<f32>>,
     irs: Mutex<Generations<(u32, u32), Arc<NodeIrs>>>,
     heard: Mutex<Generations<HearKey, Arc<[f32]>>>,
+    /// Lookups of each cache: `[IR hits, IR misses, observation hits, observation misses]`.
+    lookups: [AtomicU64; 4],
 }
+
+/// How often the in-memory caches of an [`AudioWorld`] answered, since it was built.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct CacheLookups {
+    /// (source, node) IR spectra: found, rendered.
+    pub ir_hits: u64,
+    pub ir_misses: u64,
+    /// Whole observations: found, computed (waveform requests bypass this cache).
+    pub observation_hits: u64,
+    pub observation_misses: u64,
+}
+
+impl CacheLookups {
+    /// The lookups between `earlier` and `self`.
+    pub fn since(&self, earlier: &CacheLookups) -> CacheLookups {
+        CacheLookups {
+            ir_hits: self.ir_hits - earlier.ir_hits,
+            ir_misses: self.ir_misses - earlier.ir_misses,
+            observation_hits: self.observation_hits - earlier.observation_hits,
+            observation_misses: self.observation_misses - earlier.observation_misses,
+        }
+    }
+
+    /// Hits over lookups of the IR cache (`None` without lookups).
+    pub fn ir_hit_rate(&self) -> Option<f64> {
+        rate(self.ir_hits, self.ir_misses)
+    }
+
+    /// Hits over lookups of the observation cache (`None` without lookups).
+    pub fn observation_hit_rate(&self) -> Option<f64> {
+        rate(self.observation_hits, self.observation_misses)
+    }
+}
+
+fn rate(hits: u64, misses: u64) -> Option<f64> {
+    let all = hits + misses;
+    (all > 0).then(|| hits as f64 / all as f64)
+}
+
+const IR_HIT: usize = 0;
+const IR_MISS: usize = 1;
+const HEARD_HIT: usize = 2;
+const HEARD_MISS: usize = 3;
 
 impl AudioWorld {
     /// Builds (or loads from the disk cache) the responses of every object in `objects`.
@@ -231,6 +277,7 @@ impl AudioWorld {
             inverse,
             irs: Mutex::new(Generations::new(IR_CACHE_GENERATION)),
             heard: Mutex::new(Generations::new(HEARD_CACHE_GENERATION)),
+            lookups: Default::default(),
         })
     }
 
@@ -249,8 +296,10 @@ impl AudioWorld {
         let key = (source as u32, node);
         // A poisoned lock only means another thread panicked mid-insert of a whole value.
         if let Some(irs) = self.irs.lock().unwrap_or_else(|e| e.into_inner()).get(&key) {
+            self.count(IR_HIT);
             return Ok(irs);
         }
+        self.count(IR_MISS);
         let headings = [0u8, 1, 2, 3].map(|h| h as f32 * std::f32::consts::FRAC_PI_2);
         let rendered = self
             .renderer
@@ -268,10 +317,29 @@ impl AudioWorld {
 
     /// A cached observation.
     fn heard(&self, key: &HearKey) -> Option<Arc<[f32]>> {
-        self.heard
+        let hit = self
+            .heard
             .lock()
             .unwrap_or_else(|e| e.into_inner())
-            .get(key)
+            .get(key);
+        self.count(if hit.is_some() { HEARD_HIT } else { HEARD_MISS });
+        hit
+    }
+
+    fn count(&self, what: usize) {
+        self.lookups[what].fetch_add(1, Ordering::Relaxed);
+    }
+
+    /// How often the in-memory caches answered since this world was built (it is shared by
+    /// every env of the process that hears the same sources).
+    pub fn cache_lookups(&self) -> CacheLookups {
+        let get = |i: usize| self.lookups[i].load(Ordering::Relaxed);
+        CacheLookups {
+            ir_hits: get(IR_HIT),
+            ir_misses: get(IR_MISS),
+            observation_hits: get(HEARD_HIT),
+            observation_misses: get(HEARD_MISS),
+        }
     }
 
     /// Caches an observation.
