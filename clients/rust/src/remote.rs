@@ -5,7 +5,9 @@ use std::time::Duration;
 
 use crona_protocol::keys::{self, SessionOp};
 use crona_protocol::{BatchReceiver, SCHEMA_VERSION, env_config_to_pb, env_spec_from_pb, pb};
-use crona_sim::env::{Batch, EnvConfig, EnvError, EnvSpec, TensorData, VecEnv, check_actions};
+use crona_sim::env::{
+    Batch, EnvConfig, EnvError, EnvSpec, TensorData, VecEnv, check_actions, check_hold,
+};
 use prost::Message;
 
 use crate::conn::{Connection, Pending, empty_reply, server_error};
@@ -53,16 +55,7 @@ impl RemoteVecEnv {
     /// (as `SimVecEnv::step_holding`: they show what they showed, with reward 0 and no
     /// flags).
     pub fn step_holding(&mut self, actions: &[u8], hold: &[bool]) -> Result<&Batch, EnvError> {
-        if hold.len() != self.spec.num_envs {
-            return Err(EnvError::Config {
-                field: "hold",
-                problem: format!(
-                    "{} flags, expected one per env ({})",
-                    hold.len(),
-                    self.spec.num_envs
-                ),
-            });
-        }
+        check_hold(hold, &self.spec)?;
         self.step_with(actions, Some(hold))
     }
 

@@ -131,20 +131,6 @@ pub(super) struct Borrowed<'py> {
     guard: PyReadwriteArray1<'py, u8>,
 }
 
-/// Mutable regions of the arena, in [`Layout::regions`] order.
-pub(super) struct Regions<'a> {
-    observations: Vec<TensorMut<'a>>,
-    finals: Vec<TensorMut<'a>>,
-    state: Vec<&'a mut [f32]>,
-    reward: &'a mut [f32],
-    terminated: &'a mut [u8],
-    truncated: &'a mut [u8],
-    collided: &'a mut [u8],
-    metrics: &'a mut [f32],
-    episode_id: &'a mut [u32],
-    final_episode_id: &'a mut [u32],
-}
-
 /// The arena's scalar regions, written after the pass.
 pub(super) struct Scalars<'a> {
     reward: &'a mut [f32],
@@ -156,35 +142,17 @@ pub(super) struct Scalars<'a> {
     final_episode_id: &'a mut [u32],
 }
 
-impl<'a> Regions<'a> {
-    /// The tensor buffers for the simulator, and the scalar regions for [`InPlace::finish`].
-    pub(super) fn split(self) -> (ObservationsMut<'a>, Scalars<'a>) {
-        (
-            ObservationsMut {
-                observations: self.observations,
-                final_observations: self.finals,
-                state: self.state,
-            },
-            Scalars {
-                reward: self.reward,
-                terminated: self.terminated,
-                truncated: self.truncated,
-                collided: self.collided,
-                metrics: self.metrics,
-                episode_id: self.episode_id,
-                final_episode_id: self.final_episode_id,
-            },
-        )
-    }
-}
-
 fn internal(what: &str) -> impl Fn(bytemuck::PodCastError) -> PyErr + '_ {
     move |e| SimulationError::new_err(format!("internal error: arena {what}: {e:?}"))
 }
 
 impl<'py> Borrowed<'py> {
-    /// The arena carved into its regions.
-    pub(super) fn regions<'a>(&'a mut self, layout: &Layout) -> PyResult<Regions<'a>> {
+    /// The arena carved into its regions: the tensor buffers the simulator writes, and the
+    /// scalar regions [`InPlace::finish`] writes.
+    pub(super) fn regions<'a>(
+        &'a mut self,
+        layout: &Layout,
+    ) -> PyResult<(ObservationsMut<'a>, Scalars<'a>)> {
         let rest = self
             .guard
             .as_slice_mut()
@@ -206,18 +174,23 @@ impl<'py> Borrowed<'py> {
         let state = (0..layout.state_keys)
             .map(|_| c.f32s())
             .collect::<PyResult<Vec<_>>>()?;
-        Ok(Regions {
+        let tensors = ObservationsMut {
             observations,
-            finals,
+            final_observations: finals,
             state,
-            reward: c.f32s()?,
-            terminated: c.bytes()?,
-            truncated: c.bytes()?,
-            collided: c.bytes()?,
-            metrics: c.f32s()?,
-            episode_id: c.u32s()?,
-            final_episode_id: c.u32s()?,
-        })
+        };
+        Ok((
+            tensors,
+            Scalars {
+                reward: c.f32s()?,
+                terminated: c.bytes()?,
+                truncated: c.bytes()?,
+                collided: c.bytes()?,
+                metrics: c.f32s()?,
+                episode_id: c.u32s()?,
+                final_episode_id: c.u32s()?,
+            },
+        ))
     }
 }
 

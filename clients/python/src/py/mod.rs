@@ -563,7 +563,7 @@ impl NativeVecEnv {
         let mut borrowed = this.in_place.as_ref().map(|a| a.borrow(py)).transpose()?;
         let (out, scalars) = match (&mut borrowed, &this.in_place) {
             (Some(b), Some(arrays)) => {
-                let (out, scalars) = b.regions(arrays.layout())?.split();
+                let (out, scalars) = b.regions(arrays.layout())?;
                 (Some(out), Some(scalars))
             }
             _ => (None, None),

@@ -18,7 +18,7 @@ use std::sync::Arc;
 
 pub use config::{EnvConfig, EpisodeOrder, MAX_ENVS};
 pub use error::EnvError;
-pub use sim::{SimVecEnv, check_actions};
+pub use sim::{SimVecEnv, check_actions, check_hold};
 pub use tensor::{DType, ObservationsMut, Tensor, TensorData, TensorMut, TensorSpec};
 
 use crate::sensors::SensorSet;

@@ -403,16 +403,7 @@ impl SimVecEnv {
             return Err(EnvError::NotReset);
         }
         check_actions(actions, &self.spec)?;
-        if hold.len() != self.spec.num_envs {
-            return Err(EnvError::Config {
-                field: "hold",
-                problem: format!(
-                    "{} flags, expected one per env ({})",
-                    hold.len(),
-                    self.spec.num_envs
-                ),
-            });
-        }
+        check_hold(hold, &self.spec)?;
         if let Some(out) = &out {
             check_buffers(out, &self.spec)?;
         }
@@ -565,6 +556,22 @@ pub fn check_actions(actions: &[u8], spec: &EnvSpec) -> Result<(), EnvError> {
             env: index / a,
             agent: index % a,
             value: actions[index],
+        });
+    }
+    Ok(())
+}
+
+/// Checks a hold mask against a spec: one flag per env. Every backend runs it before
+/// touching any state.
+pub fn check_hold(hold: &[bool], spec: &EnvSpec) -> Result<(), EnvError> {
+    if hold.len() != spec.num_envs {
+        return Err(EnvError::Config {
+            field: "hold",
+            problem: format!(
+                "{} flags, expected one per env ({})",
+                hold.len(),
+                spec.num_envs
+            ),
         });
     }
     Ok(())
