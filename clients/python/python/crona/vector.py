@@ -10,12 +10,12 @@ Autoreset, declared in ``metadata["autoreset_mode"]``:
   ignored and it returns the new episode's first observation with reward 0. Built on the core's
   same-step reset: the step after an episode ended holds that env (``Backend.step(..., hold=)``),
   so it shows the first observation the core made when the last episode ended while the others
-  step. The same envs, seeds and episodes as ``SAME_STEP``, at the same speed.
+  step. The same envs, seeds and episodes as ``SAME_STEP``, in one batched step (plus a copy of
+  the rows of the envs that end).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -26,9 +26,6 @@ from gymnasium.vector.utils import batch_space
 from crona.backend import Backend, Batch, Team, make_backend
 from crona.errors import ConfigError
 from crona.spaces import env_observation_space
-
-BackendFactory = Callable[[int, int], Backend]
-"""``(num_envs, seed) -> Backend``."""
 
 
 def _mode(mode: AutoresetMode | str) -> AutoresetMode:
@@ -62,11 +59,7 @@ class CronaVectorEnv(VectorEnv[dict[str, np.ndarray], np.ndarray, np.ndarray]):
         self.metadata = {"autoreset_mode": mode, "render_modes": []}
         self._seed = seed
 
-        def factory(n: int, s: int) -> Backend:
-            return make_backend(scene, n, team, backend=backend, seed=s, **options)
-
-        self._factory = factory
-        self.backend = factory(num_envs, seed)
+        self.backend: Backend = make_backend(scene, num_envs, team, backend=backend, seed=seed, **options)
         spec = self.backend.spec
         self.spec_ = spec
         self.num_envs = num_envs
