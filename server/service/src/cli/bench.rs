@@ -51,6 +51,9 @@ pub struct EnvArgs {
     /// Worker threads (default: all cores).
     #[arg(long)]
     threads: Option<usize>,
+    /// Memory for the in-memory IR-spectra cache of hearing agents, MB.
+    #[arg(long, default_value_t = crona_sim::sensors::audio::DEFAULT_IR_CACHE_MB)]
+    ir_cache_mb: usize,
     /// Print JSON rows.
     #[arg(long)]
     json: bool,
@@ -72,6 +75,7 @@ fn env(args: EnvArgs) -> anyhow::Result<()> {
         let mut config = EnvConfig::new(&args.scene, n, agents.clone());
         config.depth.resolution = args.resolution;
         config.threads = args.threads;
+        config.audio.ir_cache_mb = args.ir_cache_mb;
         let mut env = SimVecEnv::new(&config)?;
         let a = env.spec().num_agents;
         let obs_bytes: usize = env
@@ -121,6 +125,7 @@ fn env(args: EnvArgs) -> anyhow::Result<()> {
             "agent_steps_per_cpu_s": agent_steps / cpu_s,
             "copy_limit_agent_steps_per_s": copy_rate,
             "ratio_to_copy_limit": env_rate / copy_rate,
+            "ir_cache_mb": args.ir_cache_mb,
             "audio_ir_cache_hit_rate": audio.and_then(|a| a.ir_hit_rate()),
             "audio_observation_cache_hit_rate": audio.and_then(|a| a.observation_hit_rate()),
         }));

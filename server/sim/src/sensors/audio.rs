@@ -40,9 +40,9 @@ use crate::world::World;
 
 /// Spectrogram values per agent (2 × 65 × 26).
 pub const AUDIO_LEN: usize = SPECTROGRAM_LEN;
-/// (source, node) IR spectra sets (four headings, 1 MB each) per generation of the in-memory
-/// cache: at most two generations are kept (512 MB).
-const IR_CACHE_GENERATION: usize = 256;
+/// Default memory for the in-memory cache of (source, node) IR spectra sets (four headings,
+/// 1 MB each), MB: two generations of 256 sets.
+pub const DEFAULT_IR_CACHE_MB: usize = 512;
 /// Observations (13.5 KB each) per generation of the in-memory cache: at most two
 /// generations are kept (about 270 MB).
 const HEARD_CACHE_GENERATION: usize = 10_000;
@@ -56,6 +56,10 @@ pub struct AudioConfig {
     pub propagation_seed: u64,
     /// Where responses are cached on disk (`None`: [`default_cache_dir`]).
     pub cache_dir: Option<PathBuf>,
+    /// Memory for the in-memory IR-spectra cache, MB (at most two generations of half each).
+    /// Only speed depends on it: on a scene with more (source, node) pairs than fit, more
+    /// observations render their IRs (`crona bench env` reports the hit rate).
+    pub ir_cache_mb: usize,
 }
 
 impl Default for AudioConfig {
@@ -64,6 +68,7 @@ impl Default for AudioConfig {
             rays: PropagationParams::default().rays,
             propagation_seed: PropagationParams::default().seed,
             cache_dir: None,
+            ir_cache_mb: DEFAULT_IR_CACHE_MB,
         }
     }
 }
@@ -275,7 +280,7 @@ impl AudioWorld {
             spectrogrammer: Spectrogrammer::new(),
             forward,
             inverse,
-            irs: Mutex::new(Generations::new(IR_CACHE_GENERATION)),
+            irs: Mutex::new(Generations::new(ir_generation(config.ir_cache_mb, n))),
             heard: Mutex::new(Generations::new(HEARD_CACHE_GENERATION)),
             lookups: Default::default(),
         })
@@ -372,6 +377,13 @@ impl AudioWorld {
     }
 }
 
+/// IR-spectra sets per cache generation for `mb` of memory: two generations, each set four
+/// headings × two ears × the `fft_len`-point real FFT's bins.
+fn ir_generation(mb: usize, fft_len: usize) -> usize {
+    let set_bytes = 4 * 2 * (fft_len / 2 + 1) * std::mem::size_of::<Complex32>();
+    (mb << 20) / 2 / set_bytes.max(1)
+}
+
 /// An FFT call refused its buffers. They are all made by the plans themselves, so this is
 /// an internal error, reported rather than panicking.
 fn fft_error(_: &dyn std::fmt::Display) -> AcousticsError {
@@ -390,7 +402,7 @@ pub fn audio_world(
     objects: &[usize],
     config: &AudioConfig,
 ) -> Result<Arc<AudioWorld>, AcousticsError> {
-    type Key = (String, Vec<usize>, u32, u64, Option<PathBuf>);
+    type Key = (String, Vec<usize>, u32, u64, Option<PathBuf>, usize);
     static WORLDS: OnceLock<Mutex<HashMap<Key, Arc<AudioWorld>>>> = OnceLock::new();
     let key = (
         world.scene().content_hash().to_string(),
@@ -398,6 +410,7 @@ pub fn audio_world(
         config.rays,
         config.propagation_seed,
         config.cache_dir.clone(),
+        config.ir_cache_mb,
     );
     let map = WORLDS.get_or_init(|| Mutex::new(HashMap::new()));
     let mut map = map.lock().unwrap_or_else(|e| e.into_inner());
