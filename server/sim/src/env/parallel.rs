@@ -128,6 +128,14 @@ impl<'a> Out<'a> {
         }
     }
 
+    /// Env `k` (of `a` agents) did not step: no reward, no flags, no collisions.
+    fn no_step(&mut self, k: usize, a: usize) {
+        self.reward[k] = 0.0;
+        self.terminated[k] = 0;
+        self.truncated[k] = 0;
+        self.collided[k * a..(k + 1) * a].fill(0);
+    }
+
     /// Splits after `k` envs.
     fn split_at(self, k: usize, layout: &Layout) -> (Out<'a>, Out<'a>) {
         let a = layout.agents;
@@ -251,10 +259,7 @@ fn process(
             hold: Some(hold), ..
         } if hold[env] => {
             // Held: nothing moves, and its rows keep what they hold.
-            out.reward[k] = 0.0;
-            out.terminated[k] = 0;
-            out.truncated[k] = 0;
-            out.collided[k * a..(k + 1) * a].fill(0);
+            out.no_step(k, a);
             out.episode_id[k] = slot.episode_id;
             return;
         }
@@ -279,10 +284,7 @@ fn process(
                 slot.reseed(seed);
             }
             ctx.reset(slot);
-            out.reward[k] = 0.0;
-            out.terminated[k] = 0;
-            out.truncated[k] = 0;
-            out.collided[k * a..(k + 1) * a].fill(0);
+            out.no_step(k, a);
             true
         }
     };

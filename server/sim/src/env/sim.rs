@@ -352,10 +352,7 @@ impl SimVecEnv {
         seed: Option<u64>,
         out: ObservationsMut<'_>,
     ) -> Result<&Batch, EnvError> {
-        check_buffers(&out, &self.spec)?;
-        self.run(|env| env.pass(Pass::Reset(seed), Some(out)));
-        self.started = true;
-        Ok(&self.batch)
+        self.checked_reset(seed, Some(out))
     }
 
     /// Steps like [`VecEnv::step`], writing the observation, final-observation and state
@@ -369,21 +366,7 @@ impl SimVecEnv {
         actions: &[u8],
         out: ObservationsMut<'_>,
     ) -> Result<&Batch, EnvError> {
-        if !self.started {
-            return Err(EnvError::NotReset);
-        }
-        check_actions(actions, &self.spec)?;
-        check_buffers(&out, &self.spec)?;
-        self.run(|env| {
-            env.pass(
-                Pass::Step {
-                    actions,
-                    hold: None,
-                },
-                Some(out),
-            )
-        });
-        Ok(&self.batch)
+        self.checked_step(actions, None, Some(out))
     }
 
     /// Steps like [`VecEnv::step`], except that the envs with `hold[env]` set do not move:
@@ -399,19 +382,44 @@ impl SimVecEnv {
         hold: &[bool],
         out: Option<ObservationsMut<'_>>,
     ) -> Result<&Batch, EnvError> {
+        self.checked_step(actions, Some(hold), out)
+    }
+
+    /// Every reset: the buffers checked before anything moves, then one pass.
+    fn checked_reset(
+        &mut self,
+        seed: Option<u64>,
+        out: Option<ObservationsMut<'_>>,
+    ) -> Result<&Batch, EnvError> {
+        if let Some(out) = &out {
+            check_buffers(out, &self.spec)?;
+        }
+        // The first reset starts every env's stream from the configured seed (set at
+        // construction); later resets continue the streams unless reseeded.
+        self.run(|env| env.pass(Pass::Reset(seed), out));
+        self.started = true;
+        Ok(&self.batch)
+    }
+
+    /// Every step: actions, hold flags and buffers checked before anything moves, then one
+    /// pass.
+    fn checked_step(
+        &mut self,
+        actions: &[u8],
+        hold: Option<&[bool]>,
+        out: Option<ObservationsMut<'_>>,
+    ) -> Result<&Batch, EnvError> {
         if !self.started {
             return Err(EnvError::NotReset);
         }
         check_actions(actions, &self.spec)?;
-        check_hold(hold, &self.spec)?;
+        if let Some(hold) = hold {
+            check_hold(hold, &self.spec)?;
+        }
         if let Some(out) = &out {
             check_buffers(out, &self.spec)?;
         }
-        let pass = Pass::Step {
-            actions,
-            hold: Some(hold),
-        };
-        self.run(|env| env.pass(pass, out));
+        self.run(|env| env.pass(Pass::Step { actions, hold }, out));
         Ok(&self.batch)
     }
 
@@ -638,27 +646,10 @@ impl VecEnv for SimVecEnv {
     }
 
     fn reset(&mut self, seed: Option<u64>) -> Result<&Batch, EnvError> {
-        // The first reset starts every env's stream from the configured seed (set at
-        // construction); later resets continue the streams unless reseeded.
-        self.run(|env| env.pass(Pass::Reset(seed), None));
-        self.started = true;
-        Ok(&self.batch)
+        self.checked_reset(seed, None)
     }
 
     fn step(&mut self, actions: &[u8]) -> Result<&Batch, EnvError> {
-        if !self.started {
-            return Err(EnvError::NotReset);
-        }
-        check_actions(actions, &self.spec)?;
-        self.run(|env| {
-            env.pass(
-                Pass::Step {
-                    actions,
-                    hold: None,
-                },
-                None,
-            )
-        });
-        Ok(&self.batch)
+        self.checked_step(actions, None, None)
     }
 }
