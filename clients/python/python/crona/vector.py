@@ -122,7 +122,7 @@ class CronaVectorEnv(VectorEnv[dict[str, np.ndarray], np.ndarray, np.ndarray]):
         # Envs that ended on the last step stand still now: they show the first observation of
         # their next episode (made when the last one ended), with reward 0 and no flags.
         hold = self._pending
-        b = self.backend.step(actions, hold=hold.copy()) if hold.any() else self.backend.step(actions)
+        b = self.backend.step(actions, hold=hold) if hold.any() else self.backend.step(actions)
         done = b["terminated"] | b["truncated"]
         observations = b["observations"]
         if done.any():
@@ -138,7 +138,7 @@ class CronaVectorEnv(VectorEnv[dict[str, np.ndarray], np.ndarray, np.ndarray]):
             episode_id[done] = b["final_episode_id"][done]
             batch["episode_id"] = episode_id
             b = batch  # type: ignore[assignment]
-        self._pending = done.copy()
+        self._pending = done
         return self._obs(observations), b["reward"], b["terminated"], b["truncated"], self._info(b)
 
     def close_extras(self, **kwargs: Any) -> None:

@@ -532,6 +532,7 @@ impl NativeVecEnv {
         slf: &Bound<'py, Self>,
         op: Op,
         actions: Option<&Bound<'py, PyAny>>,
+        hold: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyDict>> {
         let what = match op {
             Op::Reset(_) => "resetting",
@@ -545,6 +546,9 @@ impl NativeVecEnv {
         let (n, a) = (this.num_envs, this.num_agents);
         if let Some(actions) = actions {
             read_actions(actions, n, a, &mut this.actions)?;
+        }
+        if let Some(hold) = hold {
+            this.hold = read_hold(hold, n)?;
         }
         let env = this
             .env
@@ -711,7 +715,7 @@ impl NativeVecEnv {
                     .map_err(|_| ConfigError::new_err(format!("seed: is {s}, must be >= 0")))
             })
             .transpose()?;
-        Self::run(slf, Op::Reset(seed), None)
+        Self::run(slf, Op::Reset(seed), None, None)
     }
 
     /// Steps every env with one action per (env, agent): an integer array shaped
@@ -724,20 +728,10 @@ impl NativeVecEnv {
         actions: &Bound<'py, PyAny>,
         hold: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        if let Some(hold) = hold {
-            let n = slf.borrow().num_envs;
-            let flags = read_hold(hold, n)?;
-            slf.try_borrow_mut()
-                .map_err(|_| StateError::new_err("the env is in use by another thread"))?
-                .hold = flags;
-        }
-        Self::run(
-            slf,
-            Op::Step {
-                hold: hold.is_some(),
-            },
-            Some(actions),
-        )
+        let op = Op::Step {
+            hold: hold.is_some(),
+        };
+        Self::run(slf, op, Some(actions), hold)
     }
 
     /// An evaluation env's plan: `{"episode_ids", "episode_set", "protocol_version"}`
