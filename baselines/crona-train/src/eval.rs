@@ -378,17 +378,11 @@ pub fn evaluate_scene(
     if opts.mode == PolicyMode::Sampled {
         tch::manual_seed(opts.seed as i64);
     }
-    let bar = if opts.progress {
-        indicatif::ProgressBar::new(total as u64)
-    } else {
-        indicatif::ProgressBar::hidden()
-    };
-    bar.set_style(
-        indicatif::ProgressStyle::with_template(
-            "{prefix:>10} [{bar:30}] {pos}/{len} episodes  {elapsed_precise}  {msg}",
-        )?
-        .progress_chars("=> "),
-    );
+    let bar = crate::progress_bar(
+        opts.progress,
+        total as u64,
+        "{prefix:>10} [{bar:30}] {pos}/{len} episodes  {elapsed_precise}  {msg}",
+    )?;
     bar.set_prefix(scene.to_string());
     policy.start(env.reset(None)?);
     while !env.progress().complete() {

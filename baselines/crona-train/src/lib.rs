@@ -19,6 +19,22 @@ pub mod trainer;
 pub use config::TrainConfig;
 pub use trainer::{RunOptions, Trainer, UpdateStats};
 
+/// A progress bar of `len` units drawn with `template` (indicatif's syntax), or a hidden one
+/// when `show` is false (a quiet run still counts its position).
+pub fn progress_bar(
+    show: bool,
+    len: u64,
+    template: &str,
+) -> anyhow::Result<indicatif::ProgressBar> {
+    let bar = if show {
+        indicatif::ProgressBar::new(len)
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    bar.set_style(indicatif::ProgressStyle::with_template(template)?.progress_chars("=> "));
+    Ok(bar)
+}
+
 /// Parses `cpu`, `cuda` or `cuda:N`.
 pub fn parse_device(text: &str) -> anyhow::Result<tch::Device> {
     match text {

@@ -1227,17 +1227,11 @@ pub fn run(mut trainer: Trainer, opts: &RunOptions) -> Result<Vec<UpdateStats>> 
         .truncate(!opts.resume)
         .open(opts.out.join("metrics.jsonl"))?;
     let total = trainer.config.run.total_steps;
-    let bar = if opts.progress {
-        indicatif::ProgressBar::new(total)
-    } else {
-        indicatif::ProgressBar::hidden()
-    };
-    bar.set_style(
-        indicatif::ProgressStyle::with_template(
-            "{elapsed_precise} [{bar:30}] {human_pos}/{human_len} steps  {per_sec}  eta {eta}  {msg}",
-        )?
-        .progress_chars("=> "),
-    );
+    let bar = crate::progress_bar(
+        opts.progress,
+        total,
+        "{elapsed_precise} [{bar:30}] {human_pos}/{human_len} steps  {per_sec}  eta {eta}  {msg}",
+    )?;
     bar.set_position(trainer.step);
     let every = trainer.config.run.checkpoint_every;
     let mut all = Vec::new();
