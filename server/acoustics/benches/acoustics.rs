@@ -66,6 +66,16 @@ fn audio(c: &mut Criterion) {
                 .expect("renders")
         })
     });
+    // What a hearing agent's IR-cache miss costs: a (source, node)'s four headings at once.
+    let headings = [0.0, 1.0, 2.0, 3.0].map(|h: f32| h * std::f32::consts::FRAC_PI_2);
+    let mut spectra = vec![[Vec::new(), Vec::new()]; 4];
+    group.bench_function("render_spectra_4_headings", |b| {
+        b.iter(|| {
+            renderer
+                .render_spectra_into(black_box(&responses[0]), &headings, &mut spectra)
+                .expect("renders")
+        })
+    });
     let mut streams: Vec<SourceStream> =
         [Sound::DraggingChair, Sound::Silverware, Sound::DrawerPull]
             .iter()

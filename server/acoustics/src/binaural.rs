@@ -17,6 +17,13 @@
 //! second, for several headings at once — the sector tails, their FFTs and the arrivals' band
 //! and delay filters do not depend on the heading; only the HRIR directions do.
 //! [`BinauralRenderer::render`] is the inverse FFT of one heading's spectra.
+//!
+//! Speed: a render is dominated by the late field (per sector, the noise shaping and one long
+//! FFT; per heading and ear, the sum of sector spectra times HRTFs). The two loops run with the
+//! widest SIMD the CPU has, through pulp's runtime dispatch (the HRTF and sector spectra are
+//! kept split into real and imaginary parts for it); both are elementwise, so they give the
+//! same bits as the plain loops on any CPU. Long-FFT work buffers are per thread, and
+//! [`BinauralRenderer::render_spectra_into`] writes into the caller's buffers.
 
 use std::sync::{Arc, OnceLock};
 
@@ -30,6 +37,7 @@ use crate::error::{AcousticsError, Result};
 use crate::hrtf::HrirTable;
 use crate::materials::{BAND_CENTRES_HZ, BAND_COUNT, Bands};
 use crate::propagate::response::{LATE_AZIMUTH_BINS, Response, late_azimuth_bin_centre_rad};
+use crate::split_spectrum::{ProductSum, SplitSpectrum, add_product_sums};
 
 /// Sample rate of everything this crate renders, Hz.
 pub const SAMPLE_RATE_HZ: u32 = 16_000;
@@ -88,6 +96,33 @@ type Spectra = [Vec<Complex32>; 2];
 /// (real-FFT bins, unnormalised: the inverse FFT divided by the length is the IR).
 pub type IrSpectra = [Vec<Complex32>; 2];
 
+/// Per-thread work buffers of the long FFT (signal, spectrum, scratch), so that renders do
+/// not allocate (and page-fault) half a megabyte each time.
+#[derive(Default)]
+struct LongBuffers {
+    signal: Vec<f32>,
+    spectrum: Vec<Complex32>,
+    scratch: Vec<Complex32>,
+}
+
+impl LongBuffers {
+    /// The buffers, sized for `plan`.
+    fn for_plan(
+        &mut self,
+        plan: &dyn RealToComplex<f32>,
+    ) -> (&mut Vec<f32>, &mut Vec<Complex32>, &mut Vec<Complex32>) {
+        self.signal.resize(plan.len(), 0.0);
+        self.spectrum.resize(plan.complex_len(), Complex32::ZERO);
+        self.scratch.resize(plan.get_scratch_len(), Complex32::ZERO);
+        (&mut self.signal, &mut self.spectrum, &mut self.scratch)
+    }
+}
+
+thread_local! {
+    static LONG_BUFFERS: std::cell::RefCell<LongBuffers> =
+        std::cell::RefCell::new(LongBuffers::default());
+}
+
 /// One discrete arrival, prepared for rendering at any heading.
 struct ArrivalFilter {
     azimuth_rad: f32,
@@ -112,7 +147,8 @@ pub struct BinauralRenderer {
     short_spectra: Vec<Spectra>,
     /// Per short-FFT bin: the two bands and the weight of [`band_weights`].
     short_band_weights: Vec<(usize, usize, f32)>,
-    long_spectra: Vec<OnceLock<Spectra>>,
+    /// Per HRIR direction, both ears' long-FFT spectra (split, for the late field).
+    long_spectra: Vec<OnceLock<[SplitSpectrum; 2]>>,
     noise: OnceLock<Vec<f32>>,
 }
 
@@ -250,11 +286,11 @@ impl BinauralRenderer {
         &self.table
     }
 
-    fn long_spectrum(&self, direction: usize) -> &Spectra {
+    fn long_spectrum(&self, direction: usize) -> &[SplitSpectrum; 2] {
         self.long_spectra[direction].get_or_init(|| {
-            self.table
-                .hrir(direction)
-                .map(|t| spectrum_of(self.long_forward.as_ref(), t))
+            self.table.hrir(direction).map(|t| {
+                SplitSpectrum::from_interleaved(&spectrum_of(self.long_forward.as_ref(), t))
+            })
         })
     }
 
@@ -332,6 +368,27 @@ impl BinauralRenderer {
         response: &Response,
         headings_rad: &[f32],
     ) -> Result<Vec<IrSpectra>> {
+        let mut out = vec![[Vec::new(), Vec::new()]; headings_rad.len()];
+        self.render_spectra_into(response, headings_rad, &mut out)?;
+        Ok(out)
+    }
+
+    /// [`Self::render_spectra`] into `out`, one [`IrSpectra`] per heading (each spectrum is
+    /// resized to `fft_len / 2 + 1` bins and overwritten: buffers from earlier renders can be
+    /// reused, so that a render allocates no large buffer).
+    pub fn render_spectra_into(
+        &self,
+        response: &Response,
+        headings_rad: &[f32],
+        out: &mut [IrSpectra],
+    ) -> Result<()> {
+        if out.len() != headings_rad.len() {
+            return Err(AcousticsError::WrongLength {
+                what: "spectra per heading",
+                got: out.len(),
+                expected: headings_rad.len(),
+            });
+        }
         for &heading_rad in headings_rad {
             if !heading_rad.is_finite() {
                 return Err(AcousticsError::NotFinite {
@@ -364,27 +421,27 @@ impl BinauralRenderer {
         let sectors = self.late_sector_spectra(response);
         let filters = self.arrival_filters(response);
         let bins = self.long_len / 2 + 1;
-        let mut taps = self.long_forward.make_input_vec();
-        let mut scratch = self.long_forward.make_scratch_vec();
         // The arrivals' spectrum per heading and ear, which the late field is then added to.
-        let mut out = Vec::with_capacity(headings_rad.len());
-        for &heading_rad in headings_rad {
-            let spectra: IrSpectra = std::array::from_fn(|ear| {
-                let mut spectrum = vec![Complex32::ZERO; bins];
-                if !filters.is_empty() {
+        LONG_BUFFERS.with_borrow_mut(|buffers| {
+            let (taps, _, scratch) = buffers.for_plan(self.long_forward.as_ref());
+            for (&heading_rad, spectra) in headings_rad.iter().zip(out.iter_mut()) {
+                for (ear, spectrum) in spectra.iter_mut().enumerate() {
+                    spectrum.resize(bins, Complex32::ZERO);
+                    if filters.is_empty() {
+                        spectrum.fill(Complex32::ZERO);
+                        continue;
+                    }
                     taps.fill(0.0);
                     self.add_arrivals(&filters, heading_rad, ear, &mut taps[..self.ir_len]);
                     self.long_forward
-                        .process_with_scratch(&mut taps, &mut spectrum, &mut scratch)
+                        .process_with_scratch(taps, spectrum, scratch)
                         .expect("buffers made by the plan");
                 }
-                spectrum
-            });
-            out.push(spectra);
-        }
+            }
+        });
         // Late field: per heading and ear, the sum over sectors of the sector's spectrum times
-        // the HRTF of its direction relative to the heading; bins in chunks that stay in L1.
-        let hrtfs: Vec<Vec<&Spectra>> = headings_rad
+        // the HRTF of its direction relative to the heading.
+        let hrtfs: Vec<Vec<&[SplitSpectrum; 2]>> = headings_rad
             .iter()
             .map(|&heading_rad| {
                 sectors
@@ -396,25 +453,19 @@ impl BinauralRenderer {
                     .collect()
             })
             .collect();
-        const CHUNK: usize = 256;
-        for start in (0..bins).step_by(CHUNK) {
-            let end = (start + CHUNK).min(bins);
-            for (spectra, hrtfs) in out.iter_mut().zip(&hrtfs) {
-                for (ear, acc) in spectra.iter_mut().enumerate() {
-                    let acc = &mut acc[start..end];
-                    for ((_, spectrum), hrtf) in sectors.iter().zip(hrtfs) {
-                        for ((a, s), h) in acc
-                            .iter_mut()
-                            .zip(&spectrum[start..end])
-                            .zip(&hrtf[ear][start..end])
-                        {
-                            *a += s * h;
-                        }
-                    }
-                }
+        let mut sums = Vec::with_capacity(2 * out.len());
+        for (spectra, hrtfs) in out.iter_mut().zip(&hrtfs) {
+            for (ear, acc) in spectra.iter_mut().enumerate() {
+                let terms = sectors
+                    .iter()
+                    .zip(hrtfs)
+                    .map(|((_, spectrum), hrtf)| (spectrum, &hrtf[ear]))
+                    .collect();
+                sums.push(ProductSum { acc, terms });
             }
         }
-        Ok(out)
+        add_product_sums(&mut sums);
+        Ok(())
     }
 
     /// Per arrival within the IR: its HRIR direction inputs, whole delay and heading-
@@ -480,7 +531,7 @@ impl BinauralRenderer {
 
     /// The long spectrum of each late-field sector's mono noise tail, for the sectors with
     /// energy: `(sector, spectrum)`.
-    fn late_sector_spectra(&self, response: &Response) -> Vec<(usize, Vec<Complex32>)> {
+    fn late_sector_spectra(&self, response: &Response) -> Vec<(usize, SplitSpectrum)> {
         let late = &response.late;
         let bins = late.bins();
         if bins == 0 || late.energy.iter().all(|&e| e <= 0.0) {
@@ -510,42 +561,75 @@ impl BinauralRenderer {
                 _ => runs.push((t, t + 1, lo, hi)),
             }
         }
-        let mut signal = self.long_forward.make_input_vec();
-        let mut scratch = self.long_forward.make_scratch_vec();
-        (0..LATE_AZIMUTH_BINS)
-            .filter_map(|sector| {
-                let density: Vec<[f32; BAND_COUNT]> = (0..bins)
-                    .map(|i| std::array::from_fn(|b| late.energy_at(i, sector, b) / bin_samples))
-                    .collect();
-                if density.iter().all(|d| d.iter().all(|&e| e <= 0.0)) {
-                    return None;
-                }
-                signal.fill(0.0);
-                // Band by band, so each sample sums its bands in order 0..6 from zero.
-                for b in 0..BAND_COUNT {
-                    let band = &noise[(sector * BAND_COUNT + b) * span + offset..];
-                    for &(start, end, lo, hi) in &runs {
-                        let (d0, d1) = (density[lo][b], density[hi][b]);
-                        if d0 <= 0.0 && d1 <= 0.0 {
-                            continue;
-                        }
-                        for ((out, &w), &n) in signal[start..end]
-                            .iter_mut()
-                            .zip(&weights[start..end])
-                            .zip(&band[start..end])
-                        {
-                            let d = d0 * (1.0 - w) + d1 * w;
-                            *out += d.max(0.0).sqrt() * n;
-                        }
+        LONG_BUFFERS.with_borrow_mut(|buffers| {
+            let (signal, spectrum, scratch) = buffers.for_plan(self.long_forward.as_ref());
+            (0..LATE_AZIMUTH_BINS)
+                .filter_map(|sector| {
+                    let density: Vec<[f32; BAND_COUNT]> = (0..bins)
+                        .map(|i| {
+                            std::array::from_fn(|b| late.energy_at(i, sector, b) / bin_samples)
+                        })
+                        .collect();
+                    if density.iter().all(|d| d.iter().all(|&e| e <= 0.0)) {
+                        return None;
                     }
+                    signal.fill(0.0);
+                    pulp::Arch::new().dispatch(ShapeNoise {
+                        signal: &mut signal[..self.late_len],
+                        noise: std::array::from_fn(|b| {
+                            &noise[(sector * BAND_COUNT + b) * span + offset..][..self.late_len]
+                        }),
+                        runs: &runs,
+                        weights: &weights,
+                        density: &density,
+                    });
+                    self.long_forward
+                        .process_with_scratch(signal, spectrum, scratch)
+                        .expect("buffers made by the plan");
+                    Some((sector, SplitSpectrum::from_interleaved(spectrum)))
+                })
+                .collect()
+        })
+    }
+}
+
+/// Adds one late-field sector's octave bands of noise, each scaled sample by sample by the
+/// square root of its energy density (interpolated linearly between histogram bin centres),
+/// into `signal`: band by band, so that each sample sums its bands in order from zero. A pulp
+/// operation, compiled for each instruction set (elementwise, so the same bits on any CPU).
+struct ShapeNoise<'a> {
+    signal: &'a mut [f32],
+    /// Per band, the noise from the source's offset on.
+    noise: [&'a [f32]; BAND_COUNT],
+    /// `(start, end, lower bin, upper bin)`: runs of samples between the same two bin centres.
+    runs: &'a [(usize, usize, usize, usize)],
+    /// Per sample, the upper bin's interpolation weight.
+    weights: &'a [f32],
+    /// Per histogram bin, the energy density of each band.
+    density: &'a [[f32; BAND_COUNT]],
+}
+
+impl pulp::WithSimd for ShapeNoise<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _: S) {
+        for (b, band) in self.noise.iter().enumerate() {
+            for &(start, end, lo, hi) in self.runs {
+                let (d0, d1) = (self.density[lo][b], self.density[hi][b]);
+                if d0 <= 0.0 && d1 <= 0.0 {
+                    continue;
                 }
-                let mut spectrum = self.long_forward.make_output_vec();
-                self.long_forward
-                    .process_with_scratch(&mut signal, &mut spectrum, &mut scratch)
-                    .expect("buffers made by the plan");
-                Some((sector, spectrum))
-            })
-            .collect()
+                for ((out, &w), &n) in self.signal[start..end]
+                    .iter_mut()
+                    .zip(&self.weights[start..end])
+                    .zip(&band[start..end])
+                {
+                    let d = d0 * (1.0 - w) + d1 * w;
+                    *out += d.max(0.0).sqrt() * n;
+                }
+            }
+        }
     }
 }
 

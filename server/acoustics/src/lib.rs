@@ -19,7 +19,7 @@
 //! | prepared scene | [`AcousticScene::new`]`(&geometry, &materials)` (parry3d compound), [`AcousticScene::lift_out_of_solids`] |
 //! | propagation | [`PropagationParams`], [`SourceTrace::new`]`(&scene, source_m, &params)` then [`SourceTrace::response_at`] / [`SourceTrace::responses_at`], or [`propagate()`]; result [`Response`] = [`Arrival`]s (direct + specular order ≤ 2) + [`LateField`] histogram (time × [`LATE_AZIMUTH_BINS`] sectors × band) |
 //! | batch + cache | [`build_responses`]`(&scene, &scene_hash, sources, receivers, &params, Some(&cache), progress)` → `[source][receiver]`, [`ResponseCache`], [`CacheKey`] |
-//! | binaural | [`BinauralRenderer::new`]`(RenderParams)`, [`BinauralRenderer::render`]`(&response, heading_rad)` → [`BinauralIr`], [`BinauralRenderer::render_spectra`]`(&response, &headings_rad)` → [`IrSpectra`] per heading (the IRs' [`BinauralRenderer::fft_len`]-point spectra, ready for overlap-save of one second; several headings share the work); [`HrirTable::kemar`] (MIT KEMAR, 16 kHz) |
+//! | binaural | [`BinauralRenderer::new`]`(RenderParams)`, [`BinauralRenderer::render`]`(&response, heading_rad)` → [`BinauralIr`], [`BinauralRenderer::render_spectra`]`(&response, &headings_rad)` → [`IrSpectra`] per heading (the IRs' [`BinauralRenderer::fft_len`]-point spectra, ready for overlap-save of one second; several headings share the work), [`BinauralRenderer::render_spectra_into`] (into reused buffers); [`HrirTable::kemar`] (MIT KEMAR, 16 kHz) |
 //! | sounds | [`Sound`] (7, snake_case names), [`Sound::for_category`], [`Sound::synthesize`]`(seed)` → [`SoundClip`], [`SoundClip::from_wav`] |
 //! | mixing | [`SourceStream`] (clip + [`StreamingConvolver`]: FFT overlap-add carrying tails), [`mix_step`]`(&mut streams, step)` → [`BinauralBlock`] (2 × 16 000), [`mix_step_into`] (no allocation) |
 //! | observation | [`spectrogram()`]`(&wave_2x16000)` → 2 × 65 × 26 ([`SPECTROGRAM_SHAPE`]), [`Spectrogrammer::compute_into`] (no allocation) |
@@ -68,6 +68,7 @@ pub mod propagate;
 pub mod scene;
 pub mod sounds;
 pub mod spectrogram;
+mod split_spectrum;
 
 pub use binaural::{BinauralIr, BinauralRenderer, IrSpectra, RenderParams, SAMPLE_RATE_HZ};
 pub use cache::{CacheKey, ResponseCache, build_responses};

@@ -10,7 +10,7 @@
 //!
 //! Both channels go through one complex FFT per frame (left as the real part, right as the
 //! imaginary part; each channel's spectrum is then the conjugate-symmetric or the
-//! antisymmetric part), and the 101 frames through one batched call: a quarter of the work of
+//! antisymmetric part), and the frames through batched calls: a quarter of the work of
 //! 202 separate real FFTs.
 
 use std::sync::{Arc, OnceLock};
@@ -57,7 +57,7 @@ impl Default for Spectrogrammer {
     }
 }
 
-/// Per-thread work buffers: every frame of a second, and the FFT's scratch.
+/// Per-thread work buffers: a batch of frames, and the FFT's scratch.
 struct Frames {
     frames: Vec<Complex32>,
     scratch: Vec<Complex32>,
@@ -102,63 +102,49 @@ impl Spectrogrammer {
             };
         }
         BUFFERS.with_borrow_mut(|Frames { frames, scratch }| {
-            frames.resize(FRAMES * N_FFT, Complex32::ZERO);
+            frames.resize(FRAME_BATCH * N_FFT, Complex32::ZERO);
             scratch.resize(self.fft.get_inplace_scratch_len(), Complex32::ZERO);
-            let pad = N_FFT / 2;
-            for (f, frame) in frames.chunks_exact_mut(N_FFT).enumerate() {
-                // Sample n of the frame is sample f·HOP + n − pad of the zero-padded signal.
-                match (f * HOP).checked_sub(pad) {
-                    Some(start) if start + N_FFT <= BLOCK_LEN => {
-                        let (l, r) = (&left[start..start + N_FFT], &right[start..start + N_FFT]);
-                        for (((z, l), r), w) in frame.iter_mut().zip(l).zip(r).zip(&self.window) {
-                            *z = Complex32::new(l * w, r * w);
-                        }
-                    }
-                    _ => {
-                        for (n, z) in frame.iter_mut().enumerate() {
-                            let at = (f * HOP + n).checked_sub(pad).filter(|&i| i < BLOCK_LEN);
-                            let w = self.window[n];
-                            *z = match at {
-                                Some(i) => Complex32::new(left[i] * w, right[i] * w),
-                                None => Complex32::ZERO,
-                            };
-                        }
-                    }
-                }
-            }
-            // Every frame in one call.
-            self.fft.process_with_scratch(frames, scratch);
             let mut mags = [[0.0f32; BINS]; 2];
             let mut mirrored = [Complex32::ZERO; BINS];
-            for (f, z) in frames.chunks_exact(N_FFT).enumerate() {
-                // With z = l + i·r: L[k] = (Z[k] + conj Z[N−k]) / 2, R[k] = (Z[k] − conj Z[N−k]) / 2i,
-                // for k = 0 (Z[N] is Z[0]) and 1..=N/2 (Z[N−k] runs down from Z[N−1] to Z[N/2]).
-                mirrored[0] = z[0].conj();
-                for (m, b) in mirrored[1..].iter_mut().zip(z[N_FFT / 2..].iter().rev()) {
-                    *m = b.conj();
+            for first in (0..FRAMES).step_by(FRAME_BATCH) {
+                let batch = FRAME_BATCH.min(FRAMES - first);
+                let frames = &mut frames[..batch * N_FFT];
+                for (f, frame) in (first..).zip(frames.chunks_exact_mut(N_FFT)) {
+                    self.window_frame(left, right, f, frame);
                 }
-                // Plain loops over arrays, so that they vectorise: squared magnitudes, then
-                // roots (√(re² + im²), not `norm`'s hypot: several times faster, same to rounding).
-                let [left, right] = &mut mags;
-                for (((a, b), l), r) in z[..BINS]
-                    .iter()
-                    .zip(&mirrored)
-                    .zip(left.iter_mut())
-                    .zip(right.iter_mut())
-                {
-                    let (sum, diff) = (a + b, a - b);
-                    *l = sum.re * sum.re + sum.im * sum.im;
-                    *r = diff.re * diff.re + diff.im * diff.im;
+                // The batch's frames in one call.
+                self.fft.process_with_scratch(frames, scratch);
+                for (f, z) in (first..).zip(frames.chunks_exact(N_FFT)) {
+                    split_magnitudes(z, &mut mirrored, &mut mags);
+                    visit(f, &mags[0], &mags[1]);
                 }
-                for channel in [left, right] {
-                    for m in channel.iter_mut() {
-                        *m = 0.5 * m.sqrt();
-                    }
-                }
-                visit(f, &mags[0], &mags[1]);
             }
         });
         Ok(())
+    }
+
+    /// Frame `f` of both channels, windowed, as `left + i·right`: sample n of the frame is
+    /// sample f·HOP + n − N_FFT/2 of the zero-padded signal.
+    fn window_frame(&self, left: &[f32], right: &[f32], f: usize, frame: &mut [Complex32]) {
+        let pad = N_FFT / 2;
+        match (f * HOP).checked_sub(pad) {
+            Some(start) if start + N_FFT <= BLOCK_LEN => {
+                let (l, r) = (&left[start..start + N_FFT], &right[start..start + N_FFT]);
+                for (((z, l), r), w) in frame.iter_mut().zip(l).zip(r).zip(&self.window) {
+                    *z = Complex32::new(l * w, r * w);
+                }
+            }
+            _ => {
+                for (n, z) in frame.iter_mut().enumerate() {
+                    let at = (f * HOP + n).checked_sub(pad).filter(|&i| i < BLOCK_LEN);
+                    let w = self.window[n];
+                    *z = match at {
+                        Some(i) => Complex32::new(left[i] * w, right[i] * w),
+                        None => Complex32::ZERO,
+                    };
+                }
+            }
+        }
     }
 
     /// |STFT| of one channel of [`BLOCK_LEN`] samples, `[frame][bin]` (101 × 257).
@@ -187,13 +173,23 @@ impl Spectrogrammer {
             });
         }
         let [_, fq, tq] = SPECTROGRAM_SHAPE;
-        out.iter_mut().for_each(|v| *v = 0.0);
         let (left, right) = wave.split_at(BLOCK_LEN);
         let (left_plane, right_plane) = out.split_at_mut(fq * tq);
+        // The pooled column of the current group of POOL frames, per channel: the frames'
+        // group sums added in frame order (each group summed left to right), then written out.
+        let mut columns = [[0.0f32; POOLED_BINS]; 2];
         self.for_each_frame(left, right, |t, l, r| {
-            for (plane, frame) in [(&mut *left_plane, l), (&mut *right_plane, r)] {
-                for (j, group) in frame.chunks(POOL).enumerate() {
-                    plane[j * tq + t / POOL] += group.iter().sum::<f32>();
+            for (column, frame) in columns.iter_mut().zip([l, r]) {
+                add_group_sums(frame, column);
+            }
+            if t % POOL == POOL - 1 || t + 1 == FRAMES {
+                for (column, plane) in columns
+                    .iter_mut()
+                    .zip([&mut *left_plane, &mut *right_plane])
+                {
+                    for (j, v) in column.iter_mut().enumerate() {
+                        plane[j * tq + t / POOL] = std::mem::take(v);
+                    }
                 }
             }
         })?;
@@ -207,6 +203,57 @@ impl Spectrogrammer {
         let mut out = vec![0.0; SPECTROGRAM_LEN];
         self.compute_into(wave, &mut out)?;
         Ok(out)
+    }
+}
+
+/// Frames windowed and transformed together: 8 × 512 complex values (32 KB) stay in L1/L2
+/// between the windowing, the FFT and the magnitudes.
+const FRAME_BATCH: usize = 8;
+
+/// Both channels' magnitudes of one frame's spectrum `z` of `left + i·right`: with
+/// L[k] = (Z[k] + conj Z[N−k]) / 2 and R[k] = (Z[k] − conj Z[N−k]) / 2i, for k = 0 (Z[N] is
+/// Z[0]) and 1..=N/2 (Z[N−k] runs down from Z[N−1] to Z[N/2]).
+fn split_magnitudes(
+    z: &[Complex32],
+    mirrored: &mut [Complex32; BINS],
+    mags: &mut [[f32; BINS]; 2],
+) {
+    mirrored[0] = z[0].conj();
+    for (m, b) in mirrored[1..].iter_mut().zip(z[N_FFT / 2..].iter().rev()) {
+        *m = b.conj();
+    }
+    // Plain loops over arrays, so that they vectorise: squared magnitudes, then roots
+    // (√(re² + im²), not `norm`'s hypot: several times faster, same to rounding).
+    let [left, right] = mags;
+    for (((a, b), l), r) in z[..BINS]
+        .iter()
+        .zip(mirrored.iter())
+        .zip(left.iter_mut())
+        .zip(right.iter_mut())
+    {
+        let (sum, diff) = (a + b, a - b);
+        *l = sum.re * sum.re + sum.im * sum.im;
+        *r = diff.re * diff.re + diff.im * diff.im;
+    }
+    for channel in [left, right] {
+        for m in channel.iter_mut() {
+            *m = 0.5 * m.sqrt();
+        }
+    }
+}
+
+/// Pooled frequency rows.
+const POOLED_BINS: usize = SPECTROGRAM_SHAPE[1];
+
+/// Adds each group of [`POOL`] bins of `frame`, summed left to right, to its pooled row (the
+/// last group is bin 256 alone). Fixed-size groups, so that it vectorises.
+fn add_group_sums(frame: &[f32; BINS], column: &mut [f32; POOLED_BINS]) {
+    let (groups, rest) = frame.as_chunks::<POOL>();
+    for (c, g) in column.iter_mut().zip(groups) {
+        *c += ((g[0] + g[1]) + g[2]) + g[3];
+    }
+    if let (Some(c), Some(&last)) = (column.last_mut(), rest.first()) {
+        *c += last;
     }
 }
 

@@ -1,5 +1,5 @@
 //! The bridge to crona-acoustics: a scene's geometry as acoustic boxes, and the sound sources
-//! of its target objects. (The `audio` sensor itself is not wired into the env yet.)
+//! of its target objects (the `audio` sensor that uses them is [`crate::sensors::audio`]).
 
 use crona_acoustics::{
     AcousticBox, AcousticGeometry, AcousticScene, AcousticsError, Materials, Sound,

@@ -7,7 +7,9 @@ use crona_sim::env::{EnvConfig, SimVecEnv, VecEnv};
 use crona_sim::policy::RandomPolicy;
 use crona_sim::scene::benchmark::benchmark_world;
 use crona_sim::sensors::TeamPreset;
-use crona_sim::sensors::audio::{AUDIO_LEN, AudioConfig, Listener, audio_world};
+use crona_sim::sensors::audio::{
+    AUDIO_LEN, AudioConfig, DEFAULT_IR_CACHE_MB, Listener, audio_world,
+};
 use crona_sim::task::runner::AgentPose;
 
 fn audio_bytes(threads: usize) -> Vec<u8> {
@@ -179,6 +181,45 @@ fn a_found_target_falls_silent_and_cached_hearing_equals_computed() {
     assert!(
         again.iter().all(|&v| v == 0.0),
         "a found target falls silent"
+    );
+}
+
+/// An IR cache of one set per generation evicts on nearly every render, and renders into the
+/// buffers of the sets it evicted: what is heard must not change.
+#[test]
+fn renders_into_recycled_ir_buffers_hear_the_same() {
+    let world = benchmark_world("studio").unwrap();
+    let picture = picture_of(&world);
+    let dir = std::env::temp_dir().join(format!("crona-audio-recycle-{}", std::process::id()));
+    let config = |ir_cache_mb| AudioConfig {
+        cache_dir: Some(dir.clone()),
+        ir_cache_mb,
+        ..AudioConfig::default()
+    };
+    let tiny = audio_world(&world, &[picture], &config(2)).unwrap();
+    let roomy = audio_world(&world, &[picture], &config(DEFAULT_IR_CACHE_MB)).unwrap();
+    let mut listeners = [Listener::default(), Listener::default()];
+    for (listener, audio) in listeners.iter_mut().zip([&tiny, &roomy]) {
+        listener.reset(audio, &[picture], 7);
+    }
+    let start = tiny.cache_lookups();
+    let (mut a, mut b) = (vec![0.0; AUDIO_LEN], vec![0.0; AUDIO_LEN]);
+    for t in 0..12u32 {
+        // Back and forth over three nodes, so sets are evicted and rendered again.
+        let pose = AgentPose {
+            node: [0, 5, 9][t as usize % 3],
+            heading: (t % 4) as u8,
+        };
+        tiny.clear_observations();
+        roomy.clear_observations();
+        listeners[0].observe(&tiny, pose, t, &[false], &mut a);
+        listeners[1].observe(&roomy, pose, t, &[false], &mut b);
+        assert_eq!(a, b, "step {t}");
+    }
+    let lookups = tiny.cache_lookups().since(&start);
+    assert!(
+        lookups.ir_misses > 3,
+        "evicted and rendered again: {lookups:?}"
     );
 }
 

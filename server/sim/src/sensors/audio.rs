@@ -124,15 +124,20 @@ impl<K: std::hash::Hash + Eq, V: Clone> Generations<K, V> {
             return Some(v.clone());
         }
         let v = self.previous.remove(key)?;
-        self.insert(key.clone(), v.clone());
+        // Like any insert, a promotion into a full current generation drops the older one.
+        let _ = self.insert(key.clone(), v.clone());
         Some(v)
     }
 
-    fn insert(&mut self, key: K, value: V) {
+    /// Inserts; returns the generation this dropped, if it dropped one.
+    fn insert(&mut self, key: K, value: V) -> Option<HashMap<K, V>> {
+        let mut dropped = None;
         if self.current.len() >= self.capacity {
-            self.previous = std::mem::take(&mut self.current);
+            let older = std::mem::replace(&mut self.previous, std::mem::take(&mut self.current));
+            dropped = Some(older);
         }
         self.current.insert(key, value);
+        dropped
     }
 
     fn len(&self) -> usize {
@@ -158,6 +163,9 @@ pub struct AudioWorld {
     forward: Arc<dyn RealToComplex<f32>>,
     inverse: Arc<dyn ComplexToReal<f32>>,
     irs: Mutex<Generations<(u32, u32), Arc<NodeIrs>>>,
+    /// IR-spectra sets of a dropped generation that no listener holds any more: the buffers
+    /// of the next renders, so that the cache's memory is allocated once, not per render.
+    spare_irs: Mutex<Vec<NodeIrs>>,
     heard: Mutex<Generations<HearKey, Arc<[f32]>>>,
     /// Lookups of each cache: `[IR hits, IR misses, observation hits, observation misses]`.
     lookups: [AtomicU64; 4],
@@ -281,6 +289,7 @@ impl AudioWorld {
             forward,
             inverse,
             irs: Mutex::new(Generations::new(ir_generation(config.ir_cache_mb, n))),
+            spare_irs: Mutex::new(Vec::new()),
             heard: Mutex::new(Generations::new(HEARD_CACHE_GENERATION)),
             lookups: Default::default(),
         })
@@ -306,17 +315,32 @@ impl AudioWorld {
         }
         self.count(IR_MISS);
         let headings = [0u8, 1, 2, 3].map(|h| h as f32 * std::f32::consts::FRAC_PI_2);
-        let rendered = self
-            .renderer
-            .render_spectra(&self.responses[source][node as usize], &headings)?;
-        let irs: NodeIrs = rendered
-            .try_into()
-            .map_err(|_| fft_error(&"heading count"))?;
+        let mut irs = self
+            .spare_irs
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .pop()
+            .unwrap_or_default();
+        self.renderer.render_spectra_into(
+            &self.responses[source][node as usize],
+            &headings,
+            &mut irs,
+        )?;
         let irs = Arc::new(irs);
-        self.irs
+        let dropped = self
+            .irs
             .lock()
             .unwrap_or_else(|e| e.into_inner())
             .insert(key, irs.clone());
+        if let Some(dropped) = dropped {
+            // Outside the cache's lock. Sets a listener still holds are simply freed later.
+            let spare: Vec<NodeIrs> = dropped
+                .into_values()
+                .filter_map(|irs| Arc::try_unwrap(irs).ok())
+                .collect();
+            let mut spares = self.spare_irs.lock().unwrap_or_else(|e| e.into_inner());
+            *spares = spare;
+        }
         Ok(irs)
     }
 
@@ -349,7 +373,8 @@ impl AudioWorld {
 
     /// Caches an observation.
     fn remember(&self, key: HearKey, spectrogram: &[f32]) {
-        self.heard
+        let _ = self
+            .heard
             .lock()
             .unwrap_or_else(|e| e.into_inner())
             .insert(key, Arc::from(spectrogram));
@@ -369,6 +394,10 @@ impl AudioWorld {
     /// Empties the IR-spectrum cache.
     pub fn clear_irs(&self) {
         self.irs.lock().unwrap_or_else(|e| e.into_inner()).clear();
+        self.spare_irs
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .clear();
     }
 
     /// Empties the observation cache.
