@@ -44,6 +44,9 @@ pub struct EnvSection {
     pub depth_resolution: usize,
     /// Episode horizon override (`None`: the scene's).
     pub horizon: Option<u32>,
+    /// Memory for the IR-spectra cache of hearing agents, MB, in-process (a server sets its
+    /// own: `crona serve --ir-cache-mb`). Speed only: what is heard does not depend on it.
+    pub ir_cache_mb: usize,
     /// Remote endpoint for `--backend remote`.
     pub endpoint: Option<String>,
 }
@@ -56,6 +59,7 @@ impl Default for EnvSection {
             num_envs: 8,
             depth_resolution: 16,
             horizon: None,
+            ir_cache_mb: crona_sim::sensors::audio::DEFAULT_IR_CACHE_MB,
             endpoint: None,
         }
     }

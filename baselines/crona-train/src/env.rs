@@ -55,6 +55,7 @@ pub fn team(section: &EnvSection) -> Result<Vec<SensorSet>, BackendError> {
 pub fn env_config(section: &EnvSection, seed: u64) -> Result<EnvConfig, BackendError> {
     let mut c = EnvConfig::new(&section.scene, section.num_envs, team(section)?);
     c.depth.resolution = section.depth_resolution;
+    c.audio.ir_cache_mb = section.ir_cache_mb;
     c.horizon = section.horizon;
     c.state = true;
     c.seed = seed;

@@ -371,6 +371,7 @@ pub fn evaluate_scene(
     // The depth camera the run trained with (the resolution ablation); the protocol fixes
     // episodes, order, horizon and the absence of state, not the team's sensor parameters.
     config.depth.resolution = cfg.env.depth_resolution;
+    config.audio.ir_cache_mb = cfg.env.ir_cache_mb;
     protocol::check_config(&config, &plan)?;
     let total = plan.episodes();
     let mut env = EvalEnv::wrap(SimVecEnv::new(&config)?, plan)?;

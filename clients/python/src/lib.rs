@@ -32,6 +32,8 @@ pub struct Options {
     pub order: String,
     pub depth_resolution: usize,
     pub threads: Option<usize>,
+    /// Memory for the IR-spectra cache of hearing agents, MB (`None`: the default).
+    pub ir_cache_mb: Option<usize>,
 }
 
 impl Options {
@@ -48,6 +50,7 @@ impl Options {
             order: "random".into(),
             depth_resolution: 16,
             threads: None,
+            ir_cache_mb: None,
         }
     }
 }
@@ -111,6 +114,9 @@ pub fn env_config(options: &Options) -> Result<EnvConfig, OptionError> {
     config.state = options.state;
     config.depth.resolution = options.depth_resolution;
     config.threads = options.threads;
+    if let Some(mb) = options.ir_cache_mb {
+        config.audio.ir_cache_mb = mb;
+    }
     Ok(config)
 }
 

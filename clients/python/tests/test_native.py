@@ -90,6 +90,8 @@ def test_same_step_reset_keeps_final_observation(backend: str) -> None:
         (dict(depth_resolution=0), "resolution"),
         (dict(seed=-1), "seed"),
         (dict(threads=0), "threads"),
+        (dict(ir_cache_mb=-1), "ir_cache_mb"),
+        (dict(ir_cache_mb=1 << 21), "ir_cache_mb"),
     ],
 )
 def test_construction_is_validated(backend: str, kwargs: dict, match: str) -> None:
@@ -290,3 +292,17 @@ def test_hold_masks_are_validated(backend: str) -> None:
     held = b.step(acts, hold=np.array([True, False]))
     assert held["reward"][0] == 0 and not held["terminated"][0]
     b.close()
+
+
+def test_ir_cache_size_changes_speed_not_what_is_heard() -> None:
+    """The IR cache's memory changes speed only: a 2 MB cache hears what the default one does."""
+    envs = [crona.make_backend("studio", 2, "crona", seed=3, ir_cache_mb=mb) for mb in (2, None)]
+    first = [e.reset() for e in envs]
+    assert first[0]["observations"]["audio"].tobytes() == first[1]["observations"]["audio"].tobytes()
+    rng = np.random.default_rng(0)
+    for _ in range(6):
+        actions = rng.integers(0, 4, size=(2, 2))
+        out = [e.step(actions) for e in envs]
+        assert out[0]["observations"]["audio"].tobytes() == out[1]["observations"]["audio"].tobytes()
+    for e in envs:
+        e.close()

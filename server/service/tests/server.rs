@@ -187,6 +187,7 @@ fn every_bad_request_gets_a_typed_error_and_the_server_keeps_serving() {
         max_envs_per_session: 8,
         max_total_envs: 12,
         max_payload_bytes: 4096,
+        ..Limits::default()
     };
     let (server, endpoint) = server("errors", limits);
     let conn = connect(&[&endpoint], Duration::from_secs(30));

@@ -42,7 +42,8 @@ def make_vec(
 
     ``backend``: ``"native"`` (in-process) or ``"remote"`` (a crona server). Options: ``split``
     (``"train"``/``"val"``), ``horizon``, ``state``, ``order`` (``"random"``/``"sequential"``),
-    ``depth_resolution``, ``threads``, ``autoreset_mode`` (``"same_step"``/``"next_step"``)."""
+    ``depth_resolution``, ``threads``, ``ir_cache_mb`` (native), ``autoreset_mode``
+    (``"same_step"``/``"next_step"``)."""
     return CronaVectorEnv(scene, num_envs, team, backend=backend, seed=seed, **options)
 
 

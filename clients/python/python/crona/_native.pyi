@@ -85,6 +85,7 @@ class NativeVecEnv:
         order: str = "random",
         depth_resolution: int = 16,
         threads: int | None = None,
+        ir_cache_mb: int | None = None,
         evaluation: bool = False,
         copy: bool = True,
     ) -> NativeVecEnv: ...

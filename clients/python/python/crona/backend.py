@@ -119,8 +119,9 @@ def make_backend(
     """Builds a backend by name (``"native"``: in-process; ``"remote"``: a crona server over Zenoh).
 
     ``options`` go to the backend: ``split``, ``horizon``, ``state``, ``order``, ``depth_resolution``,
-    ``copy`` (default True; see the module docs), ``threads`` (native), and for the remote backend its
-    connection options."""
+    ``copy`` (default True; see the module docs), ``threads`` and ``ir_cache_mb`` (native: memory for
+    hearing agents' IR cache, MB; a server sets its own with ``crona serve --ir-cache-mb``), and for the
+    remote backend its connection options."""
     try:
         module_name, attr = BACKENDS[backend]
     except KeyError:

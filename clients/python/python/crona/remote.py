@@ -164,6 +164,11 @@ class RemoteBackend:
     _EVAL_KEYS = {"method", "training_seed", "policy_mode", "checkpoint", "checkpoint_hash", "config", "source"}
 
     def __init__(self, scene: str, num_envs: int, team: Team = "crona", *, seed: int = 0, **options: Any) -> None:
+        if "ir_cache_mb" in options:
+            raise ConfigError(
+                "remote backend: ir_cache_mb is the server's setting (its memory): "
+                "start the server with `crona serve --ir-cache-mb N`"
+            )
         unknown = set(options) - self._OPTIONS
         if unknown:
             raise ConfigError(

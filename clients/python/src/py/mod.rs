@@ -608,7 +608,7 @@ impl NativeVecEnv {
     #[pyo3(signature = (
         scene, num_envs, team = None, *, split = "train", seed = 0, horizon = None,
         state = false, order = "random", depth_resolution = 16, threads = None,
-        evaluation = false, copy = true
+        ir_cache_mb = None, evaluation = false, copy = true
     ))]
     #[allow(clippy::too_many_arguments)]
     fn new(
@@ -623,6 +623,7 @@ impl NativeVecEnv {
         order: &str,
         depth_resolution: i64,
         threads: Option<i64>,
+        ir_cache_mb: Option<i64>,
         evaluation: bool,
         copy: bool,
     ) -> PyResult<NativeVecEnv> {
@@ -647,6 +648,7 @@ impl NativeVecEnv {
         options.order = order.to_string();
         options.depth_resolution = count("depth_resolution", depth_resolution)?;
         options.threads = threads.map(|t| count("threads", t)).transpose()?;
+        options.ir_cache_mb = ir_cache_mb.map(|mb| count("ir_cache_mb", mb)).transpose()?;
         let config = env_config(&options).map_err(|e| ConfigError::new_err(e.to_string()))?;
         let plan = if evaluation {
             let plan = EvalPlan::for_scene(&config.scene).map_err(|e| env_error(e.into()))?;

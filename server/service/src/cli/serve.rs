@@ -5,6 +5,7 @@ use anyhow::Context;
 use clap::Args;
 use crona_client::{Mode, NetConfig};
 use crona_server::server::{Limits, ResultSink, RunningServer, ServerConfig, default_id};
+use crona_sim::sensors::audio::MAX_IR_CACHE_MB;
 use zenoh::Wait;
 
 use super::net::{NetArgs, wait_for_signal};
@@ -28,6 +29,11 @@ pub struct ServeArgs {
     /// Largest request payload accepted, bytes.
     #[arg(long, default_value_t = Limits::default().max_payload_bytes)]
     max_payload_bytes: usize,
+    /// Memory for each hearing scene's in-memory IR-spectra cache, MB (more: fewer IRs
+    /// rendered again; `crona bench env --ir-cache-mb` shows the hit rate).
+    #[arg(long, default_value_t = Limits::default().ir_cache_mb as u32,
+          value_parser = clap::value_parser!(u32).range(0..=MAX_IR_CACHE_MB as i64))]
+    ir_cache_mb: u32,
     /// Request worker threads (default: one per core, 2..=16).
     #[arg(long)]
     workers: Option<usize>,
@@ -78,6 +84,7 @@ pub fn serve(args: ServeArgs) -> anyhow::Result<()> {
         max_envs_per_session: args.max_envs_per_session,
         max_total_envs: args.max_total_envs,
         max_payload_bytes: args.max_payload_bytes,
+        ir_cache_mb: args.ir_cache_mb as usize,
     };
     if let Some(w) = args.workers {
         config.workers = w;

@@ -207,7 +207,8 @@ fn make(payload: &[u8], sessions: &Sessions) -> Result<Vec<u8>, WireError> {
     if request.eval.is_some() {
         eval::eval_wire_config(&mut wire);
     }
-    let config = env_config_from_pb(&wire)?;
+    let mut config = env_config_from_pb(&wire)?;
+    config.audio.ir_cache_mb = sessions.ir_cache_mb();
     let eval_request = request
         .eval
         .as_ref()

@@ -30,6 +30,9 @@ pub struct Limits {
     pub max_total_envs: usize,
     /// Largest request payload accepted, in bytes.
     pub max_payload_bytes: usize,
+    /// Memory for each hearing scene's in-memory IR-spectra cache, MB (a server setting, not a
+    /// client's: it is this machine's memory; see `AudioConfig::ir_cache_mb`).
+    pub ir_cache_mb: usize,
 }
 
 impl Default for Limits {
@@ -39,6 +42,7 @@ impl Default for Limits {
             max_envs_per_session: 4096,
             max_total_envs: 16_384,
             max_payload_bytes: 16 << 20,
+            ir_cache_mb: crona_sim::sensors::audio::DEFAULT_IR_CACHE_MB,
         }
     }
 }

@@ -104,6 +104,11 @@ impl Sessions {
         }
     }
 
+    /// The IR-cache memory of the envs this server makes, MB.
+    pub fn ir_cache_mb(&self) -> usize {
+        self.limits.ir_cache_mb
+    }
+
     fn table(&self) -> MutexGuard<'_, Table> {
         // The table is only ever left consistent (no panics while held), so a poisoned lock
         // still holds a valid table.

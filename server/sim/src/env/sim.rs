@@ -10,7 +10,7 @@ use crona_lang::{Embedding, EmbeddingTable, Modality, Targets};
 
 use crate::rng::{env_rng, episode_start_rng};
 use crate::scene::benchmark::{benchmark_scene, benchmark_world};
-use crate::sensors::audio::{AudioWorld, Listener, audio_world};
+use crate::sensors::audio::{AudioWorld, Listener, MAX_IR_CACHE_MB, audio_world};
 use crate::sensors::depth::{depth_cache, rgb_cache};
 use crate::sensors::{Sensor, SensorSet};
 use crate::task::runner::{AgentPose, MAX_AGENTS, NUM_ACTIONS};
@@ -129,6 +129,15 @@ impl SimVecEnv {
             }
         }
         config.depth.validate()?;
+        if config.audio.ir_cache_mb > MAX_IR_CACHE_MB {
+            return Err(config_error(
+                "audio.ir_cache_mb",
+                format!(
+                    "is {} MB, must be at most {MAX_IR_CACHE_MB} MB",
+                    config.audio.ir_cache_mb
+                ),
+            ));
+        }
         if episodes.file().scene_hash != world.scene().content_hash() {
             return Err(EnvError::Episodes(
                 crate::task::EpisodeError::SceneVersion {

@@ -43,6 +43,8 @@ pub const AUDIO_LEN: usize = SPECTROGRAM_LEN;
 /// Default memory for the in-memory cache of (source, node) IR spectra sets (four headings,
 /// 1 MB each), MB: two generations of 256 sets.
 pub const DEFAULT_IR_CACHE_MB: usize = 512;
+/// Most memory the IR-spectra cache may be given, MB (1 TB).
+pub const MAX_IR_CACHE_MB: usize = 1 << 20;
 /// Observations (13.5 KB each) per generation of the in-memory cache: at most two
 /// generations are kept (about 270 MB).
 const HEARD_CACHE_GENERATION: usize = 10_000;
@@ -56,9 +58,10 @@ pub struct AudioConfig {
     pub propagation_seed: u64,
     /// Where responses are cached on disk (`None`: [`default_cache_dir`]).
     pub cache_dir: Option<PathBuf>,
-    /// Memory for the in-memory IR-spectra cache, MB (at most two generations of half each).
-    /// Only speed depends on it: on a scene with more (source, node) pairs than fit, more
-    /// observations render their IRs (`crona bench env` reports the hit rate).
+    /// Memory for the in-memory IR-spectra cache, MB (at most two generations of half each;
+    /// 0..=[`MAX_IR_CACHE_MB`]). Only speed depends on it: on a scene with more (source, node)
+    /// pairs than fit, more observations render their IRs (`crona bench env` reports the hit
+    /// rate). Set by `crona serve --ir-cache-mb` and the Python env's `ir_cache_mb`.
     pub ir_cache_mb: usize,
 }
 
