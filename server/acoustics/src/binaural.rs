@@ -18,11 +18,12 @@
 //! and delay filters do not depend on the heading; only the HRIR directions do.
 //! [`BinauralRenderer::render`] is the inverse FFT of one heading's spectra.
 //!
-//! Speed: a render is dominated by the late field (per sector, the noise shaping and one long
+//! Speed: a render is dominated by the late field (per sector, the noise shaping and a long
 //! FFT; per heading and ear, the sum of sector spectra times HRTFs). The two loops run with the
 //! widest SIMD the CPU has, through pulp's runtime dispatch (the HRTF and sector spectra are
 //! kept split into real and imaginary parts for it); both are elementwise, so they give the
-//! same bits as the plain loops on any CPU. Long-FFT work buffers are per thread, and
+//! same bits as the plain loops on any CPU. Real signals go through the long FFT in pairs (two
+//! sectors, or a heading's two ears: `pair_fft`). Work buffers are per thread, and
 //! [`BinauralRenderer::render_spectra_into`] writes into the caller's buffers.
 
 use std::sync::{Arc, OnceLock};
@@ -36,6 +37,7 @@ use crate::convolve::BLOCK_LEN;
 use crate::error::{AcousticsError, Result};
 use crate::hrtf::HrirTable;
 use crate::materials::{BAND_CENTRES_HZ, BAND_COUNT, Bands};
+use crate::pair_fft::{PairBuffers, PairFft};
 use crate::propagate::response::{LATE_AZIMUTH_BINS, Response, late_azimuth_bin_centre_rad};
 use crate::split_spectrum::{ProductSum, SplitSpectrum, add_product_sums};
 
@@ -96,31 +98,18 @@ type Spectra = [Vec<Complex32>; 2];
 /// (real-FFT bins, unnormalised: the inverse FFT divided by the length is the IR).
 pub type IrSpectra = [Vec<Complex32>; 2];
 
-/// Per-thread work buffers of the long FFT (signal, spectrum, scratch), so that renders do
-/// not allocate (and page-fault) half a megabyte each time.
+/// Per-thread work buffers of a render: two real signals of the long FFT's length and the
+/// pair FFT's buffers, so that renders do not allocate (and page-fault) each time.
 #[derive(Default)]
-struct LongBuffers {
-    signal: Vec<f32>,
-    spectrum: Vec<Complex32>,
-    scratch: Vec<Complex32>,
-}
-
-impl LongBuffers {
-    /// The buffers, sized for `plan`.
-    fn for_plan(
-        &mut self,
-        plan: &dyn RealToComplex<f32>,
-    ) -> (&mut Vec<f32>, &mut Vec<Complex32>, &mut Vec<Complex32>) {
-        self.signal.resize(plan.len(), 0.0);
-        self.spectrum.resize(plan.complex_len(), Complex32::ZERO);
-        self.scratch.resize(plan.get_scratch_len(), Complex32::ZERO);
-        (&mut self.signal, &mut self.spectrum, &mut self.scratch)
-    }
+struct RenderBuffers {
+    a: Vec<f32>,
+    b: Vec<f32>,
+    pair: PairBuffers,
 }
 
 thread_local! {
-    static LONG_BUFFERS: std::cell::RefCell<LongBuffers> =
-        std::cell::RefCell::new(LongBuffers::default());
+    static RENDER_BUFFERS: std::cell::RefCell<RenderBuffers> =
+        std::cell::RefCell::new(RenderBuffers::default());
 }
 
 /// One discrete arrival, prepared for rendering at any heading.
@@ -142,6 +131,8 @@ pub struct BinauralRenderer {
     ir_len: usize,
     long_len: usize,
     long_forward: Arc<dyn RealToComplex<f32>>,
+    /// The long FFT for pairs of real signals (both ears of a heading, two sectors).
+    long_pair: PairFft,
     long_inverse: Arc<dyn ComplexToReal<f32>>,
     short_inverse: Arc<dyn ComplexToReal<f32>>,
     short_spectra: Vec<Spectra>,
@@ -260,6 +251,7 @@ impl BinauralRenderer {
             .collect();
         Ok(BinauralRenderer {
             long_forward: planner.plan_fft_forward(long_len),
+            long_pair: PairFft::new(long_len),
             long_inverse: planner.plan_fft_inverse(long_len),
             short_inverse: planner.plan_fft_inverse(SHORT_FFT),
             table: Arc::new(table),
@@ -422,21 +414,21 @@ impl BinauralRenderer {
         let filters = self.arrival_filters(response);
         let bins = self.long_len / 2 + 1;
         // The arrivals' spectrum per heading and ear, which the late field is then added to.
-        LONG_BUFFERS.with_borrow_mut(|buffers| {
-            let (taps, _, scratch) = buffers.for_plan(self.long_forward.as_ref());
-            for (&heading_rad, spectra) in headings_rad.iter().zip(out.iter_mut()) {
-                for (ear, spectrum) in spectra.iter_mut().enumerate() {
-                    spectrum.resize(bins, Complex32::ZERO);
-                    if filters.is_empty() {
-                        spectrum.fill(Complex32::ZERO);
-                        continue;
+        RENDER_BUFFERS.with_borrow_mut(|RenderBuffers { a, b, pair }| {
+            for (&heading_rad, [left, right]) in headings_rad.iter().zip(out.iter_mut()) {
+                if filters.is_empty() {
+                    for spectrum in [&mut *left, &mut *right] {
+                        spectrum.clear();
+                        spectrum.resize(bins, Complex32::ZERO);
                     }
-                    taps.fill(0.0);
-                    self.add_arrivals(&filters, heading_rad, ear, &mut taps[..self.ir_len]);
-                    self.long_forward
-                        .process_with_scratch(taps, spectrum, scratch)
-                        .expect("buffers made by the plan");
+                    continue;
                 }
+                for (ear, taps) in [(0, &mut *a), (1, &mut *b)] {
+                    taps.clear();
+                    taps.resize(self.ir_len, 0.0);
+                    self.add_arrivals(&filters, heading_rad, ear, taps);
+                }
+                self.long_pair.spectra(a, b, pair, left, right);
             }
         });
         // Late field: per heading and ear, the sum over sectors of the sector's spectrum times
@@ -561,34 +553,50 @@ impl BinauralRenderer {
                 _ => runs.push((t, t + 1, lo, hi)),
             }
         }
-        LONG_BUFFERS.with_borrow_mut(|buffers| {
-            let (signal, spectrum, scratch) = buffers.for_plan(self.long_forward.as_ref());
-            (0..LATE_AZIMUTH_BINS)
-                .filter_map(|sector| {
-                    let density: Vec<[f32; BAND_COUNT]> = (0..bins)
-                        .map(|i| {
-                            std::array::from_fn(|b| late.energy_at(i, sector, b) / bin_samples)
-                        })
-                        .collect();
-                    if density.iter().all(|d| d.iter().all(|&e| e <= 0.0)) {
-                        return None;
-                    }
-                    signal.fill(0.0);
-                    pulp::Arch::new().dispatch(ShapeNoise {
-                        signal: &mut signal[..self.late_len],
-                        noise: std::array::from_fn(|b| {
-                            &noise[(sector * BAND_COUNT + b) * span + offset..][..self.late_len]
-                        }),
-                        runs: &runs,
-                        weights: &weights,
-                        density: &density,
-                    });
-                    self.long_forward
-                        .process_with_scratch(signal, spectrum, scratch)
-                        .expect("buffers made by the plan");
-                    Some((sector, SplitSpectrum::from_interleaved(spectrum)))
-                })
+        let density = |sector: usize| -> Vec<[f32; BAND_COUNT]> {
+            (0..bins)
+                .map(|i| std::array::from_fn(|b| late.energy_at(i, sector, b) / bin_samples))
                 .collect()
+        };
+        let sounding: Vec<(usize, Vec<[f32; BAND_COUNT]>)> = (0..LATE_AZIMUTH_BINS)
+            .map(|sector| (sector, density(sector)))
+            .filter(|(_, d)| d.iter().any(|d| d.iter().any(|&e| e > 0.0)))
+            .collect();
+        let shape = |sector: usize, density: &[[f32; BAND_COUNT]], signal: &mut Vec<f32>| {
+            signal.clear();
+            signal.resize(self.late_len, 0.0);
+            pulp::Arch::new().dispatch(ShapeNoise {
+                signal,
+                noise: std::array::from_fn(|b| {
+                    &noise[(sector * BAND_COUNT + b) * span + offset..][..self.late_len]
+                }),
+                runs: &runs,
+                weights: &weights,
+                density,
+            });
+        };
+        let empty = || SplitSpectrum {
+            re: Vec::new(),
+            im: Vec::new(),
+        };
+        // Two sectors per FFT.
+        RENDER_BUFFERS.with_borrow_mut(|RenderBuffers { a, b, pair }| {
+            let mut spectra = Vec::with_capacity(sounding.len());
+            for two in sounding.chunks(2) {
+                shape(two[0].0, &two[0].1, a);
+                b.clear();
+                if let Some((sector, density)) = two.get(1) {
+                    shape(*sector, density, b);
+                }
+                let (mut first, mut second) = (empty(), empty());
+                self.long_pair
+                    .split_spectra(a, b, pair, &mut first, &mut second);
+                spectra.push((two[0].0, first));
+                if let Some((sector, _)) = two.get(1) {
+                    spectra.push((*sector, second));
+                }
+            }
+            spectra
         })
     }
 }

@@ -63,6 +63,7 @@ pub mod error;
 pub mod geometry;
 pub mod hrtf;
 pub mod materials;
+mod pair_fft;
 pub mod plot;
 pub mod propagate;
 pub mod scene;

@@ -83,11 +83,13 @@ fn observation_shape_determinism_and_golden_checksum() {
     assert_eq!(wave, wave2, "same seed → identical bytes");
     assert_eq!(spec, spec2);
     println!("wave {} spectrogram {}", checksum(&wave), checksum(&spec));
-    // Golden: regenerate deliberately (and bump PROPAGATION_MODEL_VERSION) when the model changes.
+    // Golden: regenerate deliberately when the output changes (and bump
+    // PROPAGATION_MODEL_VERSION when the propagation model does). Last re-blessed when the
+    // renderer's real FFTs became pair FFTs (the same spectra to rounding; responses unchanged).
     assert_eq!(checksum(&spec), GOLDEN_SPECTROGRAM);
 }
 
-const GOLDEN_SPECTROGRAM: &str = "50a618f187faffba";
+const GOLDEN_SPECTROGRAM: &str = "f7634817bf2e3c75";
 
 #[test]
 fn the_cache_returns_what_was_built_and_rejects_damaged_files() {
