@@ -61,7 +61,8 @@ pub struct AudioConfig {
     /// Memory for the in-memory IR-spectra cache, MB (at most two generations of half each;
     /// 0..=[`MAX_IR_CACHE_MB`]). Only speed depends on it: on a scene with more (source, node)
     /// pairs than fit, more observations render their IRs (`crona bench env` reports the hit
-    /// rate). Set by `crona serve --ir-cache-mb` and the Python env's `ir_cache_mb`.
+    /// rate). Set by `crona serve --ir-cache-mb`, the Python env's `ir_cache_mb` and crona-train's
+    /// `env.ir_cache_mb`.
     pub ir_cache_mb: usize,
 }
 
