@@ -575,10 +575,6 @@ impl BinauralRenderer {
                 density,
             });
         };
-        let empty = || SplitSpectrum {
-            re: Vec::new(),
-            im: Vec::new(),
-        };
         // Two sectors per FFT.
         RENDER_BUFFERS.with_borrow_mut(|RenderBuffers { a, b, pair }| {
             let mut spectra = Vec::with_capacity(sounding.len());
@@ -588,7 +584,7 @@ impl BinauralRenderer {
                 if let Some((sector, density)) = two.get(1) {
                     shape(*sector, density, b);
                 }
-                let (mut first, mut second) = (empty(), empty());
+                let (mut first, mut second) = (SplitSpectrum::default(), SplitSpectrum::default());
                 self.long_pair
                     .split_spectra(a, b, pair, &mut first, &mut second);
                 spectra.push((two[0].0, first));

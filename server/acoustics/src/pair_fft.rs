@@ -140,10 +140,7 @@ mod tests {
         let mut buffers = PairBuffers::default();
         let (mut sa, mut sb) = (Vec::new(), Vec::new());
         pair.spectra(&a, &b, &mut buffers, &mut sa, &mut sb);
-        let (mut split_a, mut split_b) = (
-            SplitSpectrum::from_interleaved(&[]),
-            SplitSpectrum::from_interleaved(&[]),
-        );
+        let (mut split_a, mut split_b) = (SplitSpectrum::default(), SplitSpectrum::default());
         pair.split_spectra(&a, &b, &mut buffers, &mut split_a, &mut split_b);
         for (got, split, want) in [
             (&sa, &split_a, reference(&a)),

@@ -10,7 +10,7 @@ use pulp::Arch;
 use realfft::num_complex::Complex32;
 
 /// A spectrum as separate real and imaginary parts of the same length.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub(crate) struct SplitSpectrum {
     pub re: Vec<f32>,
     pub im: Vec<f32>,
