@@ -77,8 +77,8 @@ impl PairFft {
             .zip(&mut ai[1..])
             .zip(br[1..].iter_mut().zip(&mut bi[1..]));
         for (((ar, ai), (br, bi)), (z, w)) in bins_from_1.zip(mirrored_pairs(z)) {
-            (*ar, *ai) = (0.5 * (z.re + w.re), 0.5 * (z.im - w.im));
-            (*br, *bi) = (0.5 * (z.im + w.im), 0.5 * (w.re - z.re));
+            let (a, b) = unmix(z, w);
+            (*ar, *ai, *br, *bi) = (a.re, a.im, b.re, b.im);
         }
     }
 
@@ -102,10 +102,18 @@ impl PairFft {
             .zip(&mut out_b[1..])
             .zip(mirrored_pairs(z))
         {
-            *a = Complex32::new(0.5 * (z.re + w.re), 0.5 * (z.im - w.im));
-            *b = Complex32::new(0.5 * (z.im + w.im), 0.5 * (w.re - z.re));
+            (*a, *b) = unmix(z, w);
         }
     }
+}
+
+/// `(A[k], B[k])` from `z` = Z[k] and `w` = Z[N−k].
+#[inline(always)]
+fn unmix(z: &Complex32, w: &Complex32) -> (Complex32, Complex32) {
+    (
+        Complex32::new(0.5 * (z.re + w.re), 0.5 * (z.im - w.im)),
+        Complex32::new(0.5 * (z.im + w.im), 0.5 * (w.re - z.re)),
+    )
 }
 
 /// `(Z[k], Z[N−k])` for k = 1..=N/2.
