@@ -9,8 +9,8 @@ use std::sync::Arc;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use crona_acoustics::{
-    BinauralRenderer, PropagationParams, RenderParams, Sound, SourceStream, SourceTrace,
-    Spectrogrammer, mix_step_into,
+    BinauralRenderer, HalfSpectrum, PropagationParams, RenderParams, Sound, SourceStream,
+    SourceTrace, Spectrogrammer, mix_step_into,
 };
 
 #[path = "support/grid_scene.rs"]
@@ -75,6 +75,24 @@ fn audio(c: &mut Criterion) {
                 .render_spectra_into(black_box(&responses[0]), &headings, &mut spectra)
                 .expect("renders")
         })
+    });
+    // What packing a miss's eight spectra for the IR cache costs, and one cached IR's
+    // multiply-add in an observation.
+    renderer
+        .render_spectra_into(&responses[0], &headings, &mut spectra)
+        .expect("renders");
+    let mut packed = vec![HalfSpectrum::default(); 8];
+    group.bench_function("pack_8_half_spectra", |b| {
+        b.iter(|| {
+            for (packed, spectrum) in packed.iter_mut().zip(spectra.iter().flatten()) {
+                packed.pack_from(black_box(spectrum));
+            }
+        })
+    });
+    let x = spectra[1][0].clone();
+    let mut acc = vec![Default::default(); x.len()];
+    group.bench_function("half_spectrum_product_add", |b| {
+        b.iter(|| packed[0].add_product_to(black_box(&x), &mut acc))
     });
     let mut streams: Vec<SourceStream> =
         [Sound::DraggingChair, Sound::Silverware, Sound::DrawerPull]

@@ -13,9 +13,11 @@
 //! of the 32768-sample window of each looped clip ending at each of its seconds is computed
 //! once per source; the IR spectra come straight from the renderer (which works in the
 //! frequency domain), for the four headings of a (source, node) at once (they share the late
-//! field's noise spectra and the arrivals' filters), and are cached; an observation is one
-//! complex multiply-add per source and one inverse FFT per ear. The result is exactly the
-//! linear convolution (the window is longer than the IR plus one second).
+//! field's noise spectra and the arrivals' filters), and are cached at half precision (see
+//! `crona_acoustics::half_spectrum`: 11 significant bits per bin, twice the sets per MB); an
+//! observation is one complex multiply-add per source and one inverse FFT per ear. The result
+//! is exactly the linear convolution (the window is longer than the IR plus one second) of the
+//! packed IR.
 //!
 //! The observation is therefore a function of exactly (node, heading, and for each sounding
 //! source its clip second), which is its cache key: a hit returns the same bytes the
@@ -27,8 +29,8 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, OnceLock};
 
 use crona_acoustics::{
-    AcousticsError, BLOCK_LEN, BinauralRenderer, IrSpectra, PropagationParams, RenderParams,
-    Response, ResponseCache, SPECTROGRAM_LEN, Spectrogrammer, build_responses,
+    AcousticsError, BLOCK_LEN, BinauralRenderer, HalfSpectrum, IrSpectra, PropagationParams,
+    RenderParams, Response, ResponseCache, SPECTROGRAM_LEN, Spectrogrammer, build_responses,
 };
 use realfft::num_complex::Complex32;
 use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
@@ -40,8 +42,8 @@ use crate::world::World;
 
 /// Spectrogram values per agent (2 × 65 × 26).
 pub const AUDIO_LEN: usize = SPECTROGRAM_LEN;
-/// Default memory for the in-memory cache of (source, node) IR spectra sets (four headings,
-/// 1 MB each), MB: two generations of 256 sets.
+/// Default memory for the in-memory cache of (source, node) IR spectra sets (four headings at
+/// half precision, 512 KB each), MB: two generations of 512 sets.
 pub const DEFAULT_IR_CACHE_MB: usize = 512;
 /// Most memory the IR-spectra cache may be given, MB (1 TB).
 pub const MAX_IR_CACHE_MB: usize = 1 << 20;
@@ -99,8 +101,15 @@ pub struct HearKey {
     pub sources: [(u32, u32); MAX_TARGETS],
 }
 
-/// The IR spectra of a (source, node) for headings 0°, 90°, 180°, 270°.
-type NodeIrs = [IrSpectra; 4];
+/// The IR spectra `[left, right]` of a (source, node) for headings 0°, 90°, 180°, 270°, at
+/// half precision (every render is packed, cached or not, so what is heard does not depend on
+/// the cache).
+type NodeIrs = [[HalfSpectrum; 2]; 4];
+
+thread_local! {
+    /// A render's single-precision spectra, before they are packed into a [`NodeIrs`].
+    static RENDERED: std::cell::RefCell<[IrSpectra; 4]> = std::cell::RefCell::default();
+}
 
 /// A bounded map that keeps recently used entries: when the current generation is full it
 /// becomes the previous one (the older is dropped); a hit in the previous generation moves
@@ -325,11 +334,19 @@ impl AudioWorld {
             .unwrap_or_else(|e| e.into_inner())
             .pop()
             .unwrap_or_default();
-        self.renderer.render_spectra_into(
-            &self.responses[source][node as usize],
-            &headings,
-            &mut irs,
-        )?;
+        RENDERED.with_borrow_mut(|rendered| {
+            self.renderer.render_spectra_into(
+                &self.responses[source][node as usize],
+                &headings,
+                rendered,
+            )?;
+            for (packed, spectra) in irs.iter_mut().zip(rendered.iter()) {
+                for (packed, spectrum) in packed.iter_mut().zip(spectra) {
+                    packed.pack_from(spectrum);
+                }
+            }
+            Ok::<(), AcousticsError>(())
+        })?;
         let irs = Arc::new(irs);
         let dropped = self
             .irs
@@ -411,9 +428,9 @@ impl AudioWorld {
 }
 
 /// IR-spectra sets per cache generation for `mb` of memory: two generations, each set four
-/// headings × two ears × the `fft_len`-point real FFT's bins.
+/// headings × two ears × the `fft_len`-point real FFT's bins, two f16 parts each.
 fn ir_generation(mb: usize, fft_len: usize) -> usize {
-    let set_bytes = 4 * 2 * (fft_len / 2 + 1) * std::mem::size_of::<Complex32>();
+    let set_bytes = 4 * 2 * (fft_len / 2 + 1) * 2 * std::mem::size_of::<u16>();
     (mb << 20) / 2 / set_bytes.max(1)
 }
 
@@ -611,9 +628,7 @@ impl Listener {
                 .iter_mut()
                 .zip(irs[(pose.heading & 3) as usize].iter())
             {
-                for ((acc, a), b) in sum.iter_mut().zip(x).zip(h) {
-                    *acc += a * b;
-                }
+                h.add_product_to(x, sum)?;
             }
         }
         let n = self.output.len();
