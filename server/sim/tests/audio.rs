@@ -293,6 +293,8 @@ fn frequency_domain_hearing_equals_time_domain_streaming_convolution() {
                 .fold(0.0f32, f32::max);
             best = best.min(diff);
         }
+        // The env hears through IR spectra cached at half precision (2⁻¹¹ relative per bin):
+        // about 5e-4 here, against 6e-7 through single-precision spectra.
         assert!(best < 1e-3, "step {t}: largest difference {best}");
     }
 }
