@@ -98,13 +98,15 @@ type Spectra = [Vec<Complex32>; 2];
 /// (real-FFT bins, unnormalised: the inverse FFT divided by the length is the IR).
 pub type IrSpectra = [Vec<Complex32>; 2];
 
-/// Per-thread work buffers of a render: two real signals of the long FFT's length and the
-/// pair FFT's buffers, so that renders do not allocate (and page-fault) each time.
+/// Per-thread work buffers of a render: two real signals of the long FFT's length, the pair
+/// FFT's buffers and the late-field sectors' spectra (a pool: the first ones of a render are
+/// its sounding sectors'), so that renders do not allocate (and page-fault) each time.
 #[derive(Default)]
 struct RenderBuffers {
     a: Vec<f32>,
     b: Vec<f32>,
     pair: PairBuffers,
+    sector_spectra: Vec<SplitSpectrum>,
 }
 
 thread_local! {
@@ -410,27 +412,46 @@ impl BinauralRenderer {
                 value: f64::NAN,
             });
         }
-        let sectors = self.late_sector_spectra(response);
+        RENDER_BUFFERS
+            .with_borrow_mut(|buffers| self.render_with(buffers, response, headings_rad, out));
+        Ok(())
+    }
+
+    /// [`Self::render_spectra_into`] with valid input, in a thread's work buffers.
+    fn render_with(
+        &self,
+        buffers: &mut RenderBuffers,
+        response: &Response,
+        headings_rad: &[f32],
+        out: &mut [IrSpectra],
+    ) {
+        let sounding = self.late_sector_spectra(response, buffers);
+        let RenderBuffers {
+            a,
+            b,
+            pair,
+            sector_spectra,
+        } = buffers;
+        let sectors: Vec<(usize, &SplitSpectrum)> =
+            sounding.into_iter().zip(sector_spectra.iter()).collect();
         let filters = self.arrival_filters(response);
         let bins = self.long_len / 2 + 1;
         // The arrivals' spectrum per heading and ear, which the late field is then added to.
-        RENDER_BUFFERS.with_borrow_mut(|RenderBuffers { a, b, pair }| {
-            for (&heading_rad, [left, right]) in headings_rad.iter().zip(out.iter_mut()) {
-                if filters.is_empty() {
-                    for spectrum in [&mut *left, &mut *right] {
-                        spectrum.clear();
-                        spectrum.resize(bins, Complex32::ZERO);
-                    }
-                    continue;
+        for (&heading_rad, [left, right]) in headings_rad.iter().zip(out.iter_mut()) {
+            if filters.is_empty() {
+                for spectrum in [&mut *left, &mut *right] {
+                    spectrum.clear();
+                    spectrum.resize(bins, Complex32::ZERO);
                 }
-                for (ear, taps) in [(0, &mut *a), (1, &mut *b)] {
-                    taps.clear();
-                    taps.resize(self.ir_len, 0.0);
-                    self.add_arrivals(&filters, heading_rad, ear, taps);
-                }
-                self.long_pair.spectra(a, b, pair, left, right);
+                continue;
             }
-        });
+            for (ear, taps) in [(0, &mut *a), (1, &mut *b)] {
+                taps.clear();
+                taps.resize(self.ir_len, 0.0);
+                self.add_arrivals(&filters, heading_rad, ear, taps);
+            }
+            self.long_pair.spectra(a, b, pair, left, right);
+        }
         // Late field: per heading and ear, the sum over sectors of the sector's spectrum times
         // the HRTF of its direction relative to the heading.
         let hrtfs: Vec<Vec<&[SplitSpectrum; 2]>> = headings_rad
@@ -451,13 +472,12 @@ impl BinauralRenderer {
                 let terms = sectors
                     .iter()
                     .zip(hrtfs)
-                    .map(|((_, spectrum), hrtf)| (spectrum, &hrtf[ear]))
+                    .map(|(&(_, spectrum), hrtf)| (spectrum, &hrtf[ear]))
                     .collect();
                 sums.push(ProductSum { acc, terms });
             }
         }
         add_product_sums(&mut sums);
-        Ok(())
     }
 
     /// Per arrival within the IR: its HRIR direction inputs, whole delay and heading-
@@ -522,8 +542,9 @@ impl BinauralRenderer {
     }
 
     /// The long spectrum of each late-field sector's mono noise tail, for the sectors with
-    /// energy: `(sector, spectrum)`.
-    fn late_sector_spectra(&self, response: &Response) -> Vec<(usize, SplitSpectrum)> {
+    /// energy: returns those sectors, in order; their spectra are the first of
+    /// `buffers.sector_spectra`.
+    fn late_sector_spectra(&self, response: &Response, buffers: &mut RenderBuffers) -> Vec<usize> {
         let late = &response.late;
         let bins = late.bins();
         if bins == 0 || late.energy.iter().all(|&e| e <= 0.0) {
@@ -576,24 +597,26 @@ impl BinauralRenderer {
             });
         };
         // Two sectors per FFT.
-        RENDER_BUFFERS.with_borrow_mut(|RenderBuffers { a, b, pair }| {
-            let mut spectra = Vec::with_capacity(sounding.len());
-            for two in sounding.chunks(2) {
-                shape(two[0].0, &two[0].1, a);
-                b.clear();
-                if let Some((sector, density)) = two.get(1) {
-                    shape(*sector, density, b);
-                }
-                let (mut first, mut second) = (SplitSpectrum::default(), SplitSpectrum::default());
-                self.long_pair
-                    .split_spectra(a, b, pair, &mut first, &mut second);
-                spectra.push((two[0].0, first));
-                if let Some((sector, _)) = two.get(1) {
-                    spectra.push((*sector, second));
-                }
+        let RenderBuffers {
+            a,
+            b,
+            pair,
+            sector_spectra,
+        } = buffers;
+        let pool = sounding.len().next_multiple_of(2);
+        if sector_spectra.len() < pool {
+            sector_spectra.resize_with(pool, SplitSpectrum::default);
+        }
+        let (pairs, _) = sector_spectra.as_chunks_mut::<2>();
+        for (two, [first, second]) in sounding.chunks(2).zip(pairs) {
+            shape(two[0].0, &two[0].1, a);
+            b.clear();
+            if let Some((sector, density)) = two.get(1) {
+                shape(*sector, density, b);
             }
-            spectra
-        })
+            self.long_pair.split_spectra(a, b, pair, first, second);
+        }
+        sounding.into_iter().map(|(sector, _)| sector).collect()
     }
 }
 

@@ -41,14 +41,21 @@ impl PairFft {
     fn transform<'b>(&self, a: &[f32], b: &[f32], buffers: &'b mut PairBuffers) -> &'b [Complex32] {
         let n = self.fft.len();
         let PairBuffers { z, scratch } = buffers;
-        z.clear();
+        // One pass that writes every point (no zeroing first: these are 256 KB a call).
         z.resize(n, Complex32::ZERO);
-        for (z, &a) in z.iter_mut().zip(a) {
-            z.re = a;
+        let (a, b) = (&a[..a.len().min(n)], &b[..b.len().min(n)]);
+        let both = a.len().min(b.len());
+        for ((z, &a), &b) in z.iter_mut().zip(&a[..both]).zip(&b[..both]) {
+            *z = Complex32::new(a, b);
         }
-        for (z, &b) in z.iter_mut().zip(b) {
-            z.im = b;
+        // At most one of these two runs: the rest of the longer signal.
+        for (z, &a) in z[both..].iter_mut().zip(&a[both..]) {
+            *z = Complex32::new(a, 0.0);
         }
+        for (z, &b) in z[both..].iter_mut().zip(&b[both..]) {
+            *z = Complex32::new(0.0, b);
+        }
+        z[a.len().max(b.len())..].fill(Complex32::ZERO);
         scratch.resize(self.fft.get_inplace_scratch_len(), Complex32::ZERO);
         self.fft.process_with_scratch(z, scratch);
         z
