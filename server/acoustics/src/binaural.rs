@@ -107,6 +107,44 @@ struct RenderBuffers {
     b: Vec<f32>,
     pair: PairBuffers,
     sector_spectra: Vec<SplitSpectrum>,
+    /// The late field's time interpolation for the last histogram layout seen (every
+    /// response of a scene has the same one).
+    interpolation: Option<Interpolation>,
+}
+
+/// How each sample of a late tail interpolates the energy histogram: for one bin width
+/// (`bin_s` bits) and bin count.
+struct Interpolation {
+    bin_s_bits: u32,
+    bins: usize,
+    /// `(start, end, lower bin, upper bin)`: runs of samples between the same two bin centres.
+    runs: Vec<(usize, usize, usize, usize)>,
+    /// Per sample, the upper bin's weight.
+    weights: Vec<f32>,
+}
+
+impl Interpolation {
+    fn new(bin_s: f32, bins: usize, late_len: usize) -> Interpolation {
+        let bin_samples = bin_s * SAMPLE_RATE_HZ as f32;
+        let mut runs: Vec<(usize, usize, usize, usize)> = Vec::new();
+        let mut weights = vec![0.0f32; late_len];
+        for (t, weight) in weights.iter_mut().enumerate() {
+            let x = t as f32 / bin_samples - 0.5;
+            let i0 = x.floor().max(0.0) as usize;
+            let (lo, hi) = (i0.min(bins - 1), (i0 + 1).min(bins - 1));
+            *weight = (x - i0 as f32).clamp(0.0, 1.0);
+            match runs.last_mut() {
+                Some(run) if run.2 == lo && run.3 == hi => run.1 = t + 1,
+                _ => runs.push((t, t + 1, lo, hi)),
+            }
+        }
+        Interpolation {
+            bin_s_bits: bin_s.to_bits(),
+            bins,
+            runs,
+            weights,
+        }
+    }
 }
 
 thread_local! {
@@ -431,6 +469,7 @@ impl BinauralRenderer {
             b,
             pair,
             sector_spectra,
+            ..
         } = buffers;
         let sectors: Vec<(usize, &SplitSpectrum)> =
             sounding.into_iter().zip(sector_spectra.iter()).collect();
@@ -560,20 +599,17 @@ impl BinauralRenderer {
             });
         let offset = (bits % self.late_len.max(1) as u64) as usize;
         let bin_samples = late.bin_s * SAMPLE_RATE_HZ as f32;
-        // Runs of samples between the same two bin centres: (start, end, lower bin, upper bin),
-        // and each sample's interpolation weight.
-        let mut runs: Vec<(usize, usize, usize, usize)> = Vec::new();
-        let mut weights = vec![0.0f32; self.late_len];
-        for (t, weight) in weights.iter_mut().enumerate() {
-            let x = t as f32 / bin_samples - 0.5;
-            let i0 = x.floor().max(0.0) as usize;
-            let (lo, hi) = (i0.min(bins - 1), (i0 + 1).min(bins - 1));
-            *weight = (x - i0 as f32).clamp(0.0, 1.0);
-            match runs.last_mut() {
-                Some(run) if run.2 == lo && run.3 == hi => run.1 = t + 1,
-                _ => runs.push((t, t + 1, lo, hi)),
-            }
-        }
+        let RenderBuffers {
+            a,
+            b,
+            pair,
+            sector_spectra,
+            interpolation,
+        } = buffers;
+        let Interpolation { runs, weights, .. } = match interpolation {
+            Some(i) if i.bin_s_bits == late.bin_s.to_bits() && i.bins == bins => i,
+            _ => interpolation.insert(Interpolation::new(late.bin_s, bins, self.late_len)),
+        };
         let density = |sector: usize| -> Vec<[f32; BAND_COUNT]> {
             (0..bins)
                 .map(|i| std::array::from_fn(|b| late.energy_at(i, sector, b) / bin_samples))
@@ -591,18 +627,12 @@ impl BinauralRenderer {
                 noise: std::array::from_fn(|b| {
                     &noise[(sector * BAND_COUNT + b) * span + offset..][..self.late_len]
                 }),
-                runs: &runs,
-                weights: &weights,
+                runs,
+                weights,
                 density,
             });
         };
         // Two sectors per FFT.
-        let RenderBuffers {
-            a,
-            b,
-            pair,
-            sector_spectra,
-        } = buffers;
         let pool = sounding.len().next_multiple_of(2);
         if sector_spectra.len() < pool {
             sector_spectra.resize_with(pool, SplitSpectrum::default);
