@@ -66,46 +66,48 @@ impl pulp::WithSimd for AddProductSums<'_, '_> {
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, _: S) {
         let bins = self.0.first().map_or(0, |s| s.acc.len());
-        let (mut re, mut im) = ([0.0f32; CHUNK], [0.0f32; CHUNK]);
         for start in (0..bins).step_by(CHUNK) {
             let end = (start + CHUNK).min(bins);
             for sum in self.0.iter_mut() {
-                add_chunk(sum, start, end, &mut re, &mut im);
+                add_chunk(sum, start, end);
             }
         }
     }
 }
 
+/// Bins whose accumulators stay in registers while every term is added (two AVX vectors per
+/// part; fixed-size arrays, so that the compiler vectorises and unrolls them).
+const LANES: usize = 16;
+
+/// Adds a sum's terms over bins `start..end`: [`LANES`] bins at a time, all terms, so that
+/// each term's parts are loaded once and the accumulators are not.
 #[inline(always)]
-fn add_chunk(
-    sum: &mut ProductSum<'_>,
-    start: usize,
-    end: usize,
-    re: &mut [f32; CHUNK],
-    im: &mut [f32; CHUNK],
-) {
-    let n = end - start;
-    let (re, im) = (&mut re[..n], &mut im[..n]);
-    let acc = &mut sum.acc[start..end];
-    for ((r, i), c) in re.iter_mut().zip(im.iter_mut()).zip(acc.iter()) {
-        (*r, *i) = (c.re, c.im);
-    }
-    for (x, h) in &sum.terms {
-        let (xr, xi) = (&x.re[start..end], &x.im[start..end]);
-        let (hr, hi) = (&h.re[start..end], &h.im[start..end]);
-        for (((r, i), (&a, &b)), (&c, &d)) in re
-            .iter_mut()
-            .zip(im.iter_mut())
-            .zip(xr.iter().zip(xi))
-            .zip(hr.iter().zip(hi))
-        {
-            // (a + ib)(c + id), as `Complex32`'s `Mul` computes it.
-            *r += a * c - b * d;
-            *i += a * d + b * c;
+fn add_chunk(sum: &mut ProductSum<'_>, start: usize, end: usize) {
+    let blocks_end = start + (end - start) / LANES * LANES;
+    for block in (start..blocks_end).step_by(LANES) {
+        let acc = &mut sum.acc[block..block + LANES];
+        let mut re: [f32; LANES] = std::array::from_fn(|l| acc[l].re);
+        let mut im: [f32; LANES] = std::array::from_fn(|l| acc[l].im);
+        for (x, h) in &sum.terms {
+            let (xr, xi) = (&x.re[block..block + LANES], &x.im[block..block + LANES]);
+            let (hr, hi) = (&h.re[block..block + LANES], &h.im[block..block + LANES]);
+            for l in 0..LANES {
+                // (a + ib)(c + id), as `Complex32`'s `Mul` computes it, then added.
+                re[l] += xr[l] * hr[l] - xi[l] * hi[l];
+                im[l] += xr[l] * hi[l] + xi[l] * hr[l];
+            }
+        }
+        for (c, (r, i)) in acc.iter_mut().zip(re.into_iter().zip(im)) {
+            *c = Complex32::new(r, i);
         }
     }
-    for ((r, i), c) in re.iter().zip(im.iter()).zip(acc.iter_mut()) {
-        *c = Complex32::new(*r, *i);
+    for k in blocks_end..end {
+        let mut c = sum.acc[k];
+        for (x, h) in &sum.terms {
+            c.re += x.re[k] * h.re[k] - x.im[k] * h.im[k];
+            c.im += x.re[k] * h.im[k] + x.im[k] * h.re[k];
+        }
+        sum.acc[k] = c;
     }
 }
 
