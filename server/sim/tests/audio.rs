@@ -184,8 +184,8 @@ fn a_found_target_falls_silent_and_cached_hearing_equals_computed() {
     );
 }
 
-/// An IR cache of one set per generation evicts on nearly every render, and renders into the
-/// buffers of the sets it evicted: what is heard must not change.
+/// An IR cache of two sets (1 MB) visited over three nodes evicts on every render, and renders
+/// into the buffers of the sets it evicted: what is heard must not change.
 #[test]
 fn renders_into_recycled_ir_buffers_hear_the_same() {
     let world = benchmark_world("studio").unwrap();
@@ -196,7 +196,7 @@ fn renders_into_recycled_ir_buffers_hear_the_same() {
         ir_cache_mb,
         ..AudioConfig::default()
     };
-    let tiny = audio_world(&world, &[picture], &config(2)).unwrap();
+    let tiny = audio_world(&world, &[picture], &config(1)).unwrap();
     let roomy = audio_world(&world, &[picture], &config(DEFAULT_IR_CACHE_MB)).unwrap();
     let mut listeners = [Listener::default(), Listener::default()];
     for (listener, audio) in listeners.iter_mut().zip([&tiny, &roomy]) {

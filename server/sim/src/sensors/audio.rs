@@ -24,6 +24,7 @@
 //! computation would.
 
 use std::collections::HashMap;
+use std::num::NonZeroUsize;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, OnceLock};
@@ -32,6 +33,7 @@ use crona_acoustics::{
     AcousticsError, BLOCK_LEN, BinauralRenderer, HalfSpectrum, IrSpectra, PropagationParams,
     RenderParams, Response, ResponseCache, SPECTROGRAM_LEN, Spectrogrammer, build_responses,
 };
+use lru::LruCache;
 use realfft::num_complex::Complex32;
 use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
 
@@ -43,13 +45,12 @@ use crate::world::World;
 /// Spectrogram values per agent (2 × 65 × 26).
 pub const AUDIO_LEN: usize = SPECTROGRAM_LEN;
 /// Default memory for the in-memory cache of (source, node) IR spectra sets (four headings at
-/// half precision, 512 KB each), MB: two generations of 512 sets.
+/// half precision, 512 KB each), MB: 1024 sets.
 pub const DEFAULT_IR_CACHE_MB: usize = 512;
 /// Most memory the IR-spectra cache may be given, MB (1 TB).
 pub const MAX_IR_CACHE_MB: usize = 1 << 20;
-/// Observations (13.5 KB each) per generation of the in-memory cache: at most two
-/// generations are kept (about 270 MB).
-const HEARD_CACHE_GENERATION: usize = 10_000;
+/// Observations (13.5 KB each) the in-memory cache keeps (about 270 MB).
+const HEARD_CACHE_ENTRIES: NonZeroUsize = NonZeroUsize::new(20_000).expect("not zero");
 
 /// Audio sensor parameters.
 #[derive(Clone, Debug, PartialEq)]
@@ -60,8 +61,8 @@ pub struct AudioConfig {
     pub propagation_seed: u64,
     /// Where responses are cached on disk (`None`: [`default_cache_dir`]).
     pub cache_dir: Option<PathBuf>,
-    /// Memory for the in-memory IR-spectra cache, MB (at most two generations of half each;
-    /// 0..=[`MAX_IR_CACHE_MB`]). Only speed depends on it: on a scene with more (source, node)
+    /// Memory for the in-memory IR-spectra cache, MB (the least recently used sets are
+    /// evicted; 0..=[`MAX_IR_CACHE_MB`], 0 keeps one set). Only speed depends on it: on a scene with more (source, node)
     /// pairs than fit, more observations render their IRs (`crona bench env` reports the hit
     /// rate). Set by `crona serve --ir-cache-mb`, the Python env's `ir_cache_mb` and crona-train's
     /// `env.ir_cache_mb`.
@@ -111,58 +112,6 @@ thread_local! {
     static RENDERED: std::cell::RefCell<[IrSpectra; 4]> = std::cell::RefCell::default();
 }
 
-/// A bounded map that keeps recently used entries: when the current generation is full it
-/// becomes the previous one (the older is dropped); a hit in the previous generation moves
-/// the entry back into the current one.
-struct Generations<K, V> {
-    current: HashMap<K, V>,
-    previous: HashMap<K, V>,
-    capacity: usize,
-}
-
-impl<K: std::hash::Hash + Eq, V: Clone> Generations<K, V> {
-    fn new(capacity: usize) -> Self {
-        Generations {
-            current: HashMap::new(),
-            previous: HashMap::new(),
-            capacity,
-        }
-    }
-
-    fn get(&mut self, key: &K) -> Option<V>
-    where
-        K: Clone,
-    {
-        if let Some(v) = self.current.get(key) {
-            return Some(v.clone());
-        }
-        let v = self.previous.remove(key)?;
-        // Like any insert, a promotion into a full current generation drops the older one.
-        let _ = self.insert(key.clone(), v.clone());
-        Some(v)
-    }
-
-    /// Inserts; returns the generation this dropped, if it dropped one.
-    fn insert(&mut self, key: K, value: V) -> Option<HashMap<K, V>> {
-        let mut dropped = None;
-        if self.current.len() >= self.capacity {
-            let older = std::mem::replace(&mut self.previous, std::mem::take(&mut self.current));
-            dropped = Some(older);
-        }
-        self.current.insert(key, value);
-        dropped
-    }
-
-    fn len(&self) -> usize {
-        self.current.len() + self.previous.len()
-    }
-
-    fn clear(&mut self) {
-        self.current.clear();
-        self.previous.clear();
-    }
-}
-
 /// A scene's acoustics: sources, responses to every node, the renderer, clip spectra, caches.
 pub struct AudioWorld {
     /// Scene object index of each source.
@@ -175,11 +124,11 @@ pub struct AudioWorld {
     spectrogrammer: Spectrogrammer,
     forward: Arc<dyn RealToComplex<f32>>,
     inverse: Arc<dyn ComplexToReal<f32>>,
-    irs: Mutex<Generations<(u32, u32), Arc<NodeIrs>>>,
-    /// IR-spectra sets of a dropped generation that no listener holds any more: the buffers
-    /// of the next renders, so that the cache's memory is allocated once, not per render.
+    irs: Mutex<LruCache<(u32, u32), Arc<NodeIrs>>>,
+    /// IR-spectra sets the cache evicted that no listener holds any more: the buffers of the
+    /// next renders, so that the cache's memory is allocated once, not per render.
     spare_irs: Mutex<Vec<NodeIrs>>,
-    heard: Mutex<Generations<HearKey, Arc<[f32]>>>,
+    heard: Mutex<LruCache<HearKey, Arc<[f32]>>>,
     /// Lookups of each cache: `[IR hits, IR misses, observation hits, observation misses]`.
     lookups: [AtomicU64; 4],
 }
@@ -301,9 +250,9 @@ impl AudioWorld {
             spectrogrammer: Spectrogrammer::new(),
             forward,
             inverse,
-            irs: Mutex::new(Generations::new(ir_generation(config.ir_cache_mb, n))),
+            irs: Mutex::new(LruCache::new(ir_cache_sets(config.ir_cache_mb, n))),
             spare_irs: Mutex::new(Vec::new()),
-            heard: Mutex::new(Generations::new(HEARD_CACHE_GENERATION)),
+            heard: Mutex::new(LruCache::new(HEARD_CACHE_ENTRIES)),
             lookups: Default::default(),
         })
     }
@@ -322,7 +271,13 @@ impl AudioWorld {
     fn ir_spectra(&self, source: usize, node: u32) -> Result<Arc<NodeIrs>, AcousticsError> {
         let key = (source as u32, node);
         // A poisoned lock only means another thread panicked mid-insert of a whole value.
-        if let Some(irs) = self.irs.lock().unwrap_or_else(|e| e.into_inner()).get(&key) {
+        let hit = self
+            .irs
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .get(&key)
+            .cloned();
+        if let Some(irs) = hit {
             self.count(IR_HIT);
             return Ok(irs);
         }
@@ -348,19 +303,18 @@ impl AudioWorld {
             Ok::<(), AcousticsError>(())
         })?;
         let irs = Arc::new(irs);
-        let dropped = self
+        // The least recently used set, or the one another thread rendered for the same key.
+        let evicted = self
             .irs
             .lock()
             .unwrap_or_else(|e| e.into_inner())
-            .insert(key, irs.clone());
-        if let Some(dropped) = dropped {
-            // Outside the cache's lock. Sets a listener still holds are simply freed later.
-            let spare: Vec<NodeIrs> = dropped
-                .into_values()
-                .filter_map(|irs| Arc::try_unwrap(irs).ok())
-                .collect();
-            let mut spares = self.spare_irs.lock().unwrap_or_else(|e| e.into_inner());
-            *spares = spare;
+            .push(key, irs.clone());
+        // A set a listener still holds is simply freed later.
+        if let Some(spare) = evicted.and_then(|(_, irs)| Arc::try_unwrap(irs).ok()) {
+            self.spare_irs
+                .lock()
+                .unwrap_or_else(|e| e.into_inner())
+                .push(spare);
         }
         Ok(irs)
     }
@@ -371,7 +325,8 @@ impl AudioWorld {
             .heard
             .lock()
             .unwrap_or_else(|e| e.into_inner())
-            .get(key);
+            .get(key)
+            .cloned();
         self.count(if hit.is_some() { HEARD_HIT } else { HEARD_MISS });
         hit
     }
@@ -398,7 +353,7 @@ impl AudioWorld {
             .heard
             .lock()
             .unwrap_or_else(|e| e.into_inner())
-            .insert(key, Arc::from(spectrogram));
+            .push(key, Arc::from(spectrogram));
     }
 
     /// Entries in the observation cache (for benchmarks).
@@ -427,11 +382,11 @@ impl AudioWorld {
     }
 }
 
-/// IR-spectra sets per cache generation for `mb` of memory: two generations, each set four
-/// headings × two ears × the `fft_len`-point real FFT's bins, two f16 parts each.
-fn ir_generation(mb: usize, fft_len: usize) -> usize {
+/// IR-spectra sets in `mb` of memory (at least one): each set four headings × two ears × the
+/// `fft_len`-point real FFT's bins, two f16 parts each.
+fn ir_cache_sets(mb: usize, fft_len: usize) -> NonZeroUsize {
     let set_bytes = 4 * 2 * (fft_len / 2 + 1) * 2 * std::mem::size_of::<u16>();
-    (mb << 20) / 2 / set_bytes.max(1)
+    NonZeroUsize::new((mb << 20) / set_bytes.max(1)).unwrap_or(NonZeroUsize::MIN)
 }
 
 /// An FFT call refused its buffers. They are all made by the plans themselves, so this is
