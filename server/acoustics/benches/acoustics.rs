@@ -81,7 +81,11 @@ fn audio(c: &mut Criterion) {
     renderer
         .render_spectra_into(&responses[0], &headings, &mut spectra)
         .expect("renders");
-    let mut packed = vec![HalfSpectrum::default(); 8];
+    let mut packed: Vec<HalfSpectrum> = spectra
+        .iter()
+        .flatten()
+        .map(|s| HalfSpectrum::pack(s))
+        .collect();
     group.bench_function("pack_8_half_spectra", |b| {
         b.iter(|| {
             for (packed, spectrum) in packed.iter_mut().zip(spectra.iter().flatten()) {
@@ -92,7 +96,11 @@ fn audio(c: &mut Criterion) {
     let x = spectra[1][0].clone();
     let mut acc = vec![Default::default(); x.len()];
     group.bench_function("half_spectrum_product_add", |b| {
-        b.iter(|| packed[0].add_product_to(black_box(&x), &mut acc))
+        b.iter(|| {
+            packed[0]
+                .add_product_to(black_box(&x), &mut acc)
+                .expect("same lengths")
+        })
     });
     let mut streams: Vec<SourceStream> =
         [Sound::DraggingChair, Sound::Silverware, Sound::DrawerPull]

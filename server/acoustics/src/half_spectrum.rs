@@ -7,6 +7,11 @@
 //! spectrogram or a listener can tell. The scaling is exact, f16 → f32 conversion is exact and
 //! f32 → f16 rounds to nearest even on every CPU (F16C or software, through `half`), so packed
 //! spectra and everything computed from them are the same bits everywhere.
+//!
+//! Unpacking happens in every observation, so it does not go through `half`'s slice
+//! conversion (an out-of-line F16C call per eight values): `f16_bits_to_f32` is the exact
+//! conversion in integer arithmetic without branches, which vectorises, inside a pulp
+//! operation compiled for each instruction set.
 
 use half::f16;
 use half::slice::HalfFloatSliceExt;
@@ -85,9 +90,12 @@ impl HalfSpectrum {
 
     /// The stored spectrum at single precision.
     pub fn unpack(&self) -> Vec<Complex32> {
-        let mut out = vec![Complex32::ZERO; self.len()];
-        self.for_each_chunk(&mut out, |out, h| *out = h);
-        out
+        let scale = self.scale;
+        self.parts
+            .reinterpret_cast()
+            .chunks_exact(2)
+            .map(|h| Complex32::new(f16_bits_to_f32(h[0]) * scale, f16_bits_to_f32(h[1]) * scale))
+            .collect()
     }
 
     /// `acc[k] += x[k] · self[k]` for every bin, as `Complex32` arithmetic (an overlap-save
@@ -102,31 +110,66 @@ impl HalfSpectrum {
                 });
             }
         }
-        let mut offset = 0;
-        self.for_each_chunk(acc, |acc, h| {
-            *acc += x[offset] * h;
-            offset += 1;
+        pulp::Arch::new().dispatch(AddProduct {
+            scale: self.scale,
+            parts: self.parts.reinterpret_cast(),
+            x,
+            acc,
         });
         Ok(())
     }
+}
 
-    /// Calls `f(out[k], self[k])` for every bin, in order (`out` has [`Self::len`] bins).
-    fn for_each_chunk(&self, out: &mut [Complex32], mut f: impl FnMut(&mut Complex32, Complex32)) {
-        let mut parts_f32 = [0.0f32; 2 * CHUNK_BINS];
-        for (out, parts) in out
-            .chunks_mut(CHUNK_BINS)
-            .zip(self.parts.chunks(2 * CHUNK_BINS))
+/// [`HalfSpectrum::add_product_to`] as a pulp operation, compiled for each instruction set.
+struct AddProduct<'a> {
+    scale: f32,
+    /// The f16 parts' bits, interleaved.
+    parts: &'a [u16],
+    x: &'a [Complex32],
+    acc: &'a mut [Complex32],
+}
+
+impl pulp::WithSimd for AddProduct<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _: S) {
+        let scale = self.scale;
+        for ((acc, x), h) in self
+            .acc
+            .iter_mut()
+            .zip(self.x)
+            .zip(self.parts.chunks_exact(2))
         {
-            let parts_f32 = &mut parts_f32[..parts.len()];
-            parts.convert_to_f32_slice(parts_f32);
-            for (out, pair) in out.iter_mut().zip(parts_f32.chunks_exact(2)) {
-                f(
-                    out,
-                    Complex32::new(pair[0] * self.scale, pair[1] * self.scale),
-                );
-            }
+            let h = Complex32::new(f16_bits_to_f32(h[0]) * scale, f16_bits_to_f32(h[1]) * scale);
+            *acc += x * h;
         }
     }
+}
+
+/// The f32 equal to the IEEE binary16 with bits `h`, exactly (NaNs stay NaNs), without
+/// branches: the three cases are computed and selected.
+#[inline(always)]
+fn f16_bits_to_f32(h: u16) -> f32 {
+    let h = u32::from(h);
+    let sign = (h & 0x8000) << 16;
+    // Exponent and mantissa moved to their f32 places (the exponent still biased by 15).
+    let magnitude = (h & 0x7fff) << 13;
+    let exponent = magnitude & 0x0f80_0000;
+    // Rebiased: 2^(e − 15) · 1.m.
+    let normal = magnitude + ((127 - 15) << 23);
+    // Zero and subnormals, m · 2⁻²⁴: (2⁻¹⁴ + m · 2⁻²⁴) − 2⁻¹⁴, which is exact.
+    let subnormal = (f32::from_bits(magnitude + (113 << 23)) - f32::from_bits(113 << 23)).to_bits();
+    // Infinities and NaNs: the all-ones exponent, the mantissa kept.
+    let special = magnitude | 0x7f80_0000;
+    let bits = if exponent == 0 {
+        subnormal
+    } else if exponent == 0x0f80_0000 {
+        special
+    } else {
+        normal
+    };
+    f32::from_bits(bits | sign)
 }
 
 /// The largest |part| of a spectrum. Eight independent maxima by comparison (not `f32::max`,
@@ -208,6 +251,24 @@ mod tests {
         assert_eq!(acc, want);
         assert!(h.add_product_to(&x[1..], &mut want).is_err());
         assert!(h.add_product_to(&x, &mut want[1..]).is_err());
+    }
+
+    /// Every one of the 65 536 binary16 values, against `half`'s conversion.
+    #[test]
+    fn the_branch_free_conversion_is_exact_for_every_f16() {
+        for bits in 0..=u16::MAX {
+            let want = f16::from_bits(bits).to_f32();
+            let got = f16_bits_to_f32(bits);
+            if want.is_nan() {
+                assert!(got.is_nan(), "{bits:#06x}");
+            } else {
+                assert_eq!(
+                    got.to_bits(),
+                    want.to_bits(),
+                    "{bits:#06x}: {got} vs {want}"
+                );
+            }
+        }
     }
 
     #[test]
