@@ -85,7 +85,7 @@ impl Spectrogrammer {
         &self,
         left: &[f32],
         right: &[f32],
-        mut visit: impl FnMut(usize, &[f32; BINS], &[f32; BINS]),
+        visit: impl FnMut(usize, &[f32; BINS], &[f32; BINS]),
     ) -> Result<()> {
         for channel in [left, right] {
             if channel.len() != BLOCK_LEN {
@@ -104,27 +104,21 @@ impl Spectrogrammer {
         BUFFERS.with_borrow_mut(|Frames { frames, scratch }| {
             frames.resize(FRAME_BATCH * N_FFT, Complex32::ZERO);
             scratch.resize(self.fft.get_inplace_scratch_len(), Complex32::ZERO);
-            let mut mags = [[0.0f32; BINS]; 2];
-            let mut mirrored = [Complex32::ZERO; BINS];
-            for first in (0..FRAMES).step_by(FRAME_BATCH) {
-                let batch = FRAME_BATCH.min(FRAMES - first);
-                let frames = &mut frames[..batch * N_FFT];
-                for (f, frame) in (first..).zip(frames.chunks_exact_mut(N_FFT)) {
-                    self.window_frame(left, right, f, frame);
-                }
-                // The batch's frames in one call.
-                self.fft.process_with_scratch(frames, scratch);
-                for (f, z) in (first..).zip(frames.chunks_exact(N_FFT)) {
-                    split_magnitudes(z, &mut mirrored, &mut mags);
-                    visit(f, &mags[0], &mags[1]);
-                }
-            }
+            pulp::Arch::new().dispatch(FramePass {
+                spectrogrammer: self,
+                left,
+                right,
+                frames,
+                scratch,
+                visit,
+            });
         });
         Ok(())
     }
 
     /// Frame `f` of both channels, windowed, as `left + i·right`: sample n of the frame is
     /// sample f·HOP + n − N_FFT/2 of the zero-padded signal.
+    #[inline(always)]
     fn window_frame(&self, left: &[f32], right: &[f32], f: usize, frame: &mut [Complex32]) {
         let pad = N_FFT / 2;
         match (f * HOP).checked_sub(pad) {
@@ -206,6 +200,49 @@ impl Spectrogrammer {
     }
 }
 
+/// The frames of [`Spectrogrammer::for_each_frame`] as a pulp operation, so that windowing,
+/// magnitudes and the visitor's pooling are compiled for each instruction set (elementwise
+/// IEEE operations in a fixed order: the same bits on every CPU).
+struct FramePass<'a, F> {
+    spectrogrammer: &'a Spectrogrammer,
+    left: &'a [f32],
+    right: &'a [f32],
+    frames: &'a mut [Complex32],
+    scratch: &'a mut [Complex32],
+    visit: F,
+}
+
+impl<F: FnMut(usize, &[f32; BINS], &[f32; BINS])> pulp::WithSimd for FramePass<'_, F> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _: S) {
+        let FramePass {
+            spectrogrammer,
+            left,
+            right,
+            frames,
+            scratch,
+            mut visit,
+        } = self;
+        let mut mags = [[0.0f32; BINS]; 2];
+        let mut mirrored = [Complex32::ZERO; BINS];
+        for first in (0..FRAMES).step_by(FRAME_BATCH) {
+            let batch = FRAME_BATCH.min(FRAMES - first);
+            let frames = &mut frames[..batch * N_FFT];
+            for (f, frame) in (first..).zip(frames.chunks_exact_mut(N_FFT)) {
+                spectrogrammer.window_frame(left, right, f, frame);
+            }
+            // The batch's frames in one call.
+            spectrogrammer.fft.process_with_scratch(frames, scratch);
+            for (f, z) in (first..).zip(frames.chunks_exact(N_FFT)) {
+                split_magnitudes(z, &mut mirrored, &mut mags);
+                visit(f, &mags[0], &mags[1]);
+            }
+        }
+    }
+}
+
 /// Frames windowed and transformed together: 8 × 512 complex values (32 KB) stay in L1/L2
 /// between the windowing, the FFT and the magnitudes.
 const FRAME_BATCH: usize = 8;
@@ -213,6 +250,7 @@ const FRAME_BATCH: usize = 8;
 /// Both channels' magnitudes of one frame's spectrum `z` of `left + i·right`: with
 /// L[k] = (Z[k] + conj Z[N−k]) / 2 and R[k] = (Z[k] − conj Z[N−k]) / 2i, for k = 0 (Z[N] is
 /// Z[0]) and 1..=N/2 (Z[N−k] runs down from Z[N−1] to Z[N/2]).
+#[inline(always)]
 fn split_magnitudes(
     z: &[Complex32],
     mirrored: &mut [Complex32; BINS],
@@ -247,6 +285,7 @@ const POOLED_BINS: usize = SPECTROGRAM_SHAPE[1];
 
 /// Adds each group of [`POOL`] bins of `frame`, summed left to right, to its pooled row (the
 /// last group is bin 256 alone). Fixed-size groups, so that it vectorises.
+#[inline(always)]
 fn add_group_sums(frame: &[f32; BINS], column: &mut [f32; POOLED_BINS]) {
     let (groups, rest) = frame.as_chunks::<POOL>();
     for (c, g) in column.iter_mut().zip(groups) {
