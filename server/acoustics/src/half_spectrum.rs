@@ -120,6 +120,128 @@ impl HalfSpectrum {
     }
 }
 
+/// Adds a source's binaural products to `z`, the full `N`-point spectrum of `left + i·right`
+/// (`N = 2·(bins − 1)`), so that one complex inverse FFT of `z` gives both ears: its real part
+/// is the left ear's signal and its imaginary part the right's. With A = x·left and
+/// B = x·right (real-FFT bins k = 0..=N/2): Z[k] += A[k] + i·B[k] and Z[N−k] += conj A[k] +
+/// i·conj B[k]; at k = 0 and N/2 the bins of a real signal are real, so only their real parts
+/// are used (as a real inverse FFT does).
+pub fn add_binaural_products(
+    x: &[Complex32],
+    [left, right]: [&HalfSpectrum; 2],
+    z: &mut [Complex32],
+) -> Result<()> {
+    let bins = left.len();
+    for (what, got, expected) in [
+        ("right ear bins", right.len(), bins),
+        ("source spectrum bins", x.len(), bins),
+        ("pair spectrum points", z.len(), 2 * bins.saturating_sub(1)),
+    ] {
+        if got != expected {
+            return Err(AcousticsError::WrongLength {
+                what,
+                got,
+                expected,
+            });
+        }
+    }
+    if bins < 2 {
+        return Ok(());
+    }
+    pulp::Arch::new().dispatch(AddBinauralProducts {
+        x,
+        ears: [left, right].map(|e| (e.scale, e.parts.reinterpret_cast())),
+        z,
+    });
+    Ok(())
+}
+
+/// [`add_binaural_products`] as a pulp operation, compiled for each instruction set.
+struct AddBinauralProducts<'a> {
+    x: &'a [Complex32],
+    /// Per ear, the scale and the f16 parts' bits.
+    ears: [(f32, &'a [u16]); 2],
+    z: &'a mut [Complex32],
+}
+
+impl pulp::WithSimd for AddBinauralProducts<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _: S) {
+        let AddBinauralProducts { x, ears, z } = self;
+        let (n, half) = (z.len(), x.len() - 1);
+        for k in [0, half] {
+            let (a, b) = products(x, ears, k);
+            z[k] += Complex32::new(a.re, b.re);
+        }
+        // Blocks of bins in exact chunks (no bounds checks), so that the conversions and
+        // products vectorise and the downward half is written as a reversed contiguous block.
+        let [(scale_l, parts_l), (scale_r, parts_r)] = ears;
+        let blocks = x[1..half]
+            .chunks_exact(BLOCK_BINS)
+            .zip(parts_l[2..2 * half].chunks_exact(2 * BLOCK_BINS))
+            .zip(parts_r[2..2 * half].chunks_exact(2 * BLOCK_BINS));
+        let mut k = 1;
+        for ((xs, ls), rs) in blocks {
+            let mut ups = [Complex32::ZERO; BLOCK_BINS];
+            let mut downs = [Complex32::ZERO; BLOCK_BINS];
+            for j in 0..BLOCK_BINS {
+                let l = ear_bin((scale_l, ls), j);
+                let r = ear_bin((scale_r, rs), j);
+                let ab = (xs[j] * l, xs[j] * r);
+                ups[j] = up(ab);
+                downs[BLOCK_BINS - 1 - j] = down(ab);
+            }
+            for (z, u) in z[k..k + BLOCK_BINS].iter_mut().zip(ups) {
+                *z += u;
+            }
+            // Z[N−k−j] for j = BLOCK_BINS − 1 down to 0.
+            for (z, d) in z[n - k - BLOCK_BINS + 1..=n - k].iter_mut().zip(downs) {
+                *z += d;
+            }
+            k += BLOCK_BINS;
+        }
+        for k in k..half {
+            let ab = products(x, ears, k);
+            z[k] += up(ab);
+            z[n - k] += down(ab);
+        }
+    }
+}
+
+// Functions, not closures: closures are not inlined into the pulp operation's instruction set.
+
+/// Bin `k` of a packed ear.
+#[inline(always)]
+fn ear_bin((scale, parts): (f32, &[u16]), k: usize) -> Complex32 {
+    Complex32::new(
+        f16_bits_to_f32(parts[2 * k]) * scale,
+        f16_bits_to_f32(parts[2 * k + 1]) * scale,
+    )
+}
+
+/// (A[k], B[k]) = (x[k]·left[k], x[k]·right[k]).
+#[inline(always)]
+fn products(x: &[Complex32], [l, r]: [(f32, &[u16]); 2], k: usize) -> (Complex32, Complex32) {
+    (x[k] * ear_bin(l, k), x[k] * ear_bin(r, k))
+}
+
+/// What bin k adds to Z[k]: A + iB.
+#[inline(always)]
+fn up((a, b): (Complex32, Complex32)) -> Complex32 {
+    Complex32::new(a.re - b.im, a.im + b.re)
+}
+
+/// What bin k adds to Z[N−k]: conj A + i·conj B.
+#[inline(always)]
+fn down((a, b): (Complex32, Complex32)) -> Complex32 {
+    Complex32::new(a.re + b.im, b.re - a.im)
+}
+
+/// Bins per block of [`AddBinauralProducts`].
+const BLOCK_BINS: usize = 8;
+
 /// [`HalfSpectrum::add_product_to`] as a pulp operation, compiled for each instruction set.
 struct AddProduct<'a> {
     scale: f32,
@@ -251,6 +373,65 @@ mod tests {
         assert_eq!(acc, want);
         assert!(h.add_product_to(&x[1..], &mut want).is_err());
         assert!(h.add_product_to(&x, &mut want[1..]).is_err());
+    }
+
+    /// One complex inverse FFT of the pair spectrum gives each ear's real inverse FFT of
+    /// x · ear, the sources summed.
+    #[test]
+    fn the_pair_spectrum_inverts_to_both_ears() {
+        use realfft::RealFftPlanner;
+        let n = 64;
+        let mut planner = RealFftPlanner::<f32>::new();
+        let (forward, inverse) = (planner.plan_fft_forward(n), planner.plan_fft_inverse(n));
+        let real_spectrum = |seed: u32| {
+            let mut signal: Vec<f32> = (0..n as u32)
+                .map(|i| ((i * 7919 + seed * 104_729) % 1000) as f32 / 500.0 - 1.0)
+                .collect();
+            let mut out = forward.make_output_vec();
+            forward
+                .process(&mut signal, &mut out)
+                .expect("plan's buffers");
+            out
+        };
+        let sources: Vec<(Vec<Complex32>, [HalfSpectrum; 2])> = (0..3)
+            .map(|s| {
+                let ears = [1, 2].map(|e| HalfSpectrum::pack(&real_spectrum(10 * s + e)));
+                (real_spectrum(10 * s), ears)
+            })
+            .collect();
+        let mut z = vec![Complex32::ZERO; n];
+        for (x, [l, r]) in &sources {
+            add_binaural_products(x, [l, r], &mut z).expect("lengths");
+        }
+        rustfft::FftPlanner::<f32>::new()
+            .plan_fft_inverse(n)
+            .process(&mut z);
+        for ear in 0..2 {
+            let mut sum = vec![Complex32::ZERO; n / 2 + 1];
+            for (x, ears) in &sources {
+                for ((s, x), h) in sum.iter_mut().zip(x).zip(ears[ear].unpack()) {
+                    *s += x * h;
+                }
+            }
+            sum[0].im = 0.0;
+            sum[n / 2].im = 0.0;
+            let mut want = vec![0.0; n];
+            inverse
+                .process(&mut sum, &mut want)
+                .expect("plan's buffers");
+            let peak = want.iter().fold(0.0f32, |m, w| m.max(w.abs()));
+            assert!(peak > 1.0, "a signal to compare");
+            for (i, (z, w)) in z.iter().zip(&want).enumerate() {
+                let got = if ear == 0 { z.re } else { z.im };
+                assert!(
+                    (got - w).abs() < 1e-5 * peak,
+                    "ear {ear}, sample {i}: {got} vs {w}"
+                );
+            }
+        }
+        let (x, [l, r]) = &sources[0];
+        assert!(add_binaural_products(&x[1..], [l, r], &mut z).is_err());
+        assert!(add_binaural_products(x, [l, r], &mut z[1..]).is_err());
     }
 
     /// Every one of the 65 536 binary16 values, against `half`'s conversion.

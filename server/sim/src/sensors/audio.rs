@@ -14,10 +14,10 @@
 //! once per source; the IR spectra come straight from the renderer (which works in the
 //! frequency domain), for the four headings of a (source, node) at once (they share the late
 //! field's noise spectra and the arrivals' filters), and are cached at half precision (see
-//! `crona_acoustics::half_spectrum`: 11 significant bits per bin, twice the sets per MB); an
-//! observation is one complex multiply-add per source and one inverse FFT per ear. The result
-//! is exactly the linear convolution (the window is longer than the IR plus one second) of the
-//! packed IR.
+//! `crona_acoustics::half_spectrum`: 11 significant bits per bin, twice the sets per MB). An
+//! observation is one complex multiply-add per source and ear, into the spectrum of
+//! left + i·right, and one complex inverse FFT for both ears. The result is exactly the linear
+//! convolution with the packed IR (the window is longer than the IR plus one second).
 //!
 //! The observation is therefore a function of exactly (node, heading, and for each sounding
 //! source its clip second), which is its cache key: a hit returns the same bytes the
@@ -31,11 +31,13 @@ use std::sync::{Arc, Mutex, OnceLock};
 
 use crona_acoustics::{
     AcousticsError, BLOCK_LEN, BinauralRenderer, HalfSpectrum, IrSpectra, PropagationParams,
-    RenderParams, Response, ResponseCache, SPECTROGRAM_LEN, Spectrogrammer, build_responses,
+    RenderParams, Response, ResponseCache, SPECTROGRAM_LEN, Spectrogrammer, add_binaural_products,
+    build_responses,
 };
 use lru::LruCache;
 use realfft::num_complex::Complex32;
-use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
+use realfft::{RealFftPlanner, RealToComplex};
+use rustfft::{Fft, FftPlanner};
 
 use crate::acoustic::{EAR_HEIGHT_M, acoustic_scene, scene_hash_bytes, sound_of, source_point};
 use crate::rng::stream_seed;
@@ -123,7 +125,8 @@ pub struct AudioWorld {
     renderer: BinauralRenderer,
     spectrogrammer: Spectrogrammer,
     forward: Arc<dyn RealToComplex<f32>>,
-    inverse: Arc<dyn ComplexToReal<f32>>,
+    /// Complex, for both ears at once.
+    inverse: Arc<dyn Fft<f32>>,
     irs: Mutex<LruCache<(u32, u32), Arc<NodeIrs>>>,
     /// IR-spectra sets the cache evicted that no listener holds any more: the buffers of the
     /// next renders, so that the cache's memory is allocated once, not per render.
@@ -220,7 +223,7 @@ impl AudioWorld {
         let n = renderer.fft_len();
         let mut planner = RealFftPlanner::<f32>::new();
         let forward = planner.plan_fft_forward(n);
-        let inverse = planner.plan_fft_inverse(n);
+        let inverse = FftPlanner::<f32>::new().plan_fft_inverse(n);
         let mut windows = Vec::with_capacity(objects.len());
         for &o in objects {
             let clip = sound_of(world.scene().file().objects[o].category)?.synthesize(0);
@@ -434,10 +437,10 @@ pub struct Listener {
     active: [bool; MAX_TARGETS],
     /// Clip offset of each slot, seconds.
     offsets: [u64; MAX_TARGETS],
-    /// Per ear: the summed spectrum.
-    sum: [Vec<Complex32>; 2],
-    /// Inverse-FFT output, and the binaural second `[left, right]`.
-    output: Vec<f32>,
+    /// The summed spectrum of `left + i·right` (both ears through one complex inverse FFT),
+    /// then its inverse.
+    pair: Vec<Complex32>,
+    /// The binaural second `[left, right]`.
     wave: Vec<f32>,
     spectrogram: Vec<f32>,
     scratch: Vec<Complex32>,
@@ -456,8 +459,7 @@ impl Listener {
             sources: [0; MAX_TARGETS],
             active: [false; MAX_TARGETS],
             offsets: [0; MAX_TARGETS],
-            sum: [Vec::new(), Vec::new()],
-            output: Vec::new(),
+            pair: Vec::new(),
             wave: Vec::new(),
             spectrogram: Vec::new(),
             scratch: Vec::new(),
@@ -467,15 +469,11 @@ impl Listener {
     /// Starts an episode: the sources of the target objects; clip offsets from `episode_seed`.
     pub fn reset(&mut self, audio: &AudioWorld, target_objects: &[usize], episode_seed: u64) {
         let n = audio.forward.len();
-        if self.output.len() != n {
-            self.sum = [
-                audio.forward.make_output_vec(),
-                audio.forward.make_output_vec(),
-            ];
-            self.output = vec![0.0; n];
+        if self.pair.len() != n {
+            self.pair = vec![Complex32::ZERO; n];
             self.wave = vec![0.0; 2 * BLOCK_LEN];
             self.spectrogram = vec![0.0; AUDIO_LEN];
-            self.scratch = audio.inverse.make_scratch_vec();
+            self.scratch = vec![Complex32::ZERO; audio.inverse.get_inplace_scratch_len()];
         }
         for k in 0..MAX_TARGETS {
             match target_objects.get(k).and_then(|&o| audio.source_of(o)) {
@@ -572,36 +570,23 @@ impl Listener {
         pose: AgentPose,
         slots: &[(u32, u32)],
     ) -> Result<(), AcousticsError> {
-        for ear in &mut self.sum {
-            ear.fill(Complex32::new(0.0, 0.0));
-        }
+        self.pair.fill(Complex32::ZERO);
         for &(source, second) in slots {
             let irs = audio.ir_spectra(source as usize, pose.node)?;
             let x = &audio.windows[source as usize][second as usize];
-            for (sum, h) in self
-                .sum
-                .iter_mut()
-                .zip(irs[(pose.heading & 3) as usize].iter())
-            {
-                h.add_product_to(x, sum)?;
-            }
+            let [left, right] = &irs[(pose.heading & 3) as usize];
+            add_binaural_products(x, [left, right], &mut self.pair)?;
         }
-        let n = self.output.len();
+        audio
+            .inverse
+            .process_with_scratch(&mut self.pair, &mut self.scratch);
+        // The last second of the window: its samples are past the IR's reach of the window's
+        // start, so the circular convolution equals the linear one there.
+        let n = self.pair.len();
         let scale = 1.0 / n as f32;
-        for (ear, sum) in self.sum.iter_mut().enumerate() {
-            audio
-                .inverse
-                .process_with_scratch(sum, &mut self.output, &mut self.scratch)
-                .map_err(|e| fft_error(&e))?;
-            // The last second of the window: its samples are past the IR's reach of the
-            // window's start, so the circular convolution equals the linear one there.
-            let second = &self.output[n - BLOCK_LEN..];
-            for (w, y) in self.wave[ear * BLOCK_LEN..(ear + 1) * BLOCK_LEN]
-                .iter_mut()
-                .zip(second)
-            {
-                *w = y * scale;
-            }
+        let (left, right) = self.wave.split_at_mut(BLOCK_LEN);
+        for ((l, r), y) in left.iter_mut().zip(right).zip(&self.pair[n - BLOCK_LEN..]) {
+            (*l, *r) = (y.re * scale, y.im * scale);
         }
         Ok(())
     }
