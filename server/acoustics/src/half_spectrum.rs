@@ -122,10 +122,10 @@ impl HalfSpectrum {
 
 /// Adds a source's binaural products to `z`, the full `N`-point spectrum of `left + i·right`
 /// (`N = 2·(bins − 1)`), so that one complex inverse FFT of `z` gives both ears: its real part
-/// is the left ear's signal and its imaginary part the right's. With A = x·left and
-/// B = x·right (real-FFT bins k = 0..=N/2): Z[k] += A[k] + i·B[k] and Z[N−k] += conj A[k] +
-/// i·conj B[k]; at k = 0 and N/2 the bins of a real signal are real, so only their real parts
-/// are used (as a real inverse FFT does).
+/// is the left ear's signal and its imaginary part the right's. With `A = x·left` and
+/// `B = x·right` (real-FFT bins `k = 0..=N/2`): `Z[k] += A[k] + i·B[k]` and
+/// `Z[N−k] += conj A[k] + i·conj B[k]`; at `k = 0` and `N/2` the bins of a real signal are
+/// real, so only their real parts are used (as a real inverse FFT does).
 pub fn add_binaural_products(
     x: &[Complex32],
     [left, right]: [&HalfSpectrum; 2],
