@@ -128,6 +128,24 @@ impl HalfSpectrum {
 /// real, so only their real parts are used (as a real inverse FFT does).
 pub fn add_binaural_products(
     x: &[Complex32],
+    ears: [&HalfSpectrum; 2],
+    z: &mut [Complex32],
+) -> Result<()> {
+    binaural_products::<true>(x, ears, z)
+}
+
+/// [`add_binaural_products`] into a `z` whose values do not matter: overwrites it with one
+/// source's products (as adding to zeros would, without zeroing 256 KB first).
+pub fn write_binaural_products(
+    x: &[Complex32],
+    ears: [&HalfSpectrum; 2],
+    z: &mut [Complex32],
+) -> Result<()> {
+    binaural_products::<false>(x, ears, z)
+}
+
+fn binaural_products<const ADD: bool>(
+    x: &[Complex32],
     [left, right]: [&HalfSpectrum; 2],
     z: &mut [Complex32],
 ) -> Result<()> {
@@ -146,9 +164,10 @@ pub fn add_binaural_products(
         }
     }
     if bins < 2 {
+        z.fill(Complex32::ZERO);
         return Ok(());
     }
-    pulp::Arch::new().dispatch(AddBinauralProducts {
+    pulp::Arch::new().dispatch(BinauralProducts::<ADD> {
         x,
         ears: [left, right].map(|e| (e.scale, e.parts.reinterpret_cast())),
         z,
@@ -156,24 +175,25 @@ pub fn add_binaural_products(
     Ok(())
 }
 
-/// [`add_binaural_products`] as a pulp operation, compiled for each instruction set.
-struct AddBinauralProducts<'a> {
+/// [`add_binaural_products`] (`ADD`) or [`write_binaural_products`] as a pulp operation,
+/// compiled for each instruction set.
+struct BinauralProducts<'a, const ADD: bool> {
     x: &'a [Complex32],
     /// Per ear, the scale and the f16 parts' bits.
     ears: [(f32, &'a [u16]); 2],
     z: &'a mut [Complex32],
 }
 
-impl pulp::WithSimd for AddBinauralProducts<'_> {
+impl<const ADD: bool> pulp::WithSimd for BinauralProducts<'_, ADD> {
     type Output = ();
 
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, _: S) {
-        let AddBinauralProducts { x, ears, z } = self;
+        let BinauralProducts { x, ears, z } = self;
         let (n, half) = (z.len(), x.len() - 1);
         for k in [0, half] {
             let (a, b) = products(x, ears, k);
-            z[k] += Complex32::new(a.re, b.re);
+            put::<ADD>(&mut z[k], Complex32::new(a.re, b.re));
         }
         // Blocks of bins in exact chunks (no bounds checks), so that the conversions and
         // products vectorise and the downward half is written as a reversed contiguous block.
@@ -194,18 +214,18 @@ impl pulp::WithSimd for AddBinauralProducts<'_> {
                 downs[BLOCK_BINS - 1 - j] = down(ab);
             }
             for (z, u) in z[k..k + BLOCK_BINS].iter_mut().zip(ups) {
-                *z += u;
+                put::<ADD>(z, u);
             }
             // Z[N−k−j] for j = BLOCK_BINS − 1 down to 0.
             for (z, d) in z[n - k - BLOCK_BINS + 1..=n - k].iter_mut().zip(downs) {
-                *z += d;
+                put::<ADD>(z, d);
             }
             k += BLOCK_BINS;
         }
         for k in k..half {
             let ab = products(x, ears, k);
-            z[k] += up(ab);
-            z[n - k] += down(ab);
+            put::<ADD>(&mut z[k], up(ab));
+            put::<ADD>(&mut z[n - k], down(ab));
         }
     }
 }
@@ -239,7 +259,17 @@ fn down((a, b): (Complex32, Complex32)) -> Complex32 {
     Complex32::new(a.re + b.im, b.re - a.im)
 }
 
-/// Bins per block of [`AddBinauralProducts`].
+/// `z += v` or `z = v`.
+#[inline(always)]
+fn put<const ADD: bool>(z: &mut Complex32, v: Complex32) {
+    if ADD {
+        *z += v;
+    } else {
+        *z = v;
+    }
+}
+
+/// Bins per block of [`BinauralProducts`].
 const BLOCK_BINS: usize = 8;
 
 /// [`HalfSpectrum::add_product_to`] as a pulp operation, compiled for each instruction set.
@@ -399,9 +429,15 @@ mod tests {
                 (real_spectrum(10 * s), ears)
             })
             .collect();
-        let mut z = vec![Complex32::ZERO; n];
-        for (x, [l, r]) in &sources {
-            add_binaural_products(x, [l, r], &mut z).expect("lengths");
+        // The first source overwrites whatever was there.
+        let mut z = vec![Complex32::new(f32::NAN, 7.0); n];
+        for (i, (x, [l, r])) in sources.iter().enumerate() {
+            let products = if i == 0 {
+                write_binaural_products
+            } else {
+                add_binaural_products
+            };
+            products(x, [l, r], &mut z).expect("lengths");
         }
         rustfft::FftPlanner::<f32>::new()
             .plan_fft_inverse(n)

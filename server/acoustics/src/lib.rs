@@ -20,7 +20,7 @@
 //! | propagation | [`PropagationParams`], [`SourceTrace::new`]`(&scene, source_m, &params)` then [`SourceTrace::response_at`] / [`SourceTrace::responses_at`], or [`propagate()`]; result [`Response`] = [`Arrival`]s (direct + specular order ≤ 2) + [`LateField`] histogram (time × [`LATE_AZIMUTH_BINS`] sectors × band) |
 //! | batch + cache | [`build_responses`]`(&scene, &scene_hash, sources, receivers, &params, Some(&cache), progress)` → `[source][receiver]`, [`ResponseCache`], [`CacheKey`] |
 //! | binaural | [`BinauralRenderer::new`]`(RenderParams)`, [`BinauralRenderer::render`]`(&response, heading_rad)` → [`BinauralIr`], [`BinauralRenderer::render_spectra`]`(&response, &headings_rad)` → [`IrSpectra`] per heading (the IRs' [`BinauralRenderer::fft_len`]-point spectra, ready for overlap-save of one second; several headings share the work), [`BinauralRenderer::render_spectra_into`] (into reused buffers); [`HrirTable::kemar`] (MIT KEMAR, 16 kHz) |
-//! | IR caches | [`HalfSpectrum::pack`] / [`HalfSpectrum::pack_from`] (a spectrum at half precision, exactly scaled: half the memory), [`HalfSpectrum::add_product_to`] (overlap-save multiply-add), [`add_binaural_products`] (both ears into the spectrum of left + i·right, for one complex inverse FFT) |
+//! | IR caches | [`HalfSpectrum::pack`] / [`HalfSpectrum::pack_from`] (a spectrum at half precision, exactly scaled: half the memory), [`HalfSpectrum::add_product_to`] (overlap-save multiply-add), [`add_binaural_products`] / [`write_binaural_products`] (both ears into the spectrum of left + i·right, for one complex inverse FFT) |
 //! | sounds | [`Sound`] (7, snake_case names), [`Sound::for_category`], [`Sound::synthesize`]`(seed)` → [`SoundClip`], [`SoundClip::from_wav`] |
 //! | mixing | [`SourceStream`] (clip + [`StreamingConvolver`]: FFT overlap-add carrying tails), [`mix_step`]`(&mut streams, step)` → [`BinauralBlock`] (2 × 16 000), [`mix_step_into`] (no allocation) |
 //! | observation | [`spectrogram()`]`(&wave_2x16000)` → 2 × 65 × 26 ([`SPECTROGRAM_SHAPE`]), [`Spectrogrammer::compute_into`] (no allocation) |
@@ -80,7 +80,7 @@ pub use convolve::{
 };
 pub use error::{AcousticsError, Result};
 pub use geometry::{AcousticBox, AcousticGeometry};
-pub use half_spectrum::{HalfSpectrum, add_binaural_products};
+pub use half_spectrum::{HalfSpectrum, add_binaural_products, write_binaural_products};
 pub use hrtf::HrirTable;
 pub use materials::{BAND_CENTRES_HZ, BAND_COUNT, Bands, Material, MaterialId, Materials};
 pub use plot::write_spectrogram_png;

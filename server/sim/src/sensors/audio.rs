@@ -32,7 +32,7 @@ use std::sync::{Arc, Mutex, OnceLock};
 use crona_acoustics::{
     AcousticsError, BLOCK_LEN, BinauralRenderer, HalfSpectrum, IrSpectra, PropagationParams,
     RenderParams, Response, ResponseCache, SPECTROGRAM_LEN, Spectrogrammer, add_binaural_products,
-    build_responses,
+    build_responses, write_binaural_products,
 };
 use lru::LruCache;
 use realfft::num_complex::Complex32;
@@ -570,12 +570,20 @@ impl Listener {
         pose: AgentPose,
         slots: &[(u32, u32)],
     ) -> Result<(), AcousticsError> {
-        self.pair.fill(Complex32::ZERO);
-        for &(source, second) in slots {
+        if slots.is_empty() {
+            self.pair.fill(Complex32::ZERO);
+        }
+        for (i, &(source, second)) in slots.iter().enumerate() {
             let irs = audio.ir_spectra(source as usize, pose.node)?;
             let x = &audio.windows[source as usize][second as usize];
             let [left, right] = &irs[(pose.heading & 3) as usize];
-            add_binaural_products(x, [left, right], &mut self.pair)?;
+            // The first source overwrites the last step's spectrum.
+            let products = if i == 0 {
+                write_binaural_products
+            } else {
+                add_binaural_products
+            };
+            products(x, [left, right], &mut self.pair)?;
         }
         audio
             .inverse
