@@ -64,9 +64,9 @@ pub struct AudioConfig {
     /// Where responses are cached on disk (`None`: [`default_cache_dir`]).
     pub cache_dir: Option<PathBuf>,
     /// Memory for the in-memory IR-spectra cache, MB (the least recently used sets are
-    /// evicted; 0..=[`MAX_IR_CACHE_MB`], 0 keeps one set). Only speed depends on it: on a scene with more (source, node)
-    /// pairs than fit, more observations render their IRs (`crona bench env` reports the hit
-    /// rate). Set by `crona serve --ir-cache-mb`, the Python env's `ir_cache_mb` and crona-train's
+    /// evicted; 0..=[`MAX_IR_CACHE_MB`], 0 keeps one set). Only speed depends on it: on a scene
+    /// with more (source, node) pairs than fit, more observations render their IRs
+    /// (`crona bench env` reports the hit rate). Set by `crona serve --ir-cache-mb`, the Python env's `ir_cache_mb` and crona-train's
     /// `env.ir_cache_mb`.
     pub ir_cache_mb: usize,
 }
@@ -253,7 +253,10 @@ impl AudioWorld {
             spectrogrammer: Spectrogrammer::new(),
             forward,
             inverse,
-            irs: Mutex::new(LruCache::new(ir_cache_sets(config.ir_cache_mb, n))),
+            // No more sets than (source, node) pairs: the map is allocated at its capacity.
+            irs: Mutex::new(LruCache::new(ir_cache_sets(config.ir_cache_mb, n).min(
+                NonZeroUsize::new(objects.len() * world.grid().len()).unwrap_or(NonZeroUsize::MIN),
+            ))),
             spare_irs: Mutex::new(Vec::new()),
             heard: Mutex::new(LruCache::new(HEARD_CACHE_ENTRIES)),
             lookups: Default::default(),
