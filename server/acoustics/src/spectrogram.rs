@@ -200,9 +200,10 @@ impl Spectrogrammer {
     }
 }
 
-/// The frames of [`Spectrogrammer::for_each_frame`] as a pulp operation, so that windowing,
-/// magnitudes and the visitor's pooling are compiled for each instruction set (elementwise
-/// IEEE operations in a fixed order: the same bits on every CPU).
+/// The frames of [`Spectrogrammer::for_each_frame`] as a pulp operation, so that windowing
+/// and magnitudes are compiled for each instruction set (the visitor too, where the compiler
+/// inlines it; closures need not be). Elementwise IEEE operations in a fixed order: the same
+/// bits on every CPU.
 struct FramePass<'a, F> {
     spectrogrammer: &'a Spectrogrammer,
     left: &'a [f32],
