@@ -10,7 +10,7 @@ use std::sync::Arc;
 use criterion::{Criterion, criterion_group, criterion_main};
 use crona_acoustics::{
     BinauralRenderer, HalfSpectrum, PropagationParams, RenderParams, Sound, SourceStream,
-    SourceTrace, Spectrogrammer, mix_step_into,
+    SourceTrace, Spectrogrammer, mix_step_into, write_binaural_products,
 };
 
 #[path = "support/grid_scene.rs"]
@@ -76,8 +76,7 @@ fn audio(c: &mut Criterion) {
                 .expect("renders")
         })
     });
-    // What packing a miss's eight spectra for the IR cache costs, and one cached IR's
-    // multiply-add in an observation.
+    // What packing a miss's eight spectra for the IR cache costs.
     renderer
         .render_spectra_into(&responses[0], &headings, &mut spectra)
         .expect("renders");
@@ -93,12 +92,12 @@ fn audio(c: &mut Criterion) {
             }
         })
     });
+    // One source's products for both ears, as an observation adds them.
     let x = spectra[1][0].clone();
-    let mut acc = vec![Default::default(); x.len()];
-    group.bench_function("half_spectrum_product_add", |b| {
+    let mut pair = vec![Default::default(); renderer.fft_len()];
+    group.bench_function("binaural_products_one_source", |b| {
         b.iter(|| {
-            packed[0]
-                .add_product_to(black_box(&x), &mut acc)
+            write_binaural_products(black_box(&x), [&packed[0], &packed[1]], &mut pair)
                 .expect("same lengths")
         })
     });

@@ -90,33 +90,10 @@ impl HalfSpectrum {
 
     /// The stored spectrum at single precision.
     pub fn unpack(&self) -> Vec<Complex32> {
-        let scale = self.scale;
-        self.parts
-            .reinterpret_cast()
-            .chunks_exact(2)
-            .map(|h| Complex32::new(f16_bits_to_f32(h[0]) * scale, f16_bits_to_f32(h[1]) * scale))
+        let parts = self.parts.reinterpret_cast();
+        (0..self.len())
+            .map(|k| packed_bin((self.scale, parts), k))
             .collect()
-    }
-
-    /// `acc[k] += x[k] · self[k]` for every bin, as `Complex32` arithmetic (an overlap-save
-    /// convolution's multiply-add). All three must have the same length.
-    pub fn add_product_to(&self, x: &[Complex32], acc: &mut [Complex32]) -> Result<()> {
-        for len in [x.len(), acc.len()] {
-            if len != self.len() {
-                return Err(AcousticsError::WrongLength {
-                    what: "spectrum bins",
-                    got: len,
-                    expected: self.len(),
-                });
-            }
-        }
-        pulp::Arch::new().dispatch(AddProduct {
-            scale: self.scale,
-            parts: self.parts.reinterpret_cast(),
-            x,
-            acc,
-        });
-        Ok(())
     }
 }
 
@@ -207,8 +184,8 @@ impl<const ADD: bool> pulp::WithSimd for BinauralProducts<'_, ADD> {
             let mut ups = [Complex32::ZERO; BLOCK_BINS];
             let mut downs = [Complex32::ZERO; BLOCK_BINS];
             for j in 0..BLOCK_BINS {
-                let l = ear_bin((scale_l, ls), j);
-                let r = ear_bin((scale_r, rs), j);
+                let l = packed_bin((scale_l, ls), j);
+                let r = packed_bin((scale_r, rs), j);
                 let ab = (xs[j] * l, xs[j] * r);
                 ups[j] = up(ab);
                 downs[BLOCK_BINS - 1 - j] = down(ab);
@@ -232,9 +209,9 @@ impl<const ADD: bool> pulp::WithSimd for BinauralProducts<'_, ADD> {
 
 // Functions, not closures: closures are not inlined into the pulp operation's instruction set.
 
-/// Bin `k` of a packed ear.
+/// Bin `k` of a packed spectrum (its scale and parts' bits), at single precision.
 #[inline(always)]
-fn ear_bin((scale, parts): (f32, &[u16]), k: usize) -> Complex32 {
+fn packed_bin((scale, parts): (f32, &[u16]), k: usize) -> Complex32 {
     Complex32::new(
         f16_bits_to_f32(parts[2 * k]) * scale,
         f16_bits_to_f32(parts[2 * k + 1]) * scale,
@@ -244,7 +221,7 @@ fn ear_bin((scale, parts): (f32, &[u16]), k: usize) -> Complex32 {
 /// (A[k], B[k]) = (x[k]·left[k], x[k]·right[k]).
 #[inline(always)]
 fn products(x: &[Complex32], [l, r]: [(f32, &[u16]); 2], k: usize) -> (Complex32, Complex32) {
-    (x[k] * ear_bin(l, k), x[k] * ear_bin(r, k))
+    (x[k] * packed_bin(l, k), x[k] * packed_bin(r, k))
 }
 
 /// What bin k adds to Z[k]: A + iB.
@@ -271,33 +248,6 @@ fn put<const ADD: bool>(z: &mut Complex32, v: Complex32) {
 
 /// Bins per block of [`BinauralProducts`].
 const BLOCK_BINS: usize = 8;
-
-/// [`HalfSpectrum::add_product_to`] as a pulp operation, compiled for each instruction set.
-struct AddProduct<'a> {
-    scale: f32,
-    /// The f16 parts' bits, interleaved.
-    parts: &'a [u16],
-    x: &'a [Complex32],
-    acc: &'a mut [Complex32],
-}
-
-impl pulp::WithSimd for AddProduct<'_> {
-    type Output = ();
-
-    #[inline(always)]
-    fn with_simd<S: pulp::Simd>(self, _: S) {
-        let scale = self.scale;
-        for ((acc, x), h) in self
-            .acc
-            .iter_mut()
-            .zip(self.x)
-            .zip(self.parts.chunks_exact(2))
-        {
-            let h = Complex32::new(f16_bits_to_f32(h[0]) * scale, f16_bits_to_f32(h[1]) * scale);
-            *acc += x * h;
-        }
-    }
-}
 
 /// The f32 equal to the IEEE binary16 with bits `h`, exactly (NaNs stay NaNs), without
 /// branches: the three cases are computed and selected.
@@ -390,19 +340,27 @@ mod tests {
         }
     }
 
+    /// The pair spectrum's bins are exactly the single-precision products with the unpacked
+    /// ears (bin counts that leave a partial block).
     #[test]
-    fn the_product_sum_equals_the_single_precision_one_on_the_unpacked_spectrum() {
-        let h = HalfSpectrum::pack(&spectrum(700, 3.0));
-        let x = spectrum(700, 0.5);
-        let mut acc = vec![Complex32::new(0.25, -1.0); 700];
-        let mut want = acc.clone();
-        h.add_product_to(&x, &mut acc).expect("same lengths");
-        for ((w, x), h) in want.iter_mut().zip(&x).zip(h.unpack()) {
-            *w += x * h;
+    fn the_pair_spectrum_equals_the_single_precision_products_on_the_unpacked_ears() {
+        let bins = 701;
+        let ears = [3.0, 0.7].map(|level| HalfSpectrum::pack(&spectrum(bins, level)));
+        let x = spectrum(bins, 0.5);
+        let start = vec![Complex32::new(0.25, -1.0); 2 * (bins - 1)];
+        let mut z = start.clone();
+        add_binaural_products(&x, [&ears[0], &ears[1]], &mut z).expect("lengths");
+        let [l, r] = [ears[0].unpack(), ears[1].unpack()];
+        let n = z.len();
+        for k in 0..bins {
+            let (a, b) = (x[k] * l[k], x[k] * r[k]);
+            if k == 0 || k == bins - 1 {
+                assert_eq!(z[k], start[k] + Complex32::new(a.re, b.re), "bin {k}");
+            } else {
+                assert_eq!(z[k], start[k] + up((a, b)), "bin {k}");
+                assert_eq!(z[n - k], start[n - k] + down((a, b)), "bin {}", n - k);
+            }
         }
-        assert_eq!(acc, want);
-        assert!(h.add_product_to(&x[1..], &mut want).is_err());
-        assert!(h.add_product_to(&x, &mut want[1..]).is_err());
     }
 
     /// One complex inverse FFT of the pair spectrum gives each ear's real inverse FFT of
