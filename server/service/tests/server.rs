@@ -62,6 +62,29 @@ fn remote_env_equals_the_in_process_env_bit_for_bit() {
 }
 
 #[test]
+fn replies_through_shared_memory_equal_the_in_process_env_bit_for_bit() {
+    // Replies of 3 KB and more go through the server's pool where this process may lock it
+    // (else over the socket, as Zenoh falls back): either way, the same bytes.
+    let endpoint = common::free_endpoint();
+    let mut config = crona_server::server::ServerConfig::local();
+    config.id = "shm".into();
+    config.net.listen = vec![endpoint.clone()];
+    config.net.shared_memory_mb = Some(8);
+    config.workers = 2;
+    let _server = crona_server::server::RunningServer::start(config).unwrap();
+    let conn = connect(&[&endpoint], Duration::from_secs(60));
+    let id = conn
+        .wait_for_servers(1, Duration::from_secs(10))
+        .unwrap()
+        .remove(0);
+    let mut config = EnvConfig::new("studio", 8, TeamPreset::Crona.agents());
+    config.seed = 3;
+    let mut remote = RemoteVecEnv::make(&conn, &id, &config).unwrap();
+    let mut local = SimVecEnv::new(&config).unwrap();
+    lockstep(&mut remote, &mut local, 60);
+}
+
+#[test]
 fn envs_spread_over_two_servers_equal_one_in_process_env() {
     let (a, ea) = server("spread-a", Limits::default());
     let (b, eb) = server("spread-b", Limits::default());

@@ -27,6 +27,11 @@ pub struct RemoteArgs {
     /// in-process and remote).
     #[arg(long, default_value_t = 300)]
     steps: usize,
+    /// The server's shared-memory pool for its replies, MB (0: replies cross the socket, as
+    /// `crona serve` does by default; see `crona serve --shm-mb`).
+    #[arg(long = "shm-mb", default_value_t = 0,
+          value_parser = clap::value_parser!(u32).range(0..=crona_client::net::MAX_SHARED_MEMORY_MB as i64))]
+    shm_mb: u32,
     /// Print JSON rows.
     #[arg(long)]
     json: bool,
@@ -49,6 +54,7 @@ pub fn remote(args: RemoteArgs) -> anyhow::Result<()> {
     let endpoint = format!("tcp/127.0.0.1:{}", free_port()?);
     let mut server_config = ServerConfig::local();
     server_config.net.listen = vec![endpoint.clone()];
+    server_config.net.shared_memory_mb = Some(args.shm_mb as usize);
     let _server = RunningServer::start(server_config)?;
     let conn = Connection::open(&NetConfig::connect_to(&[&endpoint]))?;
     let server = conn
@@ -129,6 +135,7 @@ pub fn remote(args: RemoteArgs) -> anyhow::Result<()> {
             "scene": args.scene,
             "team": args.team,
             "envs": n,
+            "shm_mb": args.shm_mb,
             "in_process_agent_steps_per_s": agent_steps / local_s,
             "remote_agent_steps_per_s": agent_steps / remote_s,
             "ratio": local_s / remote_s,

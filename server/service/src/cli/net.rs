@@ -22,6 +22,14 @@ pub struct NetArgs {
     /// Announce and discover on the LAN by multicast (off by default).
     #[arg(long)]
     pub multicast_scouting: bool,
+    /// Zenoh's shared-memory transport for peers on this machine, with a pool of this many MB
+    /// for the large messages this process sends; 0 turns it off. Servers default to 0 (or what
+    /// --zenoh-config says): a receiver maps and locks the sender's whole pool, and crona's
+    /// clients take shared memory only where they may lock 128 MB (`ulimit -l`, or
+    /// CAP_IPC_LOCK), since elsewhere those messages would be lost.
+    #[arg(long = "shm-mb", value_name = "MB",
+          value_parser = clap::value_parser!(u32).range(0..=crona_client::net::MAX_SHARED_MEMORY_MB as i64))]
+    pub shm_mb: Option<u32>,
 }
 
 impl NetArgs {
@@ -46,6 +54,11 @@ impl NetArgs {
         }
         base.config_file = self.zenoh_config.clone();
         base.multicast_scouting = self.multicast_scouting;
+        base.shared_memory_mb = match (self.shm_mb, &self.zenoh_config) {
+            (Some(mb), _) => Some(mb as usize),
+            (None, Some(_)) => None,
+            (None, None) => base.shared_memory_mb,
+        };
         base
     }
 }

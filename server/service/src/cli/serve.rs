@@ -127,6 +127,11 @@ pub fn serve(args: ServeArgs) -> anyhow::Result<()> {
         "  limits: {} sessions, {} envs per session, {} envs in all, {} payload bytes; Ctrl-C stops",
         args.max_sessions, args.max_envs_per_session, args.max_total_envs, args.max_payload_bytes
     );
+    if let Some(mb) = net.shared_memory_mb.filter(|&mb| mb > 0) {
+        eprintln!(
+            "  replies of 3 KB or more reach clients on this machine through a {mb} MB shared-memory pool"
+        );
+    }
     match &store_path {
         Some(p) => eprintln!(
             "  evaluation sessions are recorded in {} (`crona leaderboard --store {}`)",
@@ -154,6 +159,7 @@ pub fn router(args: RouterArgs) -> anyhow::Result<()> {
         connect: Vec::new(),
         multicast_scouting: false,
         config_file: None,
+        shared_memory_mb: Some(0),
     });
     net.mode = Mode::Router;
     let session = zenoh::open(net.to_zenoh()?)
