@@ -197,7 +197,8 @@ mod tests {
     const USER: &str = "Name:\tcrona\nCapEff:\t0000000000000000\n";
     const LIMITS_8MB: &str = "Limit                     Soft Limit           Hard Limit           Units\n\
         Max locked memory         8388608              8388608              bytes\n";
-    const LIMITS_NONE: &str = "Max locked memory         unlimited            unlimited            bytes\n";
+    const LIMITS_NONE: &str =
+        "Max locked memory         unlimited            unlimited            bytes\n";
 
     #[test]
     fn shared_memory_is_taken_only_where_the_pool_may_be_locked() {
@@ -220,7 +221,10 @@ mod tests {
         );
         net.shared_memory_mb = Some(8);
         let on = net.to_zenoh().unwrap();
-        assert_eq!(on.get_json("transport/shared_memory/enabled").unwrap(), "true");
+        assert_eq!(
+            on.get_json("transport/shared_memory/enabled").unwrap(),
+            "true"
+        );
         assert_eq!(
             on.get_json("transport/shared_memory/transport_optimization/pool_size")
                 .unwrap(),
