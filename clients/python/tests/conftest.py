@@ -31,13 +31,14 @@ def free_endpoint() -> str:
         return f"tcp/127.0.0.1:{s.getsockname()[1]}"
 
 
-def start_server(endpoint: str, server_id: str) -> subprocess.Popen[bytes]:
-    """Starts `crona serve` ($CRONA_BIN, else the workspace's debug build) on `endpoint`."""
+def start_server(endpoint: str, server_id: str, *extra: str) -> subprocess.Popen[bytes]:
+    """Starts `crona serve` ($CRONA_BIN, else the workspace's debug build) on `endpoint`, with
+    `extra` flags."""
     root = Path(os.environ.get("CRONA_ROOT", Path(__file__).resolve().parents[3]))
     binary = os.environ.get("CRONA_BIN", str(root / "target" / "debug" / "crona"))
     if not Path(binary).exists():
         pytest.skip(f"no crona binary at {binary}: build it (cargo build --bin crona) or set CRONA_BIN")
-    return subprocess.Popen([binary, "serve", "--listen", endpoint, "--id", server_id, "--store", str(SERVER_STORE)],
+    return subprocess.Popen([binary, "serve", "--listen", endpoint, "--id", server_id, "--store", str(SERVER_STORE), *extra],
                             stderr=subprocess.DEVNULL)
 
 

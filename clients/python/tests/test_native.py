@@ -248,11 +248,11 @@ def _assert_same_batch(want: dict, got: dict, step: int) -> None:
     assert got["instruction"] == want["instruction"], step
 
 
-def test_copy_false_rewrites_its_own_arrays_with_the_same_values() -> None:
-    """copy=False gives, batch for batch, what fresh batches give, in arrays the env keeps."""
+def test_copy_false_rewrites_its_own_arrays_with_the_same_values(backend: str) -> None:
+    """copy=False gives, batch for batch, what fresh native batches give, in arrays the env keeps."""
     kwargs = dict(seed=5, state=True)
     fresh = crona.make_backend("studio", 5, "crona", **kwargs)
-    own = crona.make_backend("studio", 5, "crona", copy=False, **kwargs)
+    own = crona.make_backend("studio", 5, "crona", backend=backend, copy=False, **kwargs)
     rng = np.random.default_rng(1)
     first = own.reset()
     _assert_same_batch(fresh.reset(), first, 0)
@@ -271,6 +271,7 @@ def test_copy_false_rewrites_its_own_arrays_with_the_same_values() -> None:
         assert got["instruction"] is first["instruction"]
     assert ended > 5, "random agents end episodes"
     assert type(bool(got["terminated"][0])) is bool
+    own.close()
 
 
 def test_copy_false_survives_pickling_and_is_accepted_everywhere(backend: str) -> None:

@@ -53,6 +53,61 @@ def lockstep(remote: crona.Backend, native: crona.Backend, steps: int) -> int:
     return ended
 
 
+def test_copy_false_over_two_servers_fills_one_set_of_arrays(two_servers: list[str]) -> None:
+    """Each shard's reply is written into its rows of the backend's own arrays."""
+    opts = dict(seed=2, horizon=25)
+    own = crona.make_backend("studio", 5, "crona", backend="remote", connect=two_servers, servers=2, copy=False, **opts)
+    native = crona.make_backend("studio", 5, "crona", backend="native", **opts)
+    first = own.reset(3)
+    same(first, native.reset(3))
+    rng = np.random.default_rng(4)
+    for _ in range(40):
+        actions = rng.integers(0, 4, size=(5, 2))
+        got, want = own.step(actions), native.step(actions)
+        done = want["terminated"] | want["truncated"]
+        for k, v in want["observations"].items():
+            assert got["observations"][k] is first["observations"][k]
+            assert got["observations"][k].tobytes() == v.tobytes(), k
+            assert got["final_observations"][k][done].tobytes() == want["final_observations"][k][done].tobytes(), k
+        for k in ("reward", "terminated", "truncated", "collided", "episode_id", "final_episode_id"):
+            assert got[k] is first[k] and got[k].tobytes() == want[k].tobytes(), k  # type: ignore[literal-required]
+        for k, v in want["metrics"].items():
+            assert got["metrics"][k].tobytes() == v.tobytes(), k
+        assert got["instruction"] == want["instruction"] and got["instruction"] is first["instruction"]
+    own.close()
+
+
+def test_replies_through_shared_memory_match_native() -> None:
+    """A server with a shared-memory pool hands its replies over through it, and they hold the
+    same bytes as native batches."""
+    if not crona.remote._may_lock(crona.remote._SHARED_MEMORY_NEED):
+        pytest.skip("this process may not lock the memory a shared-memory receiver needs (ulimit -l)")
+    endpoint = free_endpoint()
+    proc = start_server(endpoint, "py-shm", "--shm-mb", "8")
+    try:
+        wait_until_up(endpoint)
+        opts = dict(seed=9, state=True)
+        remote = crona.make_backend("studio", 6, "crona", backend="remote", connect=endpoint, shared_memory=True, **opts)
+        native = crona.make_backend("studio", 6, "crona", backend="native", **opts)
+        assert lockstep(remote, native, 30) >= 0
+        shard = remote._shards[0]  # type: ignore[attr-defined]
+        request = crona.remote.service_pb2.StepRequest(
+            schema_version=1, token=shard.token,
+            actions=crona.remote.tensor_pb2.Tensor(name="actions", dtype=crona.remote.tensor_pb2.DTYPE_U8, shape=[6, 2], data=bytes(12)),
+        )
+        replies = [r for r in shard.queriers["step"].get(payload=request.SerializeToString()) if r.ok is not None]
+        assert len(replies) == 1 and replies[0].ok.payload.as_shm() is not None, "the reply came through shared memory"
+        remote.close()
+    finally:
+        proc.kill()
+        proc.wait()
+
+
+def test_shared_memory_option_is_validated() -> None:
+    with pytest.raises(crona.ConfigError, match="shared_memory"):
+        crona.make_backend("studio", 1, "crona", backend="remote", connect=free_endpoint(), shared_memory="yes")
+
+
 def test_spread_over_two_servers_matches_native(two_servers: list[str]) -> None:
     opts = dict(seed=5, state=True, horizon=30)
     remote = crona.make_backend("studio", 5, "crona", backend="remote", connect=two_servers, servers=2, **opts)

@@ -121,7 +121,8 @@ def make_backend(
     ``options`` go to the backend: ``split``, ``horizon``, ``state``, ``order``, ``depth_resolution``,
     ``copy`` (default True; see the module docs), ``threads`` and ``ir_cache_mb`` (native: memory for
     hearing agents' IR cache, MB; a server sets its own with ``crona serve --ir-cache-mb``), and for the
-    remote backend its connection options."""
+    remote backend its connection options (``connect``, ``servers``, ``shared_memory``, ...; see
+    :class:`crona.remote.RemoteBackend`)."""
     try:
         module_name, attr = BACKENDS[backend]
     except KeyError:

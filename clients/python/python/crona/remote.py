@@ -12,8 +12,10 @@ first use.
 from __future__ import annotations
 
 import json
+import math
 import os
 import random
+import sys
 import time
 from collections.abc import Sequence
 from typing import Any
@@ -34,6 +36,14 @@ _DTYPES: dict[int, np.dtype[Any]] = {
     tensor_pb2.DTYPE_F32: np.dtype("<f4"),
     tensor_pb2.DTYPE_U8: np.dtype("u1"),
     tensor_pb2.DTYPE_U32: np.dtype("<u4"),
+}
+_LITTLE_ENDIAN = sys.byteorder == "little"
+#: The wire dtype each destination dtype takes (flags travel as U8).
+_WIRE_DTYPES = {
+    np.dtype(np.float32): tensor_pb2.DTYPE_F32,
+    np.dtype(np.uint8): tensor_pb2.DTYPE_U8,
+    np.dtype(np.uint32): tensor_pb2.DTYPE_U32,
+    np.dtype(np.bool_): tensor_pb2.DTYPE_U8,
 }
 _DTYPE_NAMES = {tensor_pb2.DTYPE_F32: "float32", tensor_pb2.DTYPE_U8: "uint8", tensor_pb2.DTYPE_U32: "uint32"}
 _SPLITS = {"train": env_pb2.SPLIT_TRAIN, "val": env_pb2.SPLIT_VAL}
@@ -64,6 +74,30 @@ def _error(server: str, e: error_pb2.Error) -> Exception:
     return err
 
 
+#: Memory a receiver of a server's shared-memory pool locks, at most: a pool of up to 64 MB
+#: (``crona serve --shm-mb`` allows no more) and Zenoh's own bookkeeping segments.
+_SHARED_MEMORY_NEED = 128 << 20
+
+
+def _may_lock(nbytes: int) -> bool:
+    """Whether this process may lock ``nbytes`` of memory: it holds ``CAP_IPC_LOCK`` (Linux), or
+    its ``RLIMIT_MEMLOCK`` allows that much."""
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("CapEff:") and int(line.split()[1], 16) & (1 << 14):
+                    return True
+    except (OSError, ValueError):
+        pass
+    try:
+        import resource
+
+        soft, _ = resource.getrlimit(resource.RLIMIT_MEMLOCK)
+    except (ImportError, OSError, ValueError):
+        return False
+    return soft == resource.RLIM_INFINITY or soft >= nbytes
+
+
 def _team_text(team: Team) -> str:
     if isinstance(team, str):
         return team
@@ -79,15 +113,6 @@ def _check_hold(hold: npt.ArrayLike, n: int) -> npt.NDArray[np.uint8]:
     if flags.dtype != np.bool_ or flags.shape != (n,):
         raise ActionError(f"hold: expected a numpy bool array shaped [{n}] (True: the env does not move this step)")
     return flags.astype(np.uint8)
-
-
-def _array(t: tensor_pb2.Tensor) -> npt.NDArray[Any]:
-    """A fresh array of a wire tensor (little-endian bytes, row-major)."""
-    dtype = _DTYPES.get(t.dtype)
-    if dtype is None:
-        raise RemoteError(f"tensor {t.name!r}: unknown dtype {t.dtype}")
-    view: npt.NDArray[Any] = np.frombuffer(t.data, dtype=dtype).reshape(tuple(t.shape))
-    return view.astype(dtype.newbyteorder("="), copy=True)
 
 
 def _spec_dict(s: env_pb2.EnvSpec) -> dict[str, Any]:
@@ -144,6 +169,7 @@ class _Shard:
         self.spec = session.spec
         self.base = f"crona/v1/server/{server}/session/{session.session_id}"
         self.texts = [["" for _ in range(self.num_agents)] for _ in range(self.num_envs)]
+        self.queriers: dict[str, Any] = {}
 
 
 class RemoteBackend:
@@ -152,12 +178,16 @@ class RemoteBackend:
     else the local server ``tcp/127.0.0.1:7447``),
     ``servers`` (how many live servers to spread over, default 1, or a list of server ids),
     ``timeout_s`` (per request, default 30), ``make_timeout_s`` (default 600) and ``zenoh_config``
-    (a Zenoh JSON5 file for TLS, authentication, ...). ``copy`` is accepted for the native
-    backend's sake: every remote batch is decoded into fresh arrays either way."""
+    (a Zenoh JSON5 file for TLS, authentication, ...). ``copy`` as the native backend's: with
+    ``copy=False`` every reply is decoded into the backend's own arrays (no allocation).
+    ``shared_memory`` (default ``None``: when this process may lock the memory it needs)
+    receives replies of a server started with ``crona serve --shm-mb N`` on this machine
+    through shared memory instead of a socket; a process that may not lock the server's pool
+    (``ulimit -l``) would lose those replies, so it only takes them when allowed."""
 
     _OPTIONS = {
         "split", "horizon", "state", "order", "depth_resolution", "connect", "servers",
-        "timeout_s", "make_timeout_s", "zenoh_config", "evaluation", "copy",
+        "timeout_s", "make_timeout_s", "zenoh_config", "evaluation", "copy", "shared_memory",
     }
 
     #: Keys of the ``evaluation`` option (an ``EvalRequest``: the session is an evaluation).
@@ -197,6 +227,9 @@ class RemoteBackend:
                 )
             if options.get("servers", 1) != 1:
                 raise ConfigError("evaluation: an evaluation session lives on one server (servers=1)")
+        for flag in ("copy", "shared_memory"):
+            if flag in options and options[flag] is not None and not isinstance(options[flag], bool):
+                raise ConfigError(f"{flag}: is {options[flag]!r}, must be True or False")
         self._args: dict[str, Any] = dict(scene=scene, num_envs=num_envs, team=team, seed=seed, **options)
         #: Evaluation sessions: what the session plays, and its progress after the last reply.
         self.eval_plan: dict[str, Any] | None = None
@@ -204,6 +237,8 @@ class RemoteBackend:
         self._spec: EnvSpec | None = None
         self._zenoh: Any = None
         self._shards: list[_Shard] = []
+        #: With ``copy=False``: the batch every reply is decoded into.
+        self._own: Batch | None = None
         self._closed = False
         self._connect()
 
@@ -216,6 +251,7 @@ class RemoteBackend:
         self._spec = None
         self._zenoh = None
         self._shards = []
+        self._own = None
         self._closed = False
         self.eval_plan = None
         self.eval_progress = None
@@ -239,6 +275,11 @@ class RemoteBackend:
         config.insert_json5("mode", json.dumps("client" if len(endpoints) == 1 else "peer"))
         config.insert_json5("connect/endpoints", json.dumps(endpoints))
         config.insert_json5("scouting/multicast/enabled", "false")
+        shm = a.get("shared_memory")
+        if shm is None and not a.get("zenoh_config"):
+            shm = _may_lock(_SHARED_MEMORY_NEED)
+        if shm is not None:
+            config.insert_json5("transport/shared_memory/enabled", json.dumps(shm))
         try:
             self._zenoh = zenoh.open(config)
         except Exception as e:  # zenoh raises its own ZError
@@ -251,6 +292,12 @@ class RemoteBackend:
         else:
             ids = [str(s) for s in servers]
         self._make(ids)
+        timeout = float(a.get("timeout_s", 30.0))
+        for s in self._shards:
+            # Declared once: a querier resolves its route up front, so each step sends at once.
+            s.queriers = {op: self._zenoh.declare_querier(f"{s.base}/{op}", timeout=timeout) for op in ("reset", "step")}
+        if a.get("copy") is False:
+            self._own = self._empty_batch()
 
     def _live_servers(self) -> list[str]:
         replies = self._zenoh.liveliness().get("crona/v1/alive/server/*", timeout=2.0)
@@ -281,7 +328,10 @@ class RemoteBackend:
             if r.ok is None:
                 raise RemoteError(f"server {server}: error reply to {what}: {r.err.payload.to_bytes()!r}")
             reply = reply_type()
-            reply.ParseFromString(r.ok.payload.to_bytes())
+            try:
+                reply.ParseFromString(r.ok.payload.to_bytes())
+            except Exception as e:  # protobuf's DecodeError
+                raise RemoteError(f"server {server}: unreadable reply to {what}: {e}") from None
             for _ in replies:  # drain
                 pass
             return reply
@@ -466,34 +516,64 @@ class RemoteBackend:
 
     def _exchange(self, what: str, request: Any) -> Batch:
         timeout = float(self._args.get("timeout_s", 30.0))
-        pending = [(s, self._send(f"{s.base}/{what}", request(s), timeout)) for s in self._shards]
-        parts = []
+        pending = [(s, (time.monotonic(), s.queriers[what].get(payload=request(s).SerializeToString())))
+                   for s in self._shards]
+        out = self._own if self._own is not None else self._empty_batch()
         for s, p in pending:
             reply = self._finish(p, s.server, service_pb2.StepReply, timeout, what)
             if reply.WhichOneof("result") == "error":
                 raise _error(s.server, reply.error)
-            parts.append(self._batch(s, reply.batch))
-        if len(parts) == 1:
-            return parts[0]
-        return _concat(parts)
+            self._fill(out, s, reply.batch)
+        if self._own is None:
+            return out
+        # The caller's dicts are fresh; the arrays and the instruction list are the backend's.
+        fresh: Batch = dict(out)  # type: ignore[assignment]
+        for key in ("observations", "final_observations", "metrics", "state"):
+            fresh[key] = dict(out[key])  # type: ignore[literal-required]
+        return fresh
 
-    def _batch(self, s: _Shard, b: env_pb2.Batch) -> Batch:
-        n = s.num_envs
-        observations = {t.name: _array(t) for t in b.observations}
-        done = np.zeros(n, dtype=bool)
-        final_obs = {k: np.zeros_like(v) for k, v in observations.items()}
-        metrics = {m.name: np.zeros(n, dtype=np.float32) for m in s.spec.metrics}
-        final_ids = np.zeros(n, dtype=np.uint32)
+    def _empty_batch(self) -> Batch:
+        """Whole-batch arrays for the shards to fill: rows every reply writes start empty, rows
+        only ended envs write (final observations, metrics, final episode ids) start at zero."""
+        spec = self.spec
+        n = spec.num_envs
+        return {
+            "observations": {t.name: np.empty(t.shape, t.dtype) for t in spec.observations},
+            "final_observations": {t.name: np.zeros(t.shape, t.dtype) for t in spec.observations},
+            "reward": np.empty(n, np.float32),
+            "terminated": np.empty(n, bool),
+            "truncated": np.empty(n, bool),
+            "collided": np.empty((n, spec.num_agents), bool),
+            "metrics": {m: np.zeros(n, np.float32) for m in spec.metrics},
+            "episode_id": np.empty(n, np.uint32),
+            "final_episode_id": np.zeros(n, np.uint32),
+            "instruction": [()] * n,
+            "state": {t.name: np.empty(t.shape, t.dtype) for t in spec.state},
+        }
+
+    def _fill(self, out: Batch, s: _Shard, b: env_pb2.Batch) -> None:
+        """Writes shard ``s``'s reply into its rows of ``out``."""
+        rows = slice(s.offset, s.offset + s.num_envs)
+        _put_all(out["observations"], b.observations, rows, "observation", s.server)
+        _put_all(out["state"], b.state, rows, "state", s.server)
+        for key in ("reward", "terminated", "truncated", "collided", "episode_id"):
+            _put(out[key][rows], getattr(b, key), s.server)  # type: ignore[literal-required]
+        metrics, final_ids = out["metrics"], out["final_episode_id"]
+        if self._own is not None:  # rows of envs that did not end read zero, as in a fresh batch
+            for m in metrics.values():
+                m[rows] = 0
+            final_ids[rows] = 0
         if b.HasField("finals"):
-            envs = _array(b.finals.envs).astype(np.intp)
-            done[envs] = True
-            for t in b.finals.observations:
-                final_obs[t.name][envs] = _array(t)
-            for t in b.finals.metrics:
-                metrics[t.name][envs] = _array(t)
-            final_ids[envs] = _array(b.finals.episode_id)
+            local = np.frombuffer(b.finals.envs.data, np.uint32).astype(np.intp)
+            if local.size and (local.max() >= s.num_envs):
+                raise RemoteError(f"server {s.server}: finals name env {local.max()}, the shard has {s.num_envs}")
+            envs = local + s.offset
+            _put_all(out["final_observations"], b.finals.observations, envs, "final observation", s.server)
+            _put_all(metrics, b.finals.metrics, envs, "metric", s.server)
+            _put(final_ids, b.finals.episode_id, s.server, envs)
         for i in b.instructions:
             s.texts[i.env][i.agent] = i.text
+        out["instruction"][rows] = [tuple(row) for row in s.texts]
         if b.HasField("eval"):
             self.eval_progress = {
                 "episodes_done": b.eval.episodes_done,
@@ -502,19 +582,44 @@ class RemoteBackend:
                 "result_id": b.eval.result_id,
                 "store_error": b.eval.store_error,
             }
-        return {
-            "observations": observations,
-            "final_observations": final_obs,
-            "reward": _array(b.reward),
-            "terminated": _array(b.terminated).astype(bool),
-            "truncated": _array(b.truncated).astype(bool),
-            "collided": _array(b.collided).astype(bool),
-            "metrics": metrics,
-            "episode_id": _array(b.episode_id),
-            "final_episode_id": final_ids,
-            "instruction": [tuple(row) for row in s.texts],
-            "state": {t.name: _array(t) for t in b.state},
-        }
+
+
+def _put(dest: npt.NDArray[Any], t: tensor_pb2.Tensor, server: str, rows: npt.NDArray[np.intp] | None = None) -> None:
+    """Copies wire tensor ``t`` (little-endian, row-major) into ``dest``, or into its rows
+    ``rows``; a bool destination takes U8 flags. A tensor of another dtype or size is a
+    :class:`RemoteError`."""
+    if t.dtype != _WIRE_DTYPES.get(dest.dtype):
+        raise RemoteError(f"server {server}: tensor {t.name!r} has dtype {t.dtype}, expected {dest.dtype}")
+    if rows is None and _LITTLE_ENDIAN and dest.dtype != np.bool_:
+        # The wire bytes are the array's bytes: one copy, no numpy call.
+        data = t.data
+        if len(data) != dest.nbytes:
+            raise RemoteError(f"server {server}: tensor {t.name!r} has {len(data)} bytes, expected {dest.nbytes} ({list(dest.shape)})")
+        memoryview(dest).cast("B")[:] = data  # type: ignore[arg-type]  # ndarray is a buffer
+        return
+    src = np.frombuffer(t.data, _DTYPES[t.dtype])
+    shape = dest.shape if rows is None else (len(rows), *dest.shape[1:])
+    if src.size != math.prod(shape):
+        raise RemoteError(f"server {server}: tensor {t.name!r} has {src.size} values, expected {list(shape)}")
+    src = src.reshape(shape)
+    if rows is not None:
+        dest[rows] = src != 0 if dest.dtype == np.bool_ else src
+    elif dest.dtype == np.bool_:
+        np.not_equal(src, 0, out=dest)
+    else:
+        np.copyto(dest, src)
+
+
+def _put_all(dest: dict[str, npt.NDArray[Any]], tensors: Any, rows: Any, what: str, server: str) -> None:
+    """Copies named wire tensors into ``dest[name]`` at ``rows`` (a slice of contiguous rows, or env indices)."""
+    for t in tensors:
+        arr = dest.get(t.name)
+        if arr is None:
+            raise RemoteError(f"server {server}: unknown {what} {t.name!r}; the spec has {sorted(dest)}")
+        if isinstance(rows, slice):
+            _put(arr[rows], t, server)
+        else:
+            _put(arr, t, server, rows)
 
 
 def _eval_request(e: dict[str, Any]) -> service_pb2.EvalRequest:
@@ -534,28 +639,3 @@ def _eval_request(e: dict[str, Any]) -> service_pb2.EvalRequest:
     if e.get("training_seed") is not None:
         r.training_seed = int(e["training_seed"])
     return r
-
-
-def _concat(parts: list[Batch]) -> Batch:
-    """The whole batch from the shards' batches (in env order)."""
-
-    def cat(key: str) -> Any:
-        return np.concatenate([p[key] for p in parts], axis=0)  # type: ignore[literal-required]
-
-    def cat_dict(key: str) -> dict[str, Any]:
-        first: dict[str, Any] = parts[0][key]  # type: ignore[literal-required]
-        return {k: np.concatenate([p[key][k] for p in parts], axis=0) for k in first}  # type: ignore[literal-required]
-
-    return {
-        "observations": cat_dict("observations"),
-        "final_observations": cat_dict("final_observations"),
-        "reward": cat("reward"),
-        "terminated": cat("terminated"),
-        "truncated": cat("truncated"),
-        "collided": cat("collided"),
-        "metrics": cat_dict("metrics"),
-        "episode_id": cat("episode_id"),
-        "final_episode_id": cat("final_episode_id"),
-        "instruction": [row for p in parts for row in p["instruction"]],
-        "state": cat_dict("state"),
-    }
