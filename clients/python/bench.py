@@ -10,11 +10,17 @@ resolution, env counts and step count:
 - ``in-place``: the same with ``copy=False``: the env's own arrays rewritten in place, as in the Rust
   loop (the simulator writes straight into them);
 - ``gym vector``: the Gymnasium vector env over the native backend;
-- ``remote``: the remote backend against a ``crona serve`` this script starts.
+- ``remote``: the remote backend against a ``crona serve`` this script starts (its defaults:
+  replies over the socket, decoded into fresh arrays);
+- ``remote in-place``: the same with ``copy=False`` against ``crona serve --shm-mb 16`` (replies
+  through shared memory, decoded into the backend's own arrays: the fastest local setup).
 
-Rust and Python rows alternate, ``--repeat`` times, and the best of each is reported (the machine
-may be shared). ``--cpu`` reports rates per CPU-second of each process instead of per wall-clock
-second (less sensitive to a neighbour taking the core).
+Every measurement runs in a fresh process (and every remote one against a fresh server), so each
+starts with the same empty in-memory sensor caches: hearing teams compute audio until their
+caches fill, and a process that had already played the same trajectories would replay them from
+its caches. Rust and Python measurements alternate, ``--repeat`` times, and the best of each is
+reported (the machine may be shared). ``--cpu`` reports rates per CPU-second of the stepping
+process instead of per wall-clock second (less sensitive to a neighbour taking the core).
 
     python clients/python/bench.py --scene ranch --envs 1,16,64 --steps 2000 [--json]
     python clients/python/bench.py --crona-bin target/release/crona   # an already built binary
@@ -31,6 +37,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import argparse
 import json
 import subprocess
+import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -56,15 +63,15 @@ def rust_rate(args: argparse.Namespace, n: int) -> tuple[float, float]:
     return float(rate), float(row["copy_limit_agent_steps_per_s"])
 
 
-def start_server(args: argparse.Namespace) -> tuple[subprocess.Popen[bytes], str]:
-    """A `crona serve` on a free loopback port, for the remote backend."""
+def start_server(args: argparse.Namespace, *extra: str) -> tuple[subprocess.Popen[bytes], str]:
+    """A fresh `crona serve` on a free loopback port, for the remote backend."""
     import socket
 
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         endpoint = f"tcp/127.0.0.1:{s.getsockname()[1]}"
     cmd = ([args.crona_bin] if args.crona_bin else ["cargo", "run", "--quiet", "--release", "--bin", "crona", "--"]) + [
-        "serve", "--no-store", "--listen", endpoint, "--id", "bench",
+        "serve", "--no-store", "--listen", endpoint, "--id", "bench", *extra,
     ]
     proc = subprocess.Popen(cmd, cwd=ROOT, stderr=subprocess.DEVNULL)
     deadline = time.monotonic() + 600
@@ -78,30 +85,27 @@ def start_server(args: argparse.Namespace) -> tuple[subprocess.Popen[bytes], str
             time.sleep(0.2)
 
 
-def python_rate(
-    args: argparse.Namespace, n: int, vector: bool, remote: str | None = None, copy: bool = True
-) -> float:
+#: Python measurements: what each steps.
+KINDS = ("native", "in_place", "vector", "remote", "remote_in_place")
+
+
+def python_rate(args: argparse.Namespace, kind: str, n: int, remote: str | None = None) -> float:
+    """Agent-steps/s of one Python measurement, in this process."""
     rng = np.random.default_rng(7)
-    if remote is not None:
-        backend = crona.make_backend(
-            args.scene, n, args.team, backend="remote", connect=remote, depth_resolution=args.resolution
-        )
-        a = backend.num_agents
-        actions = [rng.integers(0, 4, size=(n, a), dtype=np.int64) for _ in range(64)]
-        backend.reset(0)
-        step = backend.step
-    elif vector:
+    if kind == "vector":
         env = crona.make_vec(args.scene, n, team=args.team, depth_resolution=args.resolution)
         a = env.num_agents
-        actions = [rng.integers(0, 4, size=(n, a), dtype=np.int64) for _ in range(64)]
         env.reset(seed=0)
         step = env.step
     else:
-        backend = crona.make_backend(args.scene, n, args.team, depth_resolution=args.resolution, copy=copy)
+        options: dict[str, Any] = dict(depth_resolution=args.resolution, copy=kind not in ("in_place", "remote_in_place"))
+        if remote is not None:
+            options.update(backend="remote", connect=remote)
+        backend = crona.make_backend(args.scene, n, args.team, **options)
         a = backend.num_agents
-        actions = [rng.integers(0, 4, size=(n, a), dtype=np.int64) for _ in range(64)]
         backend.reset(0)
         step = backend.step  # type: ignore[assignment]
+    actions = [rng.integers(0, 4, size=(n, a), dtype=np.int64) for _ in range(64)]
     warmup = max(args.steps // 10, 10)
     for k in range(warmup):
         step(actions[k % 64])
@@ -110,6 +114,24 @@ def python_rate(
     for k in range(args.steps):
         step(actions[k % 64])
     return args.steps * n * a / (clock() - t)
+
+
+def fresh_rate(args: argparse.Namespace, kind: str, n: int) -> float:
+    """:func:`python_rate` in a fresh Python process (and, for the remote kinds, a fresh server)."""
+    server = None
+    cmd = [sys.executable, __file__, "--one", kind, "--envs", str(n)] + [
+        f"--{k}={v}" for k, v in (("scene", args.scene), ("team", args.team), ("steps", args.steps), ("resolution", args.resolution))
+    ] + (["--cpu"] if args.cpu else [])
+    try:
+        if kind.startswith("remote"):
+            server, endpoint = start_server(args, *(["--shm-mb", "16"] if kind == "remote_in_place" else []))
+            cmd += ["--connect", endpoint]
+        out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
+        return float(json.loads(out.splitlines()[-1])["rate"])
+    finally:
+        if server is not None:
+            server.kill()
+            server.wait()
 
 
 def main() -> None:
@@ -124,45 +146,37 @@ def main() -> None:
     p.add_argument("--cpu", action="store_true", help="rates per CPU-second, not per wall-clock second")
     p.add_argument("--json", action="store_true")
     p.add_argument("--no-remote", action="store_true", help="skip the remote backend")
+    p.add_argument("--one", choices=KINDS, help=argparse.SUPPRESS)  # one measurement (a child process)
+    p.add_argument("--connect", help=argparse.SUPPRESS)
     args = p.parse_args()
-    server, endpoint = (None, None) if args.no_remote else start_server(args)
-    try:
-        rows = measure(args, endpoint)
-    finally:
-        if server is not None:
-            server.kill()
-            server.wait()
-    report(args, rows)
+    if args.one:
+        print(json.dumps({"rate": python_rate(args, args.one, int(args.envs), args.connect)}))
+        return
+    report(args, measure(args))
 
 
-def measure(args: argparse.Namespace, endpoint: str | None) -> list[dict[str, Any]]:
+def measure(args: argparse.Namespace) -> list[dict[str, Any]]:
+    kinds = [k for k in KINDS if not (args.no_remote and k.startswith("remote"))]
     rows: list[dict[str, Any]] = []
     for n in [int(x) for x in args.envs.split(",")]:
-        best = {"rust": 0.0, "copy": 0.0, "native": 0.0, "in_place": 0.0, "vector": 0.0, "remote": 0.0}
+        best = dict.fromkeys(("rust", "copy", *KINDS), 0.0)
         for _ in range(args.repeat):
             rust, copy = rust_rate(args, n)
             best["rust"] = max(best["rust"], rust)
             best["copy"] = max(best["copy"], copy)
-            best["native"] = max(best["native"], python_rate(args, n, vector=False))
-            best["in_place"] = max(best["in_place"], python_rate(args, n, vector=False, copy=False))
-            best["vector"] = max(best["vector"], python_rate(args, n, vector=True))
-            if endpoint is not None:
-                best["remote"] = max(best["remote"], python_rate(args, n, vector=False, remote=endpoint))
-        rows.append({
+            for kind in kinds:
+                best[kind] = max(best[kind], fresh_rate(args, kind, n))
+        row: dict[str, Any] = {
             "scene": args.scene, "team": args.team, "envs": n, "steps": args.steps,
             "per": "cpu_second" if args.cpu else "second",
             "rust_agent_steps_per_s": best["rust"],
             # Rust stepping plus one copy of the observation bytes (what fresh arrays cost at least).
             "rust_plus_copy_agent_steps_per_s": 1 / (1 / best["rust"] + 1 / best["copy"]),
-            "python_native_agent_steps_per_s": best["native"],
-            "python_in_place_agent_steps_per_s": best["in_place"],
-            "python_gymnasium_vector_agent_steps_per_s": best["vector"],
-            "python_remote_agent_steps_per_s": best["remote"],
-            "native_ratio": best["native"] / best["rust"],
-            "in_place_ratio": best["in_place"] / best["rust"],
-            "vector_ratio": best["vector"] / best["rust"],
-            "remote_ratio": best["remote"] / best["rust"],
-        })
+        }
+        for kind in kinds:
+            row[f"python_{kind}_agent_steps_per_s"] = best[kind]
+            row[f"{kind}_ratio"] = best[kind] / best["rust"]
+        rows.append(row)
     return rows
 
 
@@ -170,17 +184,14 @@ def report(args: argparse.Namespace, rows: list[dict[str, Any]]) -> None:
     if args.json:
         print(json.dumps(rows, indent=2))
         return
-    print(
-        f"{'envs':>5} {'rust /s':>12} {'rust+copy /s':>13} {'native /s':>12} {'ratio':>6} {'in-place /s':>12} {'ratio':>6}"
-        f" {'gym vector /s':>14} {'ratio':>6} {'remote /s':>12} {'ratio':>6}"
-    )
+    titles = {"native": "native", "in_place": "in-place", "vector": "gym vector", "remote": "remote",
+              "remote_in_place": "remote in-place"}
+    kinds = [k for k in KINDS if f"{k}_ratio" in rows[0]]
+    print(f"{'envs':>5} {'rust /s':>11} {'rust+copy /s':>12}" + "".join(f" {titles[k] + ' /s':>19} {'ratio':>5}" for k in kinds))
     for r in rows:
         print(
-            f"{r['envs']:>5} {r['rust_agent_steps_per_s']:>12.0f} {r['rust_plus_copy_agent_steps_per_s']:>13.0f} "
-            f"{r['python_native_agent_steps_per_s']:>12.0f} "
-            f"{r['native_ratio']:>6.2f} {r['python_in_place_agent_steps_per_s']:>12.0f} {r['in_place_ratio']:>6.2f} "
-            f"{r['python_gymnasium_vector_agent_steps_per_s']:>14.0f} {r['vector_ratio']:>6.2f}"
-            f" {r['python_remote_agent_steps_per_s']:>12.0f} {r['remote_ratio']:>6.2f}"
+            f"{r['envs']:>5} {r['rust_agent_steps_per_s']:>11.0f} {r['rust_plus_copy_agent_steps_per_s']:>12.0f}"
+            + "".join(f" {r[f'python_{k}_agent_steps_per_s']:>19.0f} {r[f'{k}_ratio']:>5.2f}" for k in kinds)
         )
 
 
