@@ -190,6 +190,7 @@ fn lock_allowed(status: &str, limits: &str, bytes: u64) -> bool {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
 
