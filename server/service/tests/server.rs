@@ -65,12 +65,8 @@ fn remote_env_equals_the_in_process_env_bit_for_bit() {
 fn replies_through_shared_memory_equal_the_in_process_env_bit_for_bit() {
     // Replies of 3 KB and more go through the server's pool where this process may lock it
     // (else over the socket, as Zenoh falls back): either way, the same bytes.
-    let endpoint = common::free_endpoint();
-    let mut config = crona_server::server::ServerConfig::local();
-    config.id = "shm".into();
-    config.net.listen = vec![endpoint.clone()];
+    let (mut config, endpoint) = common::server_config("shm", Limits::default());
     config.net.shared_memory_mb = Some(8);
-    config.workers = 2;
     let _server = crona_server::server::RunningServer::start(config).unwrap();
     let conn = connect(&[&endpoint], Duration::from_secs(60));
     let id = conn

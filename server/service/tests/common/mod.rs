@@ -17,14 +17,20 @@ pub fn free_endpoint() -> String {
     format!("tcp/127.0.0.1:{port}")
 }
 
-/// A server on a free loopback port.
-pub fn server(id: &str, limits: Limits) -> (RunningServer, String) {
+/// A server's config on a free loopback port, and that endpoint.
+pub fn server_config(id: &str, limits: Limits) -> (ServerConfig, String) {
     let endpoint = free_endpoint();
     let mut config = ServerConfig::local();
     config.id = id.to_string();
     config.net.listen = vec![endpoint.clone()];
     config.limits = limits;
     config.workers = 2;
+    (config, endpoint)
+}
+
+/// A server on a free loopback port.
+pub fn server(id: &str, limits: Limits) -> (RunningServer, String) {
+    let (config, endpoint) = server_config(id, limits);
     (RunningServer::start(config).unwrap(), endpoint)
 }
 
