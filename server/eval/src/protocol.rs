@@ -8,8 +8,17 @@ use crona_sim::task::{EpisodeSet, Split, benchmark_episodes};
 use crona_sim::{EnvConfig, EnvError};
 
 /// Version of this protocol, stored with every result. Bump it when what an evaluation plays
-/// or measures changes.
-pub const PROTOCOL_VERSION: u32 = 1;
+/// or measures changes: results of different versions are never ranked together (the store
+/// keeps them apart, the leaderboard shows one version at a time, the current one by default).
+///
+/// History:
+/// - **1**: `early_stop` = the episode had a wrong STOP (any STOP that found nothing, even in
+///   a successful episode); `dist` = each agent's geodesic distance to the nearest unfound
+///   target's 1 m goal region.
+/// - **2**: the paper's definitions: `early_stop` = a failed episode that ended before the
+///   horizon (not succ and not timeout, so succ + timeout + early_stop = 1); `dist` = each
+///   agent's geodesic distance to the nearest target object's footprint.
+pub const PROTOCOL_VERSION: u32 = 2;
 
 /// What an evaluation refuses, or why it could not be set up.
 #[derive(Debug, thiserror::Error)]
