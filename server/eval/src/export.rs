@@ -14,11 +14,13 @@
 //!         }}}}}}
 //! ```
 //!
-//! The mapping: environment `crona`; task = scene; algorithm = method (with the policy mode
-//! when a method has results in both modes, as on the leaderboard); run = training seed.
+//! The mapping: environment `crona`; task = scene; algorithm = the leaderboard row's label (the
+//! method, with the team, budget or policy mode when the method has rows that differ in them);
+//! run = training seed.
 //! `step_count` is the curve point's environment agent-steps; curve points carry one value per
 //! metric (a window's rate), which marl-eval accepts. The same evaluations count as on the
-//! leaderboard (the newest episode set per scene, one evaluation per seed). marl-eval needs
+//! leaderboard (one protocol version, the newest episode set per scene, one evaluation per
+//! seed). marl-eval needs
 //! every algorithm to have the same runs and steps on every task; crona writes what it has
 //! and leaves that check to marl-eval's `DiagnoseData`.
 
@@ -26,8 +28,7 @@ use serde_json::{Map, Value, json};
 
 use crona_sim::task::METRIC_NAMES;
 
-use crate::leaderboard::{EvalInput, Mode, label, methods_with_both_modes, select};
-use crate::record::PolicyMode;
+use crate::leaderboard::{EvalInput, LeaderboardOptions, row_labels, select};
 
 /// marl-eval's `environment_name` for crona.
 pub const ENVIRONMENT: &str = "crona";
@@ -49,14 +50,15 @@ fn per_episode(r: &EvalInput, k: usize) -> Vec<f32> {
         .collect()
 }
 
-/// The marl-eval raw JSON of `evals` (only `mode`'s, when given).
-pub fn marl_eval_json(evals: &[EvalInput], mode: Option<PolicyMode>) -> Value {
-    let sel = select(evals, mode);
-    let both = methods_with_both_modes(&sel.rows);
+/// The marl-eval raw JSON of the evaluations of `evals` that the leaderboard with `options`
+/// counts (its policy mode and protocol version; the bootstrap is not used).
+pub fn marl_eval_json(evals: &[EvalInput], options: &LeaderboardOptions) -> Value {
+    let sel = select(evals, options);
+    let labels = row_labels(&sel.rows, options.shown_protocol_version());
     let mut tasks = Map::new();
     for info in &sel.scenes {
         let mut algos = Map::new();
-        for ((method, Mode(mode)), by_scene) in &sel.rows {
+        for (key, by_scene) in &sel.rows {
             let Some(runs) = by_scene.get(&info.name) else {
                 continue;
             };
@@ -77,10 +79,7 @@ pub fn marl_eval_json(evals: &[EvalInput], mode: Option<PolicyMode>) -> Value {
                 run.insert("absolute_metrics".into(), Value::Object(abs));
                 out_runs.insert(run_key(r.submission.seed, r.run), Value::Object(run));
             }
-            algos.insert(
-                label(method, *mode, both.contains(method)),
-                Value::Object(out_runs),
-            );
+            algos.insert(labels[key].clone(), Value::Object(out_runs));
         }
         tasks.insert(info.name.clone(), Value::Object(algos));
     }

@@ -2,11 +2,16 @@
 //! scenes and a ranking, rendered as the paper's Table 1 in a terminal (or as JSON through
 //! serde, or as a page: [`crate::page`]).
 //!
-//! **What counts.** Per scene, the results on the episode set (and protocol version) of the
-//! scene's newest evaluation; evaluations on older sets are left out and listed in
-//! [`Leaderboard::notes`]. Runs are grouped by method name, one row per (method, policy
-//! mode); a run is one training seed, and when one seed of a method was evaluated from several
-//! checkpoints the newest evaluation counts.
+//! **What counts.** One protocol version at a time: the current one ([`PROTOCOL_VERSION`])
+//! unless [`LeaderboardOptions::protocol_version`] asks for another; evaluations under other
+//! versions measured other things (see [`PROTOCOL_VERSION`]'s history) and are never ranked
+//! with them, only counted in [`Leaderboard::notes`]. Per scene, the results on the episode
+//! set of the scene's newest evaluation; evaluations on older sets are left out and listed in
+//! the notes. Runs are grouped into rows by what must not be ranked as one: one row per
+//! (method, team, training budget, policy mode), the team being the agents' sensors
+//! ([`team_name`] names the paper's presets); a run is one training seed, and when one seed of
+//! a row was evaluated from several checkpoints the newest evaluation counts (the others are
+//! noted).
 //!
 //! **Estimates.** Per (row, scene) and metric: the uniform mean over every episode of every
 //! run, with 90 % percentile bootstrap CIs over episodes and over seeds
@@ -14,23 +19,54 @@
 //! the per-run per-scene success rates with stratified bootstrap CIs
 //! ([`crate::stats::aggregate`]), over the scenes the method was evaluated on.
 //!
-//! **Ranking.** By mean success: the mean over the scenes the method was evaluated on of its
-//! per-scene success rate; ties by IQM, then by name. A method evaluated on fewer scenes is
-//! ranked on those (the tables show which scenes it has; the count is in
-//! [`Entry::scenes_evaluated`]).
+//! **Ranking.** Rows evaluated on every scene of the leaderboard ([`Entry::full_coverage`])
+//! come first, ranked by mean success: the mean over the scenes of the per-scene success rate;
+//! ties by IQM, then by label. Rows with fewer scenes come after all of them, by the number of
+//! scenes, then the same keys: their means are over fewer (often easier) scenes and are not
+//! comparable with full rows (the tables show the coverage, e.g. `2/5`).
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::fmt::Write as _;
 
 use crona_sim::scene::benchmark::scene_names;
+use crona_sim::sensors::{SensorSet, TeamPreset};
 use crona_sim::task::METRIC_NAMES;
 use serde::{Deserialize, Serialize};
 
-use crate::record::{CurvePoint, EvalRecord, PolicyMode, Submission};
+use crate::protocol::PROTOCOL_VERSION;
+use crate::record::{CurvePoint, EvalRecord, PolicyMode, Submission, TrainBudget, params_mib};
 use crate::stats::{self, Aggregate, BootstrapConfig, SceneEstimate, StatsError};
 
 /// How the ranking is made (stored with the leaderboard's JSON).
-pub const RANKING: &str = "mean over the scenes a method was evaluated on of its per-scene success rate (uniform over episodes and seeds); ties by IQM of success, then by name";
+pub const RANKING: &str = "rows evaluated on every scene first, by the mean over the scenes of the per-scene success rate (uniform over episodes and seeds); then rows evaluated on fewer scenes, by their number of scenes, then the same mean over their scenes; ties by IQM of success, then by label";
+
+/// The note under a table whose rows were trained with different budgets.
+pub const BUDGET_NOTE: &str =
+    "rows trained with different budgets (see Budget): compare them with care";
+
+/// A team as people call it: the paper's preset whose agents carry exactly these sensors
+/// (`crona`, `vla`, `ala`, `avla`, `single`), else the agents' sensors joined by ','
+/// (`depth+pose,audio+pose`, as `--team` accepts them).
+pub fn team_name(agent_sensors: &[String]) -> String {
+    let parsed: Result<Vec<SensorSet>, String> =
+        agent_sensors.iter().map(|a| SensorSet::parse(a)).collect();
+    if let Ok(agents) = parsed
+        && let Some(p) = TeamPreset::ALL.into_iter().find(|p| p.agents() == agents)
+    {
+        return p.name().to_string();
+    }
+    agent_sensors.join(",")
+}
+
+/// A budget as the tables show it: [`TrainBudget::label`], `—` when unknown.
+pub fn budget_label(budget: Option<&TrainBudget>) -> String {
+    budget.map_or_else(|| "—".to_string(), TrainBudget::label)
+}
+
+/// A model size as the tables show it: fp32 MiB with 2 decimals, `—` when unknown.
+pub fn size_label(model_params: Option<u64>) -> String {
+    model_params.map_or_else(|| "—".to_string(), |p| format!("{:.2}", params_mib(p)))
+}
 
 /// One stored or freshly made evaluation, as the leaderboard reads it (the store's
 /// `StoredEvaluation` converts into it).
@@ -62,6 +98,16 @@ pub struct LeaderboardOptions {
     pub bootstrap: BootstrapConfig,
     /// Only this policy mode (default: both, one row each).
     pub policy_mode: Option<PolicyMode>,
+    /// The protocol version to show (default: the current [`PROTOCOL_VERSION`]); evaluations
+    /// under any other are left out and counted in the notes.
+    pub protocol_version: Option<u32>,
+}
+
+impl LeaderboardOptions {
+    /// The protocol version these options show.
+    pub fn shown_protocol_version(&self) -> u32 {
+        self.protocol_version.unwrap_or(PROTOCOL_VERSION)
+    }
 }
 
 /// Why a leaderboard could not be made.
@@ -109,20 +155,36 @@ impl SceneResult {
     }
 }
 
-/// One row of the leaderboard: a method in one policy mode.
+/// One row of the leaderboard: a method with one team and training budget, in one policy mode.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Entry {
     /// 1-based, after [`RANKING`].
     pub rank: usize,
     pub method: String,
+    /// The team, as [`team_name`] names it (`crona`, `vla`, … or the agents' sensors).
+    pub team: String,
+    /// Per agent, its sensors joined by '+' (the team exactly).
+    pub agent_sensors: Vec<String>,
+    /// The training budget of its runs (`None`: not recorded).
+    pub budget: Option<TrainBudget>,
+    /// Trainable parameters of its model (`None`: not recorded, or its runs differ: see the
+    /// notes). fp32 MiB: [`params_mib`].
+    pub model_params: Option<u64>,
     pub policy_mode: PolicyMode,
-    /// What the tables call it: the method, with the mode when the method has rows in both.
+    /// The protocol version its evaluations ran under ([`Leaderboard::protocol_version`]).
+    pub protocol_version: u32,
+    /// What the tables call it: the method, with in parentheses what tells it apart from the
+    /// method's other rows (team, budget, mode) and the protocol version when it is not the
+    /// current one.
     pub label: String,
     /// Seeds of its runs (any scene), sorted; `None` for runs without one.
     pub seeds: Vec<Option<u64>>,
     /// Its results, in [`Leaderboard::scenes`] order, only the scenes it was evaluated on.
     pub scenes: Vec<SceneResult>,
     pub scenes_evaluated: usize,
+    /// Whether it was evaluated on every scene of the leaderboard ([`Leaderboard::scenes`]):
+    /// rows without full coverage rank after all rows with it.
+    pub full_coverage: bool,
     /// The ranking key: mean over its scenes of the per-scene success rate.
     pub mean_succ: f64,
     /// Mean over its scenes of the per-scene SPL.
@@ -141,6 +203,8 @@ impl Entry {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RunCurve {
     pub method: String,
+    /// The label of its row.
+    pub label: String,
     pub seed: Option<u64>,
     pub points: Vec<CurvePoint>,
 }
@@ -148,6 +212,11 @@ pub struct RunCurve {
 /// The whole leaderboard.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Leaderboard {
+    /// The protocol version of every result shown (one version per leaderboard).
+    pub protocol_version: u32,
+    /// The version this crona evaluates under ([`PROTOCOL_VERSION`]).
+    pub current_protocol_version: u32,
+    /// `[protocol_version]` when there are results, else empty.
     pub protocol_versions: Vec<u32>,
     /// How the intervals were made (confidence, resamples, seed).
     pub bootstrap: BootstrapConfig,
@@ -159,7 +228,7 @@ pub struct Leaderboard {
     pub entries: Vec<Entry>,
     /// Training curves of the runs that logged one.
     pub curves: Vec<RunCurve>,
-    /// What was left out, for people.
+    /// What was left out, and what to read with care, for people.
     pub notes: Vec<String>,
 }
 
@@ -180,8 +249,42 @@ impl PartialOrd for Mode {
     }
 }
 
-/// Rows of the evaluations that count: `(method, mode) → scene → runs`.
-pub(crate) type Rows<'a> = BTreeMap<(String, Mode), BTreeMap<String, Vec<&'a EvalInput>>>;
+/// What makes a leaderboard row: results that differ in any of these are never ranked as one.
+#[derive(Clone, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub(crate) struct RowKey {
+    pub method: String,
+    /// `EvalRecord::agent_sensors`.
+    pub team: Vec<String>,
+    /// `(env_steps, updates, optimizer_steps)`.
+    pub budget: Option<(u64, u64, u64)>,
+    pub mode: Mode,
+}
+
+impl RowKey {
+    fn of(e: &EvalInput) -> RowKey {
+        RowKey {
+            method: e.submission.method.clone(),
+            team: e.record.agent_sensors.clone(),
+            budget: e
+                .submission
+                .budget
+                .map(|b| (b.env_steps, b.updates, b.optimizer_steps)),
+            mode: Mode(e.record.policy_mode),
+        }
+    }
+
+    pub fn budget(&self) -> Option<TrainBudget> {
+        self.budget
+            .map(|(env_steps, updates, optimizer_steps)| TrainBudget {
+                env_steps,
+                updates,
+                optimizer_steps,
+            })
+    }
+}
+
+/// Rows of the evaluations that count: row → scene → runs.
+pub(crate) type Rows<'a> = BTreeMap<RowKey, BTreeMap<String, Vec<&'a EvalInput>>>;
 
 /// The evaluations that count, grouped.
 pub(crate) struct Selection<'a> {
@@ -216,12 +319,22 @@ pub fn check_scene(scene: &str, lb: Option<&Leaderboard>) -> Result<String, Lead
         })
 }
 
-pub(crate) fn select<'a>(evals: &'a [EvalInput], mode: Option<PolicyMode>) -> Selection<'a> {
+pub(crate) fn select<'a>(evals: &'a [EvalInput], options: &LeaderboardOptions) -> Selection<'a> {
     let bench = scene_names();
-    let mut order: Vec<&EvalInput> = evals
+    let mode = options.policy_mode;
+    let version = options.shown_protocol_version();
+    let mut other_versions: BTreeMap<u32, usize> = BTreeMap::new();
+    let mut order: Vec<&EvalInput> = Vec::new();
+    for e in evals
         .iter()
         .filter(|e| mode.is_none_or(|m| e.record.policy_mode == m))
-        .collect();
+    {
+        if e.record.protocol_version == version {
+            order.push(e);
+        } else {
+            *other_versions.entry(e.record.protocol_version).or_default() += 1;
+        }
+    }
     order.sort_by(|a, b| a.created.cmp(&b.created));
     // Per scene, the newest evaluation's (episode set, protocol).
     let mut reference: BTreeMap<&str, &EvalRecord> = BTreeMap::new();
@@ -229,34 +342,55 @@ pub(crate) fn select<'a>(evals: &'a [EvalInput], mode: Option<PolicyMode>) -> Se
         reference.insert(&e.record.scene, &e.record);
     }
     let mut notes = Vec::new();
+    for (v, n) in &other_versions {
+        notes.push(format!(
+            "{n} evaluation(s) under protocol v{v} not shown: {} (show them with --protocol-version {v})",
+            if *v < version {
+                "older results measured early_stop and dist differently, so they are never ranked with these"
+            } else {
+                "results of another protocol version are never ranked with these"
+            }
+        ));
+    }
     let mut rows: Rows<'a> = BTreeMap::new();
-    let mut skipped: BTreeMap<(&str, &str, u32), usize> = BTreeMap::new();
+    let mut skipped: BTreeMap<(&str, &str), usize> = BTreeMap::new();
+    let mut superseded: BTreeMap<(RowKey, String, Option<u64>), usize> = BTreeMap::new();
     for e in &order {
         let r = reference[e.record.scene.as_str()];
-        if e.record.episode_set != r.episode_set || e.record.protocol_version != r.protocol_version
-        {
+        if e.record.episode_set != r.episode_set {
             *skipped
-                .entry((
-                    &e.record.scene,
-                    &e.record.episode_set,
-                    e.record.protocol_version,
-                ))
+                .entry((&e.record.scene, &e.record.episode_set))
                 .or_default() += 1;
             continue;
         }
+        let key = RowKey::of(e);
         let runs = rows
-            .entry((e.submission.method.clone(), Mode(e.record.policy_mode)))
+            .entry(key.clone())
             .or_default()
             .entry(e.record.scene.clone())
             .or_default();
         // One evaluation per seed: a newer one (another checkpoint) takes the seed's place.
+        let before = runs.len();
         runs.retain(|o| o.submission.seed != e.submission.seed);
+        if runs.len() < before {
+            *superseded
+                .entry((key, e.record.scene.clone(), e.submission.seed))
+                .or_default() += before - runs.len();
+        }
         runs.push(e);
     }
-    for ((scene, set, protocol), n) in skipped {
+    for ((scene, set), n) in skipped {
         notes.push(format!(
-            "{scene}: {n} evaluation(s) on episode set {set} (protocol v{protocol}) left out: the scene's newest results are on {} (protocol v{})",
-            reference[scene].episode_set, reference[scene].protocol_version
+            "{scene}: {n} evaluation(s) on episode set {set} left out: the scene's newest results are on {}",
+            reference[scene].episode_set
+        ));
+    }
+    for ((key, scene, seed), n) in superseded {
+        notes.push(format!(
+            "{} (team {}) on {scene}, seed {}: {n} older evaluation(s) of another checkpoint left out (the newest evaluation of each seed counts)",
+            key.method,
+            team_name(&key.team),
+            seed.map_or_else(|| "-".to_string(), |s| s.to_string()),
         ));
     }
     let mut scenes: Vec<SceneInfo> = reference
@@ -286,23 +420,46 @@ pub(crate) fn select<'a>(evals: &'a [EvalInput], mode: Option<PolicyMode>) -> Se
     }
 }
 
-/// Labels of the rows: the method, plus the mode when the method has rows in both modes.
-pub(crate) fn label(method: &str, mode: PolicyMode, both: bool) -> String {
-    if both {
-        format!("{method} ({mode})")
-    } else {
-        method.to_string()
+/// Labels of the rows: the method, plus in parentheses what tells its rows apart (the team,
+/// the budget, the mode: each only when the method has rows that differ in it), plus the
+/// protocol version when `version` is not the current one.
+pub(crate) fn row_labels<V>(rows: &BTreeMap<RowKey, V>, version: u32) -> BTreeMap<RowKey, String> {
+    #[derive(Default)]
+    struct Seen<'a> {
+        teams: BTreeSet<&'a [String]>,
+        budgets: BTreeSet<Option<(u64, u64, u64)>>,
+        modes: BTreeSet<Mode>,
     }
-}
-
-pub(crate) fn methods_with_both_modes<V>(rows: &BTreeMap<(String, Mode), V>) -> BTreeSet<String> {
-    let mut seen: BTreeMap<&str, usize> = BTreeMap::new();
-    for (m, _) in rows.keys() {
-        *seen.entry(m).or_default() += 1;
+    let mut per_method: BTreeMap<&str, Seen<'_>> = BTreeMap::new();
+    for k in rows.keys() {
+        let s = per_method.entry(&k.method).or_default();
+        s.teams.insert(&k.team);
+        s.budgets.insert(k.budget);
+        s.modes.insert(k.mode);
     }
-    seen.into_iter()
-        .filter(|(_, n)| *n > 1)
-        .map(|(m, _)| m.to_string())
+    rows.keys()
+        .map(|k| {
+            let s = &per_method[k.method.as_str()];
+            let mut quals = Vec::new();
+            if s.teams.len() > 1 {
+                quals.push(format!("team {}", team_name(&k.team)));
+            }
+            if s.budgets.len() > 1 {
+                quals.push(budget_label(k.budget().as_ref()));
+            }
+            if s.modes.len() > 1 {
+                quals.push(k.mode.0.name().to_string());
+            }
+            if version != PROTOCOL_VERSION {
+                quals.push(format!("protocol v{version}"));
+            }
+            let label = if quals.is_empty() {
+                k.method.clone()
+            } else {
+                format!("{} ({})", k.method, quals.join(", "))
+            };
+            (k.clone(), label)
+        })
         .collect()
 }
 
@@ -313,10 +470,13 @@ impl Leaderboard {
         options: &LeaderboardOptions,
     ) -> Result<Leaderboard, LeaderboardError> {
         let cfg = &options.bootstrap;
-        let sel = select(evals, options.policy_mode);
-        let both = methods_with_both_modes(&sel.rows);
-        let mut entries = Vec::new();
-        for ((method, Mode(mode)), by_scene) in &sel.rows {
+        let version = options.shown_protocol_version();
+        let mut sel = select(evals, options);
+        let labels = row_labels(&sel.rows, version);
+        let mut keyed: Vec<(Entry, &RowKey)> = Vec::new();
+        for (key, by_scene) in &sel.rows {
+            let method = &key.method;
+            let label = labels[key].clone();
             let mut scenes = Vec::new();
             let mut seeds = BTreeSet::new();
             for info in &sel.scenes {
@@ -373,37 +533,70 @@ impl Leaderboard {
                     scene: "all scenes".into(),
                     source,
                 })?;
-            entries.push(Entry {
-                rank: 0,
-                method: method.clone(),
-                policy_mode: *mode,
-                label: label(method, *mode, both.contains(method)),
-                seeds: seeds.into_iter().collect(),
-                scenes_evaluated: scenes.len(),
-                mean_succ: stats::mean(&per_scene("succ")),
-                mean_spl: stats::mean(&per_scene("spl")),
-                scenes,
-                success,
-            });
+            // One model size per row, when its runs say and agree.
+            let sizes: BTreeSet<u64> = by_scene
+                .values()
+                .flatten()
+                .filter_map(|r| r.submission.model_params)
+                .collect();
+            let model_params = match sizes.len() {
+                0 => None,
+                1 => sizes.first().copied(),
+                _ => {
+                    sel.notes.push(format!(
+                        "{label}: its runs' models differ in size ({} MiB), so no size is shown",
+                        sizes
+                            .iter()
+                            .map(|p| format!("{:.2}", params_mib(*p)))
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    ));
+                    None
+                }
+            };
+            keyed.push((
+                Entry {
+                    rank: 0,
+                    method: method.clone(),
+                    team: team_name(&key.team),
+                    agent_sensors: key.team.clone(),
+                    budget: key.budget(),
+                    model_params,
+                    policy_mode: key.mode.0,
+                    protocol_version: version,
+                    label,
+                    seeds: seeds.into_iter().collect(),
+                    scenes_evaluated: scenes.len(),
+                    full_coverage: scenes.len() == sel.scenes.len(),
+                    mean_succ: stats::mean(&per_scene("succ")),
+                    mean_spl: stats::mean(&per_scene("spl")),
+                    scenes,
+                    success,
+                },
+                key,
+            ));
         }
-        entries.sort_by(|a, b| {
-            b.mean_succ
-                .total_cmp(&a.mean_succ)
+        keyed.sort_by(|(a, _), (b, _)| {
+            b.full_coverage
+                .cmp(&a.full_coverage)
+                .then(b.scenes_evaluated.cmp(&a.scenes_evaluated))
+                .then(b.mean_succ.total_cmp(&a.mean_succ))
                 .then(b.success.iqm.mean.total_cmp(&a.success.iqm.mean))
                 .then(a.label.cmp(&b.label))
         });
-        for (i, e) in entries.iter_mut().enumerate() {
+        for (i, (e, _)) in keyed.iter_mut().enumerate() {
             e.rank = i + 1;
         }
         // Curves: one per run that logged one, in row order.
         let mut curves = Vec::new();
         let mut seen = BTreeSet::new();
-        for e in &entries {
-            for runs in sel.rows[&(e.method.clone(), Mode(e.policy_mode))].values() {
+        for (e, key) in &keyed {
+            for runs in sel.rows[*key].values() {
                 for r in runs {
                     if !r.submission.curve.is_empty() && seen.insert(r.run) {
                         curves.push(RunCurve {
                             method: e.method.clone(),
+                            label: e.label.clone(),
                             seed: r.submission.seed,
                             points: r.submission.curve.clone(),
                         });
@@ -411,14 +604,29 @@ impl Leaderboard {
                 }
             }
         }
-        let protocol_versions = sel
-            .scenes
-            .iter()
-            .map(|s| s.protocol_version)
-            .collect::<BTreeSet<_>>()
-            .into_iter()
-            .collect();
+        let entries: Vec<Entry> = keyed.into_iter().map(|(e, _)| e).collect();
+        if entries.iter().any(|e| !e.full_coverage) {
+            let partial: Vec<String> = entries
+                .iter()
+                .filter(|e| !e.full_coverage)
+                .map(|e| format!("{} {}/{}", e.label, e.scenes_evaluated, sel.scenes.len()))
+                .collect();
+            sel.notes.push(format!(
+                "not evaluated on every scene, so ranked after the rows that were (their means are over fewer scenes): {}",
+                partial.join(", ")
+            ));
+        }
+        if has_mixed_budgets(&entries) {
+            sel.notes.push(BUDGET_NOTE.to_string());
+        }
+        let protocol_versions = if entries.is_empty() {
+            Vec::new()
+        } else {
+            vec![version]
+        };
         Ok(Leaderboard {
+            protocol_version: version,
+            current_protocol_version: PROTOCOL_VERSION,
             protocol_versions,
             bootstrap: *cfg,
             policy_mode: options.policy_mode,
@@ -437,6 +645,21 @@ impl Leaderboard {
     pub fn scene(&self, name: &str) -> Option<&SceneInfo> {
         self.scenes.iter().find(|s| s.name == name)
     }
+
+    /// Whether its rows were trained with different budgets (an unknown budget counts as one
+    /// of its own): the tables then carry [`BUDGET_NOTE`].
+    pub fn mixed_budgets(&self) -> bool {
+        has_mixed_budgets(&self.entries)
+    }
+
+    /// Whether it shows an older protocol version than the current one.
+    pub fn is_older_protocol(&self) -> bool {
+        self.protocol_version < self.current_protocol_version
+    }
+}
+
+fn has_mixed_budgets(entries: &[Entry]) -> bool {
+    entries.iter().any(|e| e.budget != entries[0].budget)
 }
 
 /// Whether a larger value of a metric is better.
@@ -566,8 +789,45 @@ fn fmt_value(v: Option<f64>, best: bool) -> String {
     }
 }
 
-/// Lays out a text table: a method column, then column groups.
-fn text_table(out: &mut String, title: &str, lb: &Leaderboard, cols: &[Column], rank: bool) {
+/// Text columns of the ranking, after the method: team, scenes covered, budget, model size.
+fn info_columns(lb: &Leaderboard) -> Vec<(&'static str, Vec<String>)> {
+    let n = lb.scenes.len();
+    vec![
+        ("Team", lb.entries.iter().map(|e| e.team.clone()).collect()),
+        (
+            "Scenes",
+            lb.entries
+                .iter()
+                .map(|e| format!("{}/{n}", e.scenes_evaluated))
+                .collect(),
+        ),
+        (
+            "Budget",
+            lb.entries
+                .iter()
+                .map(|e| budget_label(e.budget.as_ref()))
+                .collect(),
+        ),
+        (
+            "Size MiB",
+            lb.entries
+                .iter()
+                .map(|e| size_label(e.model_params))
+                .collect(),
+        ),
+    ]
+}
+
+/// Lays out a text table: a method column, then `info` text columns, then column groups. With
+/// `rank`, a line separates the rows without full scene coverage.
+fn text_table(
+    out: &mut String,
+    title: &str,
+    lb: &Leaderboard,
+    cols: &[Column],
+    rank: bool,
+    info: &[(&str, Vec<String>)],
+) {
     let _ = writeln!(out, "{title}");
     let method_w = lb
         .entries
@@ -576,6 +836,17 @@ fn text_table(out: &mut String, title: &str, lb: &Leaderboard, cols: &[Column], 
         .max()
         .unwrap_or(6)
         .max(6);
+    let info_w: Vec<usize> = info
+        .iter()
+        .map(|(t, v)| {
+            v.iter()
+                .map(|s| s.chars().count())
+                .chain([t.chars().count()])
+                .max()
+                .unwrap_or(0)
+        })
+        .collect();
+    let info_total: usize = info_w.iter().map(|w| w + 2).sum();
     let cells: Vec<Vec<String>> = cols
         .iter()
         .map(|c| {
@@ -600,12 +871,15 @@ fn text_table(out: &mut String, title: &str, lb: &Leaderboard, cols: &[Column], 
         .collect();
     let lead = if rank { 4 } else { 0 };
     // Group header: each group centred over its columns.
-    let mut header1 = format!("{:lead$}{:method_w$}", "", "");
+    let mut header1 = format!("{:lead$}{:method_w$}{:info_total$}", "", "", "");
     let mut header2 = format!(
         "{:lead$}{:method_w$}",
         if rank { "#" } else { "" },
         "Method"
     );
+    for ((t, _), w) in info.iter().zip(&info_w) {
+        let _ = write!(header2, "  {t:<w$}");
+    }
     let mut i = 0;
     while i < cols.len() {
         let mut j = i;
@@ -624,15 +898,32 @@ fn text_table(out: &mut String, title: &str, lb: &Leaderboard, cols: &[Column], 
     let _ = writeln!(out, "{header2}");
     let _ = writeln!(out, "{rule}");
     for (r, e) in lb.entries.iter().enumerate() {
+        if rank && r > 0 && !e.full_coverage && lb.entries[r - 1].full_coverage {
+            let _ = writeln!(
+                out,
+                "{}",
+                "- - evaluated on fewer scenes (means over those only, not comparable with the rows above) "
+                    .chars()
+                    .chain(std::iter::repeat('-'))
+                    .take(rule.chars().count())
+                    .collect::<String>()
+            );
+        }
         let mut line = if rank {
             format!("{:<lead$}{:method_w$}", e.rank, e.label)
         } else {
             format!("{:method_w$}", e.label)
         };
+        for ((_, v), w) in info.iter().zip(&info_w) {
+            let _ = write!(line, "  {:<w$}", v[r]);
+        }
         for (c, w) in cells.iter().zip(&widths) {
             let _ = write!(line, "  {:>w$}", c[r]);
         }
         let _ = writeln!(out, "{}", line.trim_end());
+    }
+    if lb.mixed_budgets() {
+        let _ = writeln!(out, "Note: {BUDGET_NOTE}.");
     }
     let _ = writeln!(out);
 }
@@ -643,14 +934,33 @@ fn text_table(out: &mut String, title: &str, lb: &Leaderboard, cols: &[Column], 
 pub fn render_table(lb: &Leaderboard) -> String {
     let mut out = String::new();
     if lb.is_empty() {
-        return "No results in the store yet: evaluate a policy to add some.\n".into();
+        if lb.notes.is_empty() {
+            return "No results in the store yet: evaluate a policy to add some.\n".into();
+        }
+        let _ = writeln!(
+            out,
+            "No results under protocol v{} yet.",
+            lb.protocol_version
+        );
+        for n in &lb.notes {
+            let _ = writeln!(out, "Note: {n}");
+        }
+        return out;
+    }
+    if lb.is_older_protocol() {
+        let _ = writeln!(
+            out,
+            "Protocol v{} (older than the current v{}): its metrics are defined differently; these rows are never ranked with current ones.\n",
+            lb.protocol_version, lb.current_protocol_version
+        );
     }
     text_table(
         &mut out,
-        "Ranking (mean success over evaluated scenes; IQM and optimality gap of per-run success, γ = 1)",
+        "Ranking (rows on every scene first; mean success over their scenes; IQM and optimality gap of per-run success, γ = 1)",
         lb,
         &overall_columns(lb),
         true,
+        &info_columns(lb),
     );
     text_table(
         &mut out,
@@ -658,6 +968,7 @@ pub fn render_table(lb: &Leaderboard) -> String {
         lb,
         &table_columns(lb, false),
         false,
+        &[],
     );
     text_table(
         &mut out,
@@ -665,6 +976,7 @@ pub fn render_table(lb: &Leaderboard) -> String {
         lb,
         &table_columns(lb, true),
         false,
+        &[],
     );
     let _ = writeln!(out, "Runs per method and scene:");
     for e in &lb.entries {
@@ -705,15 +1017,17 @@ fn footer(out: &mut String, lb: &Leaderboard) {
         .collect();
     let _ = writeln!(
         out,
-        "Protocol v{}; episode sets: {}.",
-        lb.protocol_versions
-            .iter()
-            .map(u32::to_string)
-            .collect::<Vec<_>>()
-            .join(", v"),
+        "Protocol v{}{}; episode sets: {}.",
+        lb.protocol_version,
+        if lb.is_older_protocol() {
+            format!(" (older: the current is v{})", lb.current_protocol_version)
+        } else {
+            String::new()
+        },
         sets.join(", ")
     );
-    for n in &lb.notes {
+    // The budget note is printed under each table.
+    for n in lb.notes.iter().filter(|n| *n != BUDGET_NOTE) {
         let _ = writeln!(out, "Note: {n}");
     }
 }
@@ -752,9 +1066,12 @@ pub fn render_scene(lb: &Leaderboard, scene: &str) -> Result<String, Leaderboard
             .collect();
         let _ = writeln!(
             out,
-            "\n{}. {}  ({} run(s), seeds {}; {} episodes each)",
+            "\n{}. {}  (team {}, budget {}, size {} MiB; {} run(s), seeds {}; {} episodes each)",
             i + 1,
             e.label,
+            e.team,
+            budget_label(e.budget.as_ref()),
+            size_label(e.model_params),
             r.runs,
             seeds.join(" "),
             r.episodes
@@ -788,6 +1105,9 @@ pub fn render_scene(lb: &Leaderboard, scene: &str) -> Result<String, Leaderboard
         }
     }
     let _ = writeln!(out);
+    if lb.mixed_budgets() {
+        let _ = writeln!(out, "Note: {BUDGET_NOTE}.");
+    }
     footer(&mut out, lb);
     Ok(out)
 }

@@ -20,8 +20,8 @@ pub mod store;
 
 pub use leaderboard::{EvalInput, Leaderboard, LeaderboardError, LeaderboardOptions};
 pub use protocol::{EvalError, EvalPlan, PROTOCOL_VERSION};
-pub use record::{EpisodeRecord, EvalRecord, PolicyMode, Submission};
+pub use record::{EpisodeRecord, EvalRecord, PolicyMode, Submission, TrainBudget, params_mib};
 pub use session::{EvalEnv, EvalTracker, Progress};
 pub use stats::BootstrapConfig;
 #[cfg(feature = "store")]
-pub use store::{EvalFilter, Store, StoreError, StoredEvaluation};
+pub use store::{EvalFilter, Inserted, Replaced, Store, StoreError, StoredEvaluation};

@@ -9,7 +9,8 @@ use std::fmt::Write as _;
 use crona_sim::task::METRIC_NAMES;
 
 use crate::leaderboard::{
-    Column, Leaderboard, display_unit, metric_title, overall_columns, table_columns,
+    BUDGET_NOTE, Column, Leaderboard, budget_label, display_unit, metric_title, overall_columns,
+    size_label, table_columns,
 };
 use crate::stats::Interval;
 
@@ -56,6 +57,10 @@ footer { margin-top: 36px; padding-top: 12px; border-top: 1px solid var(--line);
 footer table td, footer table th { padding: 2px 12px 2px 0; text-align: left; }
 code { font-family: ui-monospace, SFMono-Regular, Menlo, monospace; font-size: 12px; }
 .empty { padding: 40px; text-align: center; color: var(--muted); font-size: 16px; }
+tr.partial-start td { border-top: 2px dashed var(--muted); }
+tr.partial-note td { text-align: left; color: var(--muted); font-size: 12.5px; background: #fff; }
+p.note { margin: 4px 0 10px; color: #9a6700; font-size: 13px; }
+.banner { margin: 16px 0 0; padding: 10px 14px; border: 1px solid #d4a72c; background: #fff8c5; border-radius: 6px; }
 "#;
 
 /// Escapes text for HTML.
@@ -103,16 +108,36 @@ pub fn render_page(lb: &Leaderboard, title: &str) -> String {
         lb.bootstrap.confidence * 100.0
     );
     if lb.is_empty() {
-        h.push_str("<div class=\"empty\">No results in the store yet. Evaluate a policy and reload this page.</div>");
+        let _ = write!(
+            h,
+            "<div class=\"empty\">{}</div>",
+            if lb.notes.is_empty() {
+                "No results in the store yet. Evaluate a policy and reload this page.".to_string()
+            } else {
+                format!(
+                    "No results under protocol v{} yet (see the notes below).",
+                    lb.protocol_version
+                )
+            }
+        );
         footer(&mut h, lb);
         h.push_str("</main></body></html>\n");
         return h;
     }
+    if lb.is_older_protocol() {
+        let _ = write!(
+            h,
+            "<div class=\"banner\">Protocol v{} — older than the current v{}: its metrics are defined differently, and these rows are never ranked with current ones.</div>",
+            lb.protocol_version, lb.current_protocol_version
+        );
+    }
     ranking(&mut h, lb);
     h.push_str("<h2>(a) Task performance</h2><p class=\"caption\">Dist: mean distance of each agent to its nearest target at the end (m). Detect: targets found per episode. Succ: success rate (%). Underlined bold: best per column.</p>");
     table(&mut h, lb, &table_columns(lb, false));
+    budget_note(&mut h, lb);
     h.push_str("<h2>(b) Navigation efficiency</h2><p class=\"caption\">Steps: mean steps per episode. Timeout: episodes ended by the horizon (%). Underlined bold: best per column.</p>");
     table(&mut h, lb, &table_columns(lb, true));
+    budget_note(&mut h, lb);
     h.push_str("<h2>Success per scene</h2>");
     let _ = write!(
         h,
@@ -150,6 +175,12 @@ pub fn render_page(lb: &Leaderboard, title: &str) -> String {
     h
 }
 
+fn budget_note(h: &mut String, lb: &Leaderboard) {
+    if lb.mixed_budgets() {
+        let _ = write!(h, "<p class=\"note\">Note: {}.</p>", escape(BUDGET_NOTE));
+    }
+}
+
 fn ranking(h: &mut String, lb: &Leaderboard) {
     let cols = overall_columns(lb);
     let best: Vec<Vec<usize>> = cols.iter().map(Column::best).collect();
@@ -159,8 +190,12 @@ fn ranking(h: &mut String, lb: &Leaderboard) {
         escape(&lb.ranking),
         lb.bootstrap.confidence * 100.0
     );
-    h.push_str("<table><thead><tr class=\"cols\"><th>#</th><th class=\"method\">Method</th><th>Mode</th><th>Seeds</th><th>Scenes</th><th>Succ %</th><th>SPL %</th><th>IQM %</th><th>CI</th><th>Opt. gap %</th><th>CI</th></tr></thead><tbody>");
+    h.push_str("<table><thead><tr class=\"cols\"><th>#</th><th class=\"method\">Method</th><th class=\"method\">Team</th><th>Mode</th><th>Seeds</th><th>Scenes</th><th class=\"method\">Budget</th><th>Size MiB</th><th>Succ %</th><th>SPL %</th><th>IQM %</th><th>CI</th><th>Opt. gap %</th><th>CI</th></tr></thead><tbody>");
     for (r, e) in lb.entries.iter().enumerate() {
+        let partial_start = r > 0 && !e.full_coverage && lb.entries[r - 1].full_coverage;
+        if partial_start {
+            h.push_str("<tr class=\"partial-note\"><td colspan=\"14\">Evaluated on fewer scenes: their means are over those scenes only and are not comparable with the rows above.</td></tr>");
+        }
         let cell = |c: usize| {
             let v = cols[c].values[r].unwrap_or(f64::NAN);
             let class = if best[c].contains(&r) {
@@ -179,14 +214,23 @@ fn ranking(h: &mut String, lb: &Leaderboard) {
         };
         let _ = write!(
             h,
-            "<tr><td class=\"rank\">{}</td><td class=\"method\"><span class=\"swatch\" style=\"background:{}\"></span>{}</td><td>{}</td><td>{}</td><td>{}/{}</td>{}{}{}{}{}{}</tr>",
+            "<tr{}><td class=\"rank\">{}</td><td class=\"method\"><span class=\"swatch\" style=\"background:{}\"></span>{}</td><td class=\"method\" title=\"{}\">{}</td><td>{}</td><td>{}</td><td>{}/{}</td><td class=\"method\">{}</td><td>{}</td>{}{}{}{}{}{}</tr>",
+            if partial_start {
+                " class=\"partial-start\""
+            } else {
+                ""
+            },
             e.rank,
             color(r),
             escape(&e.label),
+            escape(&e.agent_sensors.join(", ")),
+            escape(&e.team),
             e.policy_mode,
             e.seeds.len(),
             e.scenes_evaluated,
             lb.scenes.len(),
+            escape(&budget_label(e.budget.as_ref())),
+            size_label(e.model_params),
             cell(0),
             cell(1),
             cell(2),
@@ -196,6 +240,7 @@ fn ranking(h: &mut String, lb: &Leaderboard) {
         );
     }
     h.push_str("</tbody></table>");
+    budget_note(h, lb);
 }
 
 fn table(h: &mut String, lb: &Leaderboard, cols: &[Column]) {
@@ -424,22 +469,22 @@ fn curves(h: &mut String, lb: &Leaderboard) {
         .fold(1.0, f64::max);
     let x = |s: f64| left + (w - left - right) * s / max_step;
     let y = |v: f64| top + (ht - top - bottom) * (1.0 - v.clamp(0.0, 1.0));
-    let color_of = |method: &str| {
+    let color_of = |label: &str| {
         lb.entries
             .iter()
-            .position(|e| e.method == method)
+            .position(|e| e.label == label)
             .map_or("#888", color)
     };
     h.push_str("<div class=\"legend\">");
     let mut shown = Vec::new();
     for c in &lb.curves {
-        if !shown.contains(&&c.method) {
-            shown.push(&c.method);
+        if !shown.contains(&&c.label) {
+            shown.push(&c.label);
             let _ = write!(
                 h,
                 "<span><span class=\"swatch\" style=\"background:{}\"></span>{}</span>",
-                color_of(&c.method),
-                escape(&c.method)
+                color_of(&c.label),
+                escape(&c.label)
             );
         }
     }
@@ -484,8 +529,8 @@ fn curves(h: &mut String, lb: &Leaderboard) {
             h,
             "<path d=\"{}\" stroke=\"{}\" stroke-width=\"1.8\" fill=\"none\" opacity=\"0.85\"><title>{} seed {}</title></path>",
             d.join(""),
-            color_of(&c.method),
-            escape(&c.method),
+            color_of(&c.label),
+            escape(&c.label),
             seed
         );
     }
@@ -560,18 +605,14 @@ fn details(h: &mut String, lb: &Leaderboard) {
 }
 
 fn footer(h: &mut String, lb: &Leaderboard) {
-    let versions: Vec<String> = lb
-        .protocol_versions
-        .iter()
-        .map(|v| format!("v{v}"))
-        .collect();
     let _ = write!(
         h,
-        "<footer><p>Evaluation protocol {} · {:.0}&nbsp;% percentile bootstrap CIs, {} resamples, seed {} · JSON: <a href=\"{JSON_PATH}\"><code>{JSON_PATH}</code></a></p>",
-        if versions.is_empty() {
-            "–".to_string()
+        "<footer><p>Evaluation protocol v{}{} · {:.0}&nbsp;% percentile bootstrap CIs, {} resamples, seed {} · JSON: <a href=\"{JSON_PATH}\"><code>{JSON_PATH}</code></a></p>",
+        lb.protocol_version,
+        if lb.is_older_protocol() {
+            format!(" (older; the current is v{})", lb.current_protocol_version)
         } else {
-            versions.join(", ")
+            String::new()
         },
         lb.bootstrap.confidence * 100.0,
         lb.bootstrap.resamples,
@@ -592,7 +633,7 @@ fn footer(h: &mut String, lb: &Leaderboard) {
         }
         h.push_str("</tbody></table>");
     }
-    for n in &lb.notes {
+    for n in lb.notes.iter().filter(|n| *n != BUDGET_NOTE) {
         let _ = write!(h, "<p>Note: {}</p>", escape(n));
     }
     h.push_str("</footer>");

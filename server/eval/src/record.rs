@@ -126,4 +126,52 @@ pub struct Submission {
     pub source: String,
     /// Training curve, when the run logged one.
     pub curve: Vec<CurvePoint>,
+    /// What the run was trained with, when it says (trainers do; a bare policy program
+    /// need not): results of different budgets are never ranked as one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub budget: Option<TrainBudget>,
+    /// Trainable parameters of the policy's networks (fp32 MiB = params · 4 / 2²⁰), when known.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub model_params: Option<u64>,
+}
+
+/// The training budget of a run, in the three units the paper's numbers are read in.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub struct TrainBudget {
+    /// Environment steps, summed over parallel envs (one step moves every agent of an env).
+    pub env_steps: u64,
+    /// PPO updates (one rollout of `rollout_steps` per env, then the optimisation epochs).
+    pub updates: u64,
+    /// Optimizer steps (updates × epochs × mini-batches).
+    pub optimizer_steps: u64,
+}
+
+impl TrainBudget {
+    /// Short form for tables: `500k env steps / 417 updates`.
+    pub fn label(&self) -> String {
+        format!(
+            "{} env steps / {} updates",
+            si(self.env_steps),
+            self.updates
+        )
+    }
+}
+
+/// 1234 → "1.2k", 500000 → "500k", 2000000 → "2M".
+fn si(n: u64) -> String {
+    let (v, unit) = match n {
+        0..1_000 => return n.to_string(),
+        1_000..1_000_000 => (n as f64 / 1e3, "k"),
+        _ => (n as f64 / 1e6, "M"),
+    };
+    if v >= 100.0 || v.fract() == 0.0 {
+        format!("{v:.0}{unit}")
+    } else {
+        format!("{v:.1}{unit}")
+    }
+}
+
+/// Parameter count as fp32 MiB (the paper's Table 2a "Size").
+pub fn params_mib(params: u64) -> f64 {
+    params as f64 * 4.0 / (1u64 << 20) as f64
 }

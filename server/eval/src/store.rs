@@ -4,20 +4,27 @@
 //!
 //! ```text
 //! methods      (id, name UNIQUE)
-//! runs         (id, method → methods, seed, checkpoint, checkpoint_hash, config JSON, source, created)
+//! runs         (id, method → methods, seed, checkpoint, checkpoint_hash, config JSON, source, created,
+//!               budget_env_steps, budget_updates, budget_optimizer_steps, model_params)
 //! curves       (run → runs, step, succ, ret)                       PRIMARY KEY (run, step)
 //! evaluations  (id, run → runs, scene, scene_hash, episode_set, protocol_version, policy_mode,
-//!               agent_sensors JSON, created)        UNIQUE (run, scene, episode_set, policy_mode)
+//!               agent_sensors JSON, created)
+//!               UNIQUE (run, scene, episode_set, policy_mode, agent_sensors, protocol_version)
 //! episodes     (evaluation → evaluations, idx, episode_id, succ, detect, dist, steps, timeout,
 //!               spl, soft_spl, early_stop)                          PRIMARY KEY (evaluation, idx)
 //! aggregates   (evaluation → evaluations, metric, mean)             PRIMARY KEY (evaluation, metric)
 //! ```
 //!
-//! A run is identified by its method, seed and checkpoint hash (a missing seed or hash is a
-//! value of its own): submitting the same run again updates its checkpoint path, config and
-//! source (and its curve, when the new submission has one), and evaluating it again on the same
-//! (scene, episode set, policy mode) replaces the earlier evaluation. Seeds are stored as the
-//! bits of a signed 64-bit integer (SQLite's integer), so every `u64` round-trips.
+//! **Identity.** A run is identified by its method, seed, checkpoint hash and training budget
+//! (a missing seed, hash or budget is a value of its own; the three budget columns are all set
+//! or all NULL): submitting the same run again updates its checkpoint path, config and source
+//! (and its curve when the new submission has one, its model size when it gives one). An
+//! evaluation is identified by its run, scene, episode set, policy mode, team (the agents'
+//! sensors, `agent_sensors`) and protocol version: evaluating the same run again under all of
+//! those replaces the earlier evaluation, and [`Store::insert`] says so ([`Inserted::replaced`]);
+//! another team or protocol version is another evaluation beside it. Seeds, budgets and model
+//! sizes are stored as the bits of a signed 64-bit integer (SQLite's integer), so every `u64`
+//! round-trips.
 //!
 //! The file is marked with SQLite's `application_id` and versioned with `user_version`; opening
 //! runs the migrations the file has not had, each once, in one transaction. A file that is not
@@ -31,7 +38,7 @@ use std::time::Duration;
 use crona_sim::task::{EpisodeMetrics, METRIC_NAMES};
 use rusqlite::{Connection, OptionalExtension, Transaction, params};
 
-use crate::record::{CurvePoint, EpisodeRecord, EvalRecord, PolicyMode, Submission};
+use crate::record::{CurvePoint, EpisodeRecord, EvalRecord, PolicyMode, Submission, TrainBudget};
 
 /// `PRAGMA application_id` of a crona store ("CRNA").
 pub const APPLICATION_ID: i32 = 0x4352_4e41;
@@ -95,6 +102,36 @@ const MIGRATIONS: &[&str] = &[
         mean REAL NOT NULL,
         PRIMARY KEY (evaluation, metric)
     ) WITHOUT ROWID;
+    ",
+    // 2: the team and the protocol version are part of an evaluation's identity (an evaluation
+    // of another team or under another protocol no longer replaces one); runs record their
+    // training budget and model size. SQLite cannot change a UNIQUE constraint in place, so
+    // `evaluations` is rebuilt with the same ids (foreign keys are off while migrating, so the
+    // episodes and aggregates that point at those ids stay).
+    "
+    ALTER TABLE runs ADD COLUMN budget_env_steps INTEGER;
+    ALTER TABLE runs ADD COLUMN budget_updates INTEGER;
+    ALTER TABLE runs ADD COLUMN budget_optimizer_steps INTEGER;
+    ALTER TABLE runs ADD COLUMN model_params INTEGER;
+    CREATE TABLE evaluations_v2 (
+        id INTEGER PRIMARY KEY,
+        run INTEGER NOT NULL REFERENCES runs(id) ON DELETE CASCADE,
+        scene TEXT NOT NULL,
+        scene_hash TEXT NOT NULL,
+        episode_set TEXT NOT NULL,
+        protocol_version INTEGER NOT NULL,
+        policy_mode TEXT NOT NULL CHECK (policy_mode IN ('deterministic', 'sampled')),
+        agent_sensors TEXT NOT NULL,
+        created TEXT NOT NULL DEFAULT (strftime('%Y-%m-%dT%H:%M:%fZ', 'now')),
+        UNIQUE (run, scene, episode_set, policy_mode, agent_sensors, protocol_version)
+    );
+    INSERT INTO evaluations_v2
+        (id, run, scene, scene_hash, episode_set, protocol_version, policy_mode, agent_sensors, created)
+        SELECT id, run, scene, scene_hash, episode_set, protocol_version, policy_mode, agent_sensors, created
+        FROM evaluations;
+    DROP TABLE evaluations;
+    ALTER TABLE evaluations_v2 RENAME TO evaluations;
+    CREATE INDEX evaluations_by_scene ON evaluations(scene, policy_mode);
     ",
 ];
 
@@ -164,6 +201,57 @@ pub struct EvalFilter {
     pub method: Option<String>,
     pub scene: Option<String>,
     pub policy_mode: Option<PolicyMode>,
+}
+
+/// What [`Store::insert`] did.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Inserted {
+    /// The new evaluation's row id.
+    pub id: i64,
+    /// The earlier evaluation it replaced (same run, scene, episode set, policy mode, team and
+    /// protocol version), if any: callers tell the user.
+    pub replaced: Option<Replaced>,
+}
+
+/// An evaluation that an insert replaced (deleted with its episodes).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Replaced {
+    /// Its row id (no longer in the store).
+    pub id: i64,
+    /// When it was stored (UTC, RFC 3339).
+    pub created: String,
+    pub method: String,
+    pub seed: Option<u64>,
+    pub scene: String,
+    /// Per agent, its sensors joined by '+' (the same as the new evaluation's).
+    pub agent_sensors: Vec<String>,
+    pub policy_mode: PolicyMode,
+    pub protocol_version: u32,
+    /// Its episodes.
+    pub episodes: usize,
+    /// Its mean success (0..1).
+    pub succ: f64,
+}
+
+impl std::fmt::Display for Replaced {
+    /// `replaced evaluation 3 of crona seed 0 on studio (team vla, deterministic, protocol v2),
+    /// stored 2025-01-02T03:04:05.678Z: 50 episodes, succ 40.0 %`
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "replaced evaluation {} of {} seed {} on {} (team {}, {}, protocol v{}), stored {}: {} episodes, succ {:.1} %",
+            self.id,
+            self.method,
+            self.seed.map_or_else(|| "-".to_string(), |s| s.to_string()),
+            self.scene,
+            crate::leaderboard::team_name(&self.agent_sensors),
+            self.policy_mode,
+            self.protocol_version,
+            self.created,
+            self.episodes,
+            100.0 * self.succ
+        )
+    }
 }
 
 /// One stored evaluation, as it was submitted.
@@ -267,6 +355,11 @@ impl Store {
         if version == SCHEMA_VERSION {
             return Ok(());
         }
+        // Off while migrating (a no-op inside a transaction, so here): migration 2 rebuilds a
+        // table that others point at. `open` turns them on after.
+        self.conn
+            .execute_batch("PRAGMA foreign_keys = OFF;")
+            .map_err(|e| sql_error(&path, e))?;
         if version == 0 {
             // WAL lets `crona leaderboard serve` read while evaluations are written.
             let _mode: String = self
@@ -283,21 +376,36 @@ impl Store {
             ))
             .map_err(|e| sql_error(&path, e))?;
         }
+        // Every reference must still resolve (migration 2 kept the ids).
+        let dangling: i64 = tx
+            .query_row("SELECT count(*) FROM pragma_foreign_key_check", [], |r| {
+                r.get(0)
+            })
+            .map_err(|e| sql_error(&path, e))?;
+        if dangling != 0 {
+            return Err(StoreError::Corrupt {
+                path,
+                what: "foreign keys",
+                problem: format!("{dangling} row(s) point at missing rows after migrating"),
+            });
+        }
         tx.commit().map_err(|e| sql_error(&path, e))
     }
 
-    /// Stores one evaluation of a submission (in one transaction) and returns its id. The same
-    /// run evaluated again on the same scene, episode set and policy mode replaces the earlier
-    /// evaluation.
+    /// Stores one evaluation of a submission (in one transaction). The same run evaluated again
+    /// on the same scene, episode set, policy mode and team under the same protocol version
+    /// replaces the earlier evaluation: the result says which ([`Inserted::replaced`]), so the
+    /// caller can tell the user.
     pub fn insert(
         &mut self,
         submission: &Submission,
         record: &EvalRecord,
-    ) -> Result<i64, StoreError> {
+    ) -> Result<Inserted, StoreError> {
         let path = self.path.clone();
         let sql = |e| sql_error(&path, e);
+        let key = RunKey::of(submission)?;
         let tx = self.conn.transaction().map_err(sql)?;
-        let run = upsert_run(&tx, submission).map_err(sql)?;
+        let run = upsert_run(&tx, submission, &key).map_err(sql)?;
         if !submission.curve.is_empty() {
             tx.execute("DELETE FROM curves WHERE run = ?1", [run])
                 .map_err(sql)?;
@@ -315,16 +423,50 @@ impl Store {
                     .map_err(sql)?;
             }
         }
-        tx.execute(
-            "DELETE FROM evaluations WHERE run = ?1 AND scene = ?2 AND episode_set = ?3 AND policy_mode = ?4",
-            params![run, record.scene, record.episode_set, record.policy_mode.name()],
-        )
-        .map_err(sql)?;
         let sensors =
             serde_json::to_string(&record.agent_sensors).map_err(|e| StoreError::Value {
                 field: "agent_sensors",
                 problem: e.to_string(),
             })?;
+        let earlier: Option<(i64, String, i64, Option<f64>)> = tx
+            .query_row(
+                "SELECT e.id, e.created,
+                        (SELECT count(*) FROM episodes p WHERE p.evaluation = e.id),
+                        (SELECT mean FROM aggregates a WHERE a.evaluation = e.id AND a.metric = 'succ')
+                 FROM evaluations e
+                 WHERE e.run = ?1 AND e.scene = ?2 AND e.episode_set = ?3 AND e.policy_mode = ?4
+                   AND e.agent_sensors = ?5 AND e.protocol_version = ?6",
+                params![
+                    run,
+                    record.scene,
+                    record.episode_set,
+                    record.policy_mode.name(),
+                    sensors,
+                    record.protocol_version
+                ],
+                |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?, r.get(3)?)),
+            )
+            .optional()
+            .map_err(sql)?;
+        let replaced = match earlier {
+            Some((id, created, episodes, succ)) => {
+                tx.execute("DELETE FROM evaluations WHERE id = ?1", [id])
+                    .map_err(sql)?;
+                Some(Replaced {
+                    id,
+                    created,
+                    method: submission.method.clone(),
+                    seed: submission.seed,
+                    scene: record.scene.clone(),
+                    agent_sensors: record.agent_sensors.clone(),
+                    policy_mode: record.policy_mode,
+                    protocol_version: record.protocol_version,
+                    episodes: episodes as usize,
+                    succ: succ.unwrap_or(f64::NAN),
+                })
+            }
+            None => None,
+        };
         tx.execute(
             "INSERT INTO evaluations (run, scene, scene_hash, episode_set, protocol_version, policy_mode, agent_sensors)
              VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7)",
@@ -372,7 +514,7 @@ impl Store {
             }
         }
         tx.commit().map_err(sql)?;
-        Ok(eval)
+        Ok(Inserted { id: eval, replaced })
     }
 
     /// The stored evaluations that pass `filter`, oldest first, each with its submission and
@@ -384,7 +526,8 @@ impl Store {
             .prepare(
                 "SELECT e.id, e.run, e.created, e.scene, e.scene_hash, e.episode_set, e.protocol_version,
                         e.policy_mode, e.agent_sensors,
-                        m.name, r.seed, r.checkpoint, r.checkpoint_hash, r.config, r.source
+                        m.name, r.seed, r.checkpoint, r.checkpoint_hash, r.config, r.source,
+                        r.budget_env_steps, r.budget_updates, r.budget_optimizer_steps, r.model_params
                  FROM evaluations e JOIN runs r ON r.id = e.run JOIN methods m ON m.id = r.method
                  WHERE (?1 IS NULL OR m.name = ?1) AND (?2 IS NULL OR e.scene = ?2)
                    AND (?3 IS NULL OR e.policy_mode = ?3)
@@ -407,6 +550,8 @@ impl Store {
             checkpoint_hash: Option<String>,
             config: Option<String>,
             source: String,
+            budget: [Option<i64>; 3],
+            model_params: Option<i64>,
         }
         let rows = stmt
             .query_map(
@@ -432,6 +577,8 @@ impl Store {
                         checkpoint_hash: r.get(12)?,
                         config: r.get(13)?,
                         source: r.get(14)?,
+                        budget: [r.get(15)?, r.get(16)?, r.get(17)?],
+                        model_params: r.get(18)?,
                     })
                 },
             )
@@ -458,6 +605,20 @@ impl Store {
                 .map(serde_json::from_str)
                 .transpose()
                 .map_err(|e| corrupt("runs.config", e.to_string()))?;
+            let budget = match row.budget {
+                [Some(env_steps), Some(updates), Some(optimizer_steps)] => Some(TrainBudget {
+                    env_steps: env_steps as u64,
+                    updates: updates as u64,
+                    optimizer_steps: optimizer_steps as u64,
+                }),
+                [None, None, None] => None,
+                b => {
+                    return Err(corrupt(
+                        "runs.budget_*",
+                        format!("a budget is all set or all NULL, not {b:?}"),
+                    ));
+                }
+            };
             let curve = match curves.get(&row.run) {
                 Some(c) => c.clone(),
                 None => {
@@ -478,6 +639,8 @@ impl Store {
                     config,
                     source: row.source,
                     curve,
+                    budget,
+                    model_params: row.model_params.map(|p| p as u64),
                 },
                 record: EvalRecord {
                     protocol_version: row.protocol_version,
@@ -558,8 +721,40 @@ impl Store {
     }
 }
 
+/// What identifies a run beside its method, as the store holds it.
+struct RunKey {
+    seed: Option<i64>,
+    budget: [Option<i64>; 3],
+    model_params: Option<i64>,
+}
+
+impl RunKey {
+    fn of(s: &Submission) -> Result<RunKey, StoreError> {
+        let int = |field: &'static str, v: u64| {
+            i64::try_from(v).map_err(|_| StoreError::Value {
+                field,
+                problem: format!("{v} is past the store's limit {}", i64::MAX),
+            })
+        };
+        let budget = match s.budget {
+            Some(b) => [
+                Some(int("budget.env_steps", b.env_steps)?),
+                Some(int("budget.updates", b.updates)?),
+                Some(int("budget.optimizer_steps", b.optimizer_steps)?),
+            ],
+            None => [None; 3],
+        };
+        Ok(RunKey {
+            // Seeds are any u64: their bits, as SQLite's signed integer.
+            seed: s.seed.map(|v| v as i64),
+            budget,
+            model_params: s.model_params.map(|p| int("model_params", p)).transpose()?,
+        })
+    }
+}
+
 /// The run of `submission` (inserted, or updated when it exists).
-fn upsert_run(tx: &Transaction<'_>, s: &Submission) -> rusqlite::Result<i64> {
+fn upsert_run(tx: &Transaction<'_>, s: &Submission, key: &RunKey) -> rusqlite::Result<i64> {
     tx.execute(
         "INSERT INTO methods (name) VALUES (?1) ON CONFLICT (name) DO NOTHING",
         [&s.method],
@@ -567,34 +762,48 @@ fn upsert_run(tx: &Transaction<'_>, s: &Submission) -> rusqlite::Result<i64> {
     let method: i64 = tx.query_row("SELECT id FROM methods WHERE name = ?1", [&s.method], |r| {
         r.get(0)
     })?;
-    let seed = s.seed.map(|v| v as i64);
     let config = s.config.as_ref().map(|c| c.to_string());
+    let [env_steps, updates, optimizer_steps] = key.budget;
     let existing: Option<i64> = tx
         .query_row(
-            "SELECT id FROM runs WHERE method = ?1 AND seed IS ?2 AND checkpoint_hash IS ?3",
-            params![method, seed, s.checkpoint_hash],
+            "SELECT id FROM runs WHERE method = ?1 AND seed IS ?2 AND checkpoint_hash IS ?3
+               AND budget_env_steps IS ?4 AND budget_updates IS ?5 AND budget_optimizer_steps IS ?6",
+            params![
+                method,
+                key.seed,
+                s.checkpoint_hash,
+                env_steps,
+                updates,
+                optimizer_steps
+            ],
             |r| r.get(0),
         )
         .optional()?;
     match existing {
         Some(id) => {
             tx.execute(
-                "UPDATE runs SET checkpoint = ?2, config = ?3, source = ?4 WHERE id = ?1",
-                params![id, s.checkpoint, config, s.source],
+                "UPDATE runs SET checkpoint = ?2, config = ?3, source = ?4,
+                        model_params = coalesce(?5, model_params) WHERE id = ?1",
+                params![id, s.checkpoint, config, s.source, key.model_params],
             )?;
             Ok(id)
         }
         None => {
             tx.execute(
-                "INSERT INTO runs (method, seed, checkpoint, checkpoint_hash, config, source)
-                 VALUES (?1, ?2, ?3, ?4, ?5, ?6)",
+                "INSERT INTO runs (method, seed, checkpoint, checkpoint_hash, config, source,
+                                   budget_env_steps, budget_updates, budget_optimizer_steps, model_params)
+                 VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10)",
                 params![
                     method,
-                    seed,
+                    key.seed,
                     s.checkpoint,
                     s.checkpoint_hash,
                     config,
-                    s.source
+                    s.source,
+                    env_steps,
+                    updates,
+                    optimizer_steps,
+                    key.model_params
                 ],
             )?;
             Ok(tx.last_insert_rowid())

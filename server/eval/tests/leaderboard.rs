@@ -8,7 +8,8 @@ use std::path::{Path, PathBuf};
 
 use crona_eval::leaderboard::{self, LeaderboardError, render_scene, render_table};
 use crona_eval::{
-    EvalFilter, EvalInput, Leaderboard, LeaderboardOptions, PolicyMode, Store, export, page,
+    EvalFilter, EvalInput, Leaderboard, LeaderboardOptions, PolicyMode, Store, Submission, export,
+    page,
 };
 
 /// Fills `path` with `methods` × `seeds` × `scenes` evaluations (episodes each), curves for
@@ -32,13 +33,21 @@ fn fill(
                     .position(|s| s == scene)
                     .expect("scene");
                 let skill = (skills[k] + jitter).clamp(0.0, 1.0);
-                let sub = common::submission(method, seed, skills[0], m < curves);
-                let rec = common::record(
-                    scene,
-                    skill,
-                    episodes,
-                    seed * 101 + m as u64,
-                    PolicyMode::Deterministic,
+                let (model_params, budget) = common::paper_size_and_budget(method);
+                let sub = Submission {
+                    model_params,
+                    budget,
+                    ..common::submission(method, seed, skills[0], m < curves)
+                };
+                let rec = common::with_team(
+                    common::record(
+                        scene,
+                        skill,
+                        episodes,
+                        seed * 101 + m as u64,
+                        PolicyMode::Deterministic,
+                    ),
+                    common::paper_team(method),
                 );
                 store.insert(&sub, &rec).expect("insert");
             }
@@ -182,7 +191,7 @@ fn two_methods_two_seeds_two_scenes() {
     assert_eq!(back.entries[0].label, "good");
 
     // marl-eval: crona → scene → method → seed_N → absolute_metrics / step_k.
-    let me = export::marl_eval_json(&evals, None);
+    let me = export::marl_eval_json(&evals, &LeaderboardOptions::default());
     let run = &me["crona"]["maze"]["good"]["seed_1"];
     let succ = run["absolute_metrics"]["succ"].as_array().expect("succ");
     assert_eq!(succ.len(), 60);
@@ -257,7 +266,7 @@ fn both_policy_modes_are_separate_rows() {
     .expect("lb");
     let labels: Vec<&str> = only.entries.iter().map(|e| e.label.as_str()).collect();
     assert_eq!(labels, ["other", "crona"]);
-    let me = export::marl_eval_json(&evals, None);
+    let me = export::marl_eval_json(&evals, &LeaderboardOptions::default());
     assert!(me["crona"]["studio"]["crona (sampled)"]["seed_0"].is_object());
     let _ = std::fs::remove_dir_all(path.parent().expect("dir"));
 }
@@ -294,7 +303,7 @@ fn an_empty_store_gives_an_empty_leaderboard() {
     let html = page::render_page(&lb, "crona leaderboard");
     assert!(html.contains("No results in the store yet"));
     assert_eq!(
-        export::marl_eval_json(&[], None),
+        export::marl_eval_json(&[], &LeaderboardOptions::default()),
         serde_json::json!({"crona": {}})
     );
     assert_eq!(
@@ -329,4 +338,322 @@ fn write_demo_store() {
     let lb = Leaderboard::compute(&inputs(&store), &LeaderboardOptions::default()).expect("lb");
     eprintln!("{}", render_table(&lb));
     eprintln!("{}", render_scene(&lb, "ranch").expect("ranch"));
+}
+
+fn lb_of(store: &Store, options: &LeaderboardOptions) -> Leaderboard {
+    Leaderboard::compute(&inputs(store), options).expect("lb")
+}
+
+#[test]
+fn teams_are_separate_rows_and_shown_by_name() {
+    use crona_sim::sensors::TeamPreset;
+    let path = temp("teams");
+    let mut store = Store::open(&path).expect("open");
+    let custom = vec!["depth+pose".to_string(), "audio+pose".to_string()];
+    for (k, (agents, skill)) in [
+        (common::team(TeamPreset::Vla), 0.3),
+        (common::team(TeamPreset::Crona), 0.9),
+        (common::team(TeamPreset::Ala), 0.6),
+        (custom.clone(), 0.1),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let rec = common::record("studio", skill, 40, k as u64, PolicyMode::Deterministic);
+        store
+            .insert(
+                &common::submission("crona", 0, 0.5, false),
+                &common::with_team(rec, agents),
+            )
+            .expect("insert");
+    }
+    // Another method with one team: no team in its label.
+    store
+        .insert(
+            &common::submission("other", 0, 0.5, false),
+            &common::with_team(
+                common::record("studio", 0.5, 40, 9, PolicyMode::Deterministic),
+                common::team(TeamPreset::Avla),
+            ),
+        )
+        .expect("insert");
+    let lb = lb_of(&store, &LeaderboardOptions::default());
+    let rows: Vec<(&str, &str)> = lb
+        .entries
+        .iter()
+        .map(|e| (e.label.as_str(), e.team.as_str()))
+        .collect();
+    assert_eq!(
+        rows,
+        [
+            ("crona (team crona)", "crona"),
+            ("crona (team ala)", "ala"),
+            ("other", "avla"),
+            ("crona (team vla)", "vla"),
+            (
+                "crona (team depth+pose,audio+pose)",
+                "depth+pose,audio+pose"
+            ),
+        ]
+    );
+    assert_eq!(lb.entries[4].agent_sensors, custom);
+    let table = render_table(&lb);
+    assert!(table.contains("Team"), "{table}");
+    for t in ["crona (team vla)", "  vla ", "  avla "] {
+        assert!(table.contains(t), "{t:?} not in\n{table}");
+    }
+    let json = serde_json::to_value(&lb).expect("json");
+    assert_eq!(json["entries"][0]["team"], "crona");
+    assert_eq!(
+        json["entries"][0]["agent_sensors"][0],
+        "pose+audio+instruction"
+    );
+    let html = page::render_page(&lb, "crona leaderboard");
+    assert!(html.contains("<th class=\"method\">Team</th>"));
+    assert!(html.contains(">ala</td>") && html.contains(">crona (team ala)<"));
+    // marl-eval keeps the rows apart under their labels.
+    let me = export::marl_eval_json(&inputs(&store), &LeaderboardOptions::default());
+    assert!(me["crona"]["studio"]["crona (team ala)"]["seed_0"].is_object());
+    assert!(me["crona"]["studio"]["crona (team vla)"]["seed_0"].is_object());
+    let _ = std::fs::remove_dir_all(path.parent().expect("dir"));
+}
+
+#[test]
+fn a_seed_evaluated_from_two_checkpoints_is_noted() {
+    let path = temp("superseded");
+    let mut store = Store::open(&path).expect("open");
+    let sub = common::submission("crona", 0, 0.5, false);
+    let rec = common::record("studio", 0.5, 20, 1, PolicyMode::Deterministic);
+    store.insert(&sub, &rec).expect("insert");
+    let other = Submission {
+        checkpoint_hash: Some("retrained".into()),
+        ..sub
+    };
+    store.insert(&other, &rec).expect("insert");
+    let lb = lb_of(&store, &LeaderboardOptions::default());
+    assert_eq!(lb.entries.len(), 1);
+    assert_eq!(lb.entries[0].scenes[0].runs, 1);
+    assert!(
+        lb.notes
+            .iter()
+            .any(|n| n.contains("seed 0") && n.contains("another checkpoint")),
+        "{:?}",
+        lb.notes
+    );
+    let _ = std::fs::remove_dir_all(path.parent().expect("dir"));
+}
+
+#[test]
+fn rows_on_every_scene_rank_above_rows_on_fewer() {
+    let path = temp("coverage");
+    // "studio-only" is perfect on Studio alone; "full" is worse on Studio but has both scenes.
+    let mut store = fill(
+        &path,
+        &[("full", [0.6, 0.0, 0.0, 0.0, 0.3])],
+        2,
+        &["studio", "maze"],
+        40,
+        0,
+    );
+    store
+        .insert(
+            &common::submission("studio-only", 0, 1.0, false),
+            &common::record("studio", 1.0, 40, 5, PolicyMode::Deterministic),
+        )
+        .expect("insert");
+    let lb = lb_of(&store, &LeaderboardOptions::default());
+    let order: Vec<(&str, usize, bool)> = lb
+        .entries
+        .iter()
+        .map(|e| (e.method.as_str(), e.rank, e.full_coverage))
+        .collect();
+    assert_eq!(order, [("full", 1, true), ("studio-only", 2, false)]);
+    assert!(lb.entries[1].mean_succ > lb.entries[0].mean_succ);
+    assert!(lb.ranking.contains("every scene first"));
+    assert!(
+        lb.notes
+            .iter()
+            .any(|n| n.contains("not evaluated on every scene") && n.contains("studio-only 1/2")),
+        "{:?}",
+        lb.notes
+    );
+    let table = render_table(&lb);
+    assert!(table.contains("Scenes"), "{table}");
+    assert!(
+        table.contains(" 2/2 ") && table.contains(" 1/2 "),
+        "{table}"
+    );
+    assert!(table.contains("evaluated on fewer scenes"), "{table}");
+    let sep = table.find("evaluated on fewer scenes").expect("separator");
+    assert!(table.find("\n1   full").expect("full") < sep);
+    assert!(table[sep..].contains("2   studio-only"), "{table}");
+    let html = page::render_page(&lb, "crona leaderboard");
+    assert!(html.contains("partial-start") && html.contains("Evaluated on fewer scenes"));
+    let _ = std::fs::remove_dir_all(path.parent().expect("dir"));
+}
+
+#[test]
+fn protocol_versions_are_never_ranked_together() {
+    let path = temp("versions");
+    let mut store = Store::open(&path).expect("open");
+    let current = crona_eval::PROTOCOL_VERSION;
+    let mut old = common::record("studio", 0.9, 20, 1, PolicyMode::Deterministic);
+    old.protocol_version = current - 1;
+    store
+        .insert(&common::submission("old", 0, 0.5, false), &old)
+        .expect("insert");
+    // Only older results: the current leaderboard is empty, and says where they are.
+    let lb = lb_of(&store, &LeaderboardOptions::default());
+    assert!(lb.is_empty());
+    assert_eq!(lb.protocol_version, current);
+    let text = render_table(&lb);
+    assert!(
+        text.contains(&format!("No results under protocol v{current}")),
+        "{text}"
+    );
+    assert!(
+        text.contains(&format!("--protocol-version {}", current - 1)),
+        "{text}"
+    );
+    assert!(page::render_page(&lb, "x").contains("No results under protocol"));
+    // A current result: ranked alone; the older one is counted in a note.
+    store
+        .insert(
+            &common::submission("new", 0, 0.5, false),
+            &common::record("studio", 0.2, 25, 2, PolicyMode::Deterministic),
+        )
+        .expect("insert");
+    let lb = lb_of(&store, &LeaderboardOptions::default());
+    let labels: Vec<&str> = lb.entries.iter().map(|e| e.label.as_str()).collect();
+    assert_eq!(labels, ["new"]);
+    assert_eq!(lb.entries[0].protocol_version, current);
+    assert_eq!(lb.protocol_versions, [current]);
+    assert!(
+        lb.notes
+            .iter()
+            .any(|n| n.contains(&format!("1 evaluation(s) under protocol v{}", current - 1))),
+        "{:?}",
+        lb.notes
+    );
+    // Asked for the older version: only it, labelled with its version everywhere.
+    let older = LeaderboardOptions {
+        protocol_version: Some(current - 1),
+        ..LeaderboardOptions::default()
+    };
+    let lb = lb_of(&store, &older);
+    let labels: Vec<&str> = lb.entries.iter().map(|e| e.label.as_str()).collect();
+    assert_eq!(labels, [format!("old (protocol v{})", current - 1)]);
+    assert_eq!(lb.entries[0].protocol_version, current - 1);
+    assert!(lb.is_older_protocol());
+    let text = render_table(&lb);
+    assert!(
+        text.starts_with(&format!("Protocol v{} (older", current - 1)),
+        "{text}"
+    );
+    let json = serde_json::to_value(&lb).expect("json");
+    assert_eq!(json["protocol_version"], current - 1);
+    assert_eq!(json["current_protocol_version"], current);
+    assert_eq!(json["entries"][0]["protocol_version"], current - 1);
+    let html = page::render_page(&lb, "x");
+    assert!(html.contains("class=\"banner\"") && html.contains("older than the current"));
+    // marl-eval follows the same version.
+    let me = export::marl_eval_json(&inputs(&store), &older);
+    assert!(me["crona"]["studio"].get("new").is_none());
+    let _ = std::fs::remove_dir_all(path.parent().expect("dir"));
+}
+
+#[test]
+fn budgets_are_separate_rows_with_a_size_and_a_note() {
+    use crona_eval::TrainBudget;
+    let path = temp("budgets");
+    let mut store = Store::open(&path).expect("open");
+    let short = TrainBudget {
+        env_steps: 500_000,
+        updates: 417,
+        optimizer_steps: 6672,
+    };
+    let long = TrainBudget {
+        env_steps: 9_600_000,
+        updates: 8000,
+        optimizer_steps: 128_000,
+    };
+    // 27.1 MiB, the paper's CRONA at embedding size 60.
+    let params = (27.1 * f64::from(1u32 << 20) / 4.0).round() as u64;
+    for (seed, budget, skill) in [(0, short, 0.4), (1, short, 0.5), (0, long, 0.8)] {
+        let sub = Submission {
+            budget: Some(budget),
+            model_params: Some(params),
+            ..common::submission("crona", seed, 0.5, false)
+        };
+        store
+            .insert(
+                &sub,
+                &common::record("studio", skill, 30, seed + 10, PolicyMode::Deterministic),
+            )
+            .expect("insert");
+    }
+    store
+        .insert(
+            &common::submission("unknown", 0, 0.5, false),
+            &common::record("studio", 0.3, 30, 3, PolicyMode::Deterministic),
+        )
+        .expect("insert");
+    let lb = lb_of(&store, &LeaderboardOptions::default());
+    let rows: Vec<(&str, usize)> = lb
+        .entries
+        .iter()
+        .map(|e| (e.label.as_str(), e.seeds.len()))
+        .collect();
+    assert_eq!(
+        rows,
+        [
+            ("crona (9.6M env steps / 8000 updates)", 1),
+            ("crona (500k env steps / 417 updates)", 2),
+            ("unknown", 1),
+        ]
+    );
+    assert_eq!(lb.entries[1].budget, Some(short));
+    assert_eq!(lb.entries[1].model_params, Some(params));
+    assert_eq!(lb.entries[2].budget, None);
+    assert!(lb.mixed_budgets());
+    let table = render_table(&lb);
+    for want in [
+        "Budget",
+        "Size MiB",
+        "500k env steps / 417 updates",
+        "27.10",
+        "—",
+        leaderboard::BUDGET_NOTE,
+    ] {
+        assert!(table.contains(want), "{want:?} not in\n{table}");
+    }
+    // The note is under each of the three tables.
+    assert_eq!(
+        table.matches(leaderboard::BUDGET_NOTE).count(),
+        3,
+        "{table}"
+    );
+    let json = serde_json::to_value(&lb).expect("json");
+    assert_eq!(json["entries"][1]["budget"]["env_steps"], 500_000);
+    assert_eq!(json["entries"][1]["budget"]["optimizer_steps"], 6672);
+    assert_eq!(json["entries"][1]["model_params"], params);
+    assert!(json["entries"][2]["budget"].is_null());
+    let html = page::render_page(&lb, "x");
+    assert!(
+        html.contains("Size MiB") && html.contains(">27.10<") && html.contains("9.6M env steps")
+    );
+    assert!(html.contains(leaderboard::BUDGET_NOTE));
+    // One budget for every row: no note.
+    let same = Leaderboard::compute(
+        &inputs(&store)
+            .into_iter()
+            .filter(|e| e.submission.budget == Some(short))
+            .collect::<Vec<_>>(),
+        &LeaderboardOptions::default(),
+    )
+    .expect("lb");
+    assert!(!same.mixed_budgets());
+    assert_eq!(same.entries[0].label, "crona");
+    assert!(!render_table(&same).contains(leaderboard::BUDGET_NOTE));
+    let _ = std::fs::remove_dir_all(path.parent().expect("dir"));
 }

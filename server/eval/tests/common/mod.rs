@@ -3,7 +3,7 @@
 #![allow(dead_code)]
 
 use crona_eval::record::CurvePoint;
-use crona_eval::{EpisodeRecord, EvalRecord, PolicyMode, Submission};
+use crona_eval::{EpisodeRecord, EvalRecord, PolicyMode, Submission, TrainBudget};
 use crona_sim::task::EpisodeMetrics;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -62,7 +62,7 @@ pub fn record(scene: &str, skill: f64, episodes: u32, seed: u64, mode: PolicyMod
         scene: scene.to_string(),
         scene_hash: format!("{scene}-hash-0123"),
         episode_set: format!("{scene}-set-abcd"),
-        agent_sensors: vec!["depth+instruction".into(), "audio+instruction".into()],
+        agent_sensors: team(crona_sim::sensors::TeamPreset::Crona),
         policy_mode: mode,
         episodes: eps,
     }
@@ -77,6 +77,8 @@ pub fn submission(method: &str, seed: u64, skill: f64, curve: bool) -> Submissio
         checkpoint_hash: Some(format!("{method}-{seed}-hash")),
         config: Some(serde_json::json!({"lr": 3e-4, "method": method, "seed": seed})),
         source: "crona-train".into(),
+        budget: None,
+        model_params: None,
         curve: if curve {
             (0..=20u32)
                 .map(|k| {
@@ -104,3 +106,43 @@ pub const METHODS: [(&str, [f64; 5]); 5] = [
 ];
 
 pub const SCENES: [&str; 5] = ["studio", "corridor", "apartment", "ranch", "maze"];
+
+/// The agents' sensors of a preset team, as an evaluation records them.
+pub fn team(preset: crona_sim::sensors::TeamPreset) -> Vec<String> {
+    preset.agents().iter().map(|s| s.to_string()).collect()
+}
+
+/// `record` with the team `agents`.
+pub fn with_team(mut record: EvalRecord, agents: Vec<String>) -> EvalRecord {
+    record.agent_sensors = agents;
+    record
+}
+
+/// The paper's team of a method of [`METHODS`] (CRONA's for any other name).
+pub fn paper_team(method: &str) -> Vec<String> {
+    use crona_sim::sensors::TeamPreset;
+    team(match method {
+        "avla-collab" => TeamPreset::Avla,
+        "ala-collab" => TeamPreset::Ala,
+        "vla-collab" => TeamPreset::Vla,
+        "single-agent" => TeamPreset::Single,
+        _ => TeamPreset::Crona,
+    })
+}
+
+/// The paper's model size (Table 2a, embedding size 60) of a method of [`METHODS`], as
+/// parameters (fp32), and crona-train's default budget, for the methods that have them.
+pub fn paper_size_and_budget(method: &str) -> (Option<u64>, Option<TrainBudget>) {
+    let mib = match method {
+        "crona" => 27.1,
+        "avla-collab" => 37.0,
+        _ => return (None, None),
+    };
+    let params = (mib * f64::from(1u32 << 20) / 4.0).round() as u64;
+    let budget = TrainBudget {
+        env_steps: 500_000,
+        updates: 417,
+        optimizer_steps: 417 * 16,
+    };
+    (Some(params), Some(budget))
+}
