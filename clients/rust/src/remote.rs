@@ -393,6 +393,7 @@ fn merged_spec(shards: &[Shard], num_envs: usize) -> EnvSpec {
             horizon: 0,
             split: crona_sim::task::Split::Train,
             episodes: 0,
+            max_targets: 1,
             reward: crona_sim::task::RewardConfig::SINGLE_OBJECT,
             observations: Vec::new(),
             state: Vec::new(),

@@ -3,7 +3,7 @@
 use crona_sim::env::{EnvConfig, EnvSpec, EpisodeOrder, TensorSpec};
 use crona_sim::scene::benchmark::{benchmark_scene, scene_names};
 use crona_sim::sensors::{Sensor, SensorSet, TeamPreset, parse_team};
-use crona_sim::task::{METRIC_NAMES, RewardConfig, RewardDesign, Split};
+use crona_sim::task::{METRICS, RewardConfig, RewardDesign, Split};
 
 use crate::error::WireError;
 use crate::pb::{self, ErrorCode};
@@ -264,23 +264,12 @@ pub fn step_specs(spec: &EnvSpec) -> (TensorSpec, Vec<TensorSpec>, Vec<TensorSpe
             "id of the episode in play",
         ),
     ];
-    let metrics = METRIC_NAMES
+    let metrics = METRICS
         .iter()
-        .map(|&m| {
-            let (high, what) = match m {
-                "succ" => (1.0, "1 if every target was found"),
-                "detect" => (1.0, "fraction of targets found"),
-                "dist" => (
-                    f32::INFINITY,
-                    "geodesic distance left to the nearest unfound target, m",
-                ),
-                "steps" => (f32::INFINITY, "steps the episode took"),
-                "timeout" => (1.0, "1 if the episode hit the horizon"),
-                "spl" => (1.0, "success weighted by path length"),
-                "soft_spl" => (1.0, "soft success weighted by path length"),
-                _ => (1.0, "1 if an agent stopped before the targets were found"),
-            };
-            fixed_spec(m, F32, vec![n], high, what)
+        .map(|m| {
+            let high = m.upper_bound(spec.max_targets, spec.horizon);
+            let what = format!("{} ({})", m.definition, m.unit);
+            fixed_spec(m.name, F32, vec![n], high, &what)
         })
         .collect();
     (action, step, metrics)
@@ -310,6 +299,26 @@ pub fn env_spec_to_pb(spec: &EnvSpec, first_env: usize, total_envs: usize) -> pb
     }
 }
 
+/// The most targets in one episode: the upper bound of the `detect` metric's spec.
+fn max_targets_from_pb(s: &pb::EnvSpec) -> Result<usize, WireError> {
+    let detect = s
+        .metrics
+        .iter()
+        .find(|m| m.name == "detect")
+        .ok_or_else(|| WireError::invalid("spec.metrics", "has no `detect` metric"))?;
+    let high = detect.high;
+    let max = crona_sim::task::runner::MAX_TARGETS;
+    if !(high >= 1.0 && high <= max as f32 && high.fract() == 0.0) {
+        return Err(WireError::invalid(
+            "spec.metrics.detect.high",
+            format!(
+                "must be the most targets in one episode, a whole number in 1..={max}; got {high}"
+            ),
+        ));
+    }
+    Ok(high as usize)
+}
+
 /// A sim spec from the wire spec (what a client builds its batch from).
 pub fn env_spec_from_pb(s: &pb::EnvSpec) -> Result<EnvSpec, WireError> {
     let agent_sensors = s
@@ -334,6 +343,7 @@ pub fn env_spec_from_pb(s: &pb::EnvSpec) -> Result<EnvSpec, WireError> {
         split: split_from_pb(s.split)?,
         episodes: s.episodes as usize,
         reward,
+        max_targets: max_targets_from_pb(s)?,
         observations: s
             .observations
             .iter()

@@ -1,5 +1,6 @@
 //! A loaded scene ready to simulate: geometry, navigation grid, and per target object the
-//! nodes from which it counts as found and the geodesic distance field to them.
+//! nodes from which it counts as found, the geodesic distance field to them, and the
+//! geodesic distance to the object itself.
 
 use crate::footprint::Footprint;
 use crate::geometry::SceneGeometry;
@@ -21,6 +22,11 @@ pub struct TargetObject {
     pub goal_nodes: Vec<u32>,
     /// Geodesic hop count from every node to the nearest goal node ([`UNREACHABLE`] if none).
     pub distance: Vec<u16>,
+    /// Per node, metres to the object itself: the shortest walk along the grid to a goal node
+    /// plus the straight line from that node to the object's footprint (`f32::INFINITY` if
+    /// no goal node is reachable). This is the paper's "distance to the target object" (the
+    /// `dist` metric); `distance` is to the success region, up to 1 m nearer.
+    pub object_distance_m: Vec<f32>,
 }
 
 impl TargetObject {
@@ -28,6 +34,12 @@ impl TargetObject {
     pub fn distance_m(&self, node: u32) -> Option<f32> {
         let d = self.distance[node as usize];
         (d != UNREACHABLE).then_some(d as f32)
+    }
+
+    /// Metres from `node` to the object ([`Self::object_distance_m`]; None: unreachable).
+    pub fn distance_to_object_m(&self, node: u32) -> Option<f32> {
+        let d = self.object_distance_m[node as usize];
+        d.is_finite().then_some(d)
     }
 
     /// Whether an agent at `node` is close enough to find this object.
@@ -71,11 +83,13 @@ impl World {
                 })
                 .collect();
             let distance = grid.distance_field(&goal_nodes);
+            let object_distance_m = object_distances_m(&grid, &footprint, &goal_nodes);
             targets.push(TargetObject {
                 object: i,
                 category: object.category,
                 goal_nodes,
                 distance,
+                object_distance_m,
             });
         }
         let target_distances = targets
@@ -189,4 +203,23 @@ fn shorten(p: [f32; 2], q: [f32; 2], margin_m: f32) -> [f32; 2] {
     }
     let k = (len - margin_m) / len;
     [p[0] + dx * k, p[1] + dy * k]
+}
+
+/// Per node, the shortest walk to the object: grid hops (1 m each) to a goal node plus that
+/// node's straight-line clearance to the footprint, minimised over goal nodes. Goal nodes see
+/// the object with no wall between (that is what makes them goal nodes), so the last leg is
+/// a straight line.
+fn object_distances_m(grid: &NavGrid, footprint: &Footprint, goal_nodes: &[u32]) -> Vec<f32> {
+    let clearance: Vec<(u32, f32)> = goal_nodes
+        .iter()
+        .map(|&g| (g, footprint.distance_m(grid.position_m(g))))
+        .collect();
+    (0..grid.len() as u32)
+        .map(|n| {
+            clearance
+                .iter()
+                .filter_map(|&(g, c)| grid.distance(n, g).map(|hops| f32::from(hops) + c))
+                .fold(f32::INFINITY, f32::min)
+        })
+        .collect()
 }

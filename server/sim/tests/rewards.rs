@@ -68,8 +68,9 @@ fn single_object_rewards_slack_progress_and_success_per_agent() {
         (m.succ, m.detect, m.steps, m.timeout, m.early_stop),
         (1.0, 1.0, 3.0, 0.0, 0.0)
     );
-    // dist: agent 0 ends 2 m from the goal node, agent 1 at it.
-    assert!(close(m.dist, 1.0));
+    // dist, to the sink itself (its footprint starts at x = 7.4): agent 0 ends 2 m from the
+    // goal node at x = 6.5 plus that node's 0.9 m to the sink, agent 1 on the goal node.
+    assert!(close(m.dist, (2.9 + 0.9) / 2.0), "dist {}", m.dist);
     // L* = 2 (agent 1's start), L = 1 + 2 metres walked.
     assert!(close(m.spl, 2.0 / 3.0), "spl {}", m.spl);
     assert!(close(m.soft_spl, 2.0 / 3.0));
@@ -158,7 +159,10 @@ fn timeout_truncates_at_the_horizon() {
     assert_eq!((steps[1].1, steps[1].2), (false, false));
     assert_eq!((steps[2].1, steps[2].2), (false, true));
     let m = runner.metrics();
-    assert_eq!((m.timeout, m.steps, m.succ), (1.0, 3.0, 0.0));
+    assert_eq!(
+        (m.timeout, m.steps, m.succ, m.early_stop),
+        (1.0, 3.0, 0.0, 0.0)
+    );
     // No progress: soft SPL 0.
     assert!(close(m.soft_spl, 0.0));
 }
@@ -195,4 +199,59 @@ fn a_lone_agent_stopping_at_one_of_two_targets_goes_on() {
     let steps = play(&mut runner, &[&[S]]);
     assert!(steps[0].1);
     assert_eq!(runner.metrics().detect, 1.0);
+}
+
+#[test]
+fn early_stop_is_a_failure_before_the_horizon_not_a_wrong_stop() {
+    // The paper's EarlyStop = 100 − Succ − Timeout: a wrong STOP on the way to a success
+    // does not count.
+    let w = line_scene(&["bed", "sink"]);
+    let (bed, sink) = (target(&w, "bed"), target(&w, "sink"));
+    let mut runner = EpisodeRunner::new(w.clone(), RewardConfig::MULTI_OBJECT, 500, 2);
+    runner.reset(
+        &episode(vec![bed, sink], vec![]),
+        &[(node(&w, 2.5), WEST), (node(&w, 5.5), EAST)],
+    );
+    play(&mut runner, &[&[S, L], &[F, R], &[S, F], &[L, S]]);
+    let m = runner.metrics();
+    assert_eq!((m.succ, m.timeout, m.early_stop), (1.0, 0.0, 0.0), "{m:?}");
+    // Every agent stopping before the targets are found ends a failed episode early.
+    runner.reset(
+        &episode(vec![bed, sink], vec![]),
+        &[(node(&w, 2.5), WEST), (node(&w, 5.5), EAST)],
+    );
+    let steps = play(&mut runner, &[&[F, L], &[S, S]]);
+    assert!(steps[1].1);
+    let m = runner.metrics();
+    assert_eq!(
+        (m.succ, m.detect, m.timeout, m.early_stop),
+        (0.0, 1.0, 0.0, 1.0),
+        "{m:?}"
+    );
+    // dist counts the found bed too: agent 0 stands on its goal node, 0.9 m from it; agent 1
+    // is 1 m from the sink's goal node, which is 0.9 m from the sink.
+    assert!(close(m.dist, (0.9 + 1.9) / 2.0), "dist {}", m.dist);
+}
+
+#[test]
+fn succ_timeout_and_early_stop_partition_every_episode() {
+    let w = line_scene(&["bed", "sink"]);
+    let (bed, sink) = (target(&w, "bed"), target(&w, "sink"));
+    for script in [
+        &[&[L, L][..], &[L, L], &[L, L], &[L, L]][..],
+        &[&[S, S][..]],
+        &[&[F, F][..], &[S, R], &[L, S]],
+        &[&[F, F][..], &[S, S]],
+    ] {
+        let mut runner = EpisodeRunner::new(w.clone(), RewardConfig::MULTI_OBJECT, 4, 2);
+        runner.reset(
+            &episode(vec![bed, sink], vec![]),
+            &[(node(&w, 2.5), WEST), (node(&w, 5.5), EAST)],
+        );
+        let steps = play(&mut runner, script);
+        let last = steps.last().unwrap();
+        assert!(last.1 || last.2, "the script ends the episode: {steps:?}");
+        let m = runner.metrics();
+        assert_eq!(m.succ + m.timeout + m.early_stop, 1.0, "{m:?}");
+    }
 }

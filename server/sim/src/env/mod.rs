@@ -40,6 +40,8 @@ pub struct EnvSpec {
     pub split: Split,
     /// Episodes in the split.
     pub episodes: usize,
+    /// The most targets in one episode of the split (the upper bound of `detect`).
+    pub max_targets: usize,
     pub reward: RewardConfig,
     /// Observation tensors, in batch order.
     pub observations: Vec<TensorSpec>,

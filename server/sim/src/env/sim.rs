@@ -225,6 +225,11 @@ impl SimVecEnv {
             horizon,
             split: config.split,
             episodes: split_episodes.len(),
+            max_targets: split_episodes
+                .iter()
+                .map(|e| e.targets.len())
+                .max()
+                .unwrap_or(1),
             reward,
             observations: observations.clone(),
             state: state.clone(),

@@ -1,22 +1,11 @@
-//! Episode metrics, reported when an episode ends.
-//!
-//! * `succ`: 1 when every target was found.
-//! * `detect`: number of targets found (the paper's Detect column is this count).
-//! * `dist`: mean over agents of the geodesic distance to the nearest target object of the
-//!   episode at the end, metres.
-//! * `steps`: steps taken. `timeout`: 1 when the horizon ended the episode.
-//! * `spl`: `succ · L* / max(L, L*)` with `L` the metres all agents walked and `L*` the
-//!   shortest total team walk that finds every target (best assignment of targets to agents
-//!   and visiting order, legs between goal regions).
-//! * `soft_spl`: the same efficiency times progress, the mean over targets of 1 if found else
-//!   `max(0, 1 − d_end / d_start)` (d: nearest agent's geodesic distance to that target).
-//! * `early_stop`: 1 when some agent called STOP away from every unfound target.
+//! Episode metrics, reported when an episode ends; [`METRICS`] defines each (the paper's
+//! definitions, Table 1 and tex 407/422; docs/paper-fidelity.md says how each was read).
 
 use serde::{Deserialize, Serialize};
 
 use super::runner::{MAX_AGENTS, MAX_TARGETS};
 
-/// Metric names, in [`EpisodeMetrics::values`] order.
+/// Metric names, in [`EpisodeMetrics::values`] order (the names of [`METRICS`]).
 pub const METRIC_NAMES: [&str; 8] = [
     "succ",
     "detect",
@@ -27,6 +16,115 @@ pub const METRIC_NAMES: [&str; 8] = [
     "soft_spl",
     "early_stop",
 ];
+
+/// What bounds a metric from above.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum MetricBound {
+    /// A rate: 0 or 1 per episode (or in [0, 1]).
+    One,
+    /// The number of targets in an episode of the set.
+    Targets,
+    /// The episode horizon.
+    Horizon,
+    /// No upper bound (metres).
+    Unbounded,
+}
+
+/// One metric: its name, unit and definition (the one place they are written; the wire
+/// spec, the docs and the leaderboard read them from here).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct MetricDef {
+    pub name: &'static str,
+    /// The paper's column (Table 1), or "—" where it has none.
+    pub paper: &'static str,
+    /// `1`, `targets`, `m` or `steps`.
+    pub unit: &'static str,
+    pub bound: MetricBound,
+    pub definition: &'static str,
+}
+
+impl MetricDef {
+    /// The largest value an episode can have, given the most targets in one episode of the
+    /// set and the horizon.
+    pub fn upper_bound(&self, max_targets: usize, horizon: u32) -> f32 {
+        match self.bound {
+            MetricBound::One => 1.0,
+            MetricBound::Targets => max_targets as f32,
+            MetricBound::Horizon => horizon as f32,
+            MetricBound::Unbounded => f32::INFINITY,
+        }
+    }
+}
+
+/// Every metric, in [`METRIC_NAMES`] order.
+pub const METRICS: [MetricDef; 8] = [
+    MetricDef {
+        name: "succ",
+        paper: "Succ",
+        unit: "1",
+        bound: MetricBound::One,
+        definition: "1 if every target of the episode was found, else 0",
+    },
+    MetricDef {
+        name: "detect",
+        paper: "Detect",
+        unit: "targets",
+        bound: MetricBound::Targets,
+        definition: "targets found, a count from 0 to the episode's number of targets",
+    },
+    MetricDef {
+        name: "dist",
+        paper: "Dist",
+        unit: "m",
+        bound: MetricBound::Unbounded,
+        definition: "mean over agents of the geodesic distance from the agent's final position to \
+its nearest target object, found or not: along the grid to the object's success region, then \
+straight to its footprint",
+    },
+    MetricDef {
+        name: "steps",
+        paper: "Steps",
+        unit: "steps",
+        bound: MetricBound::Horizon,
+        definition: "steps the episode took, up to the horizon",
+    },
+    MetricDef {
+        name: "timeout",
+        paper: "Timeout",
+        unit: "1",
+        bound: MetricBound::One,
+        definition: "1 if the episode failed and reached the horizon",
+    },
+    MetricDef {
+        name: "spl",
+        paper: "—",
+        unit: "1",
+        bound: MetricBound::One,
+        definition: "success weighted by path length: succ · L* / max(L, L*), with L the metres \
+all agents walked and L* the shortest total team walk that finds every target",
+    },
+    MetricDef {
+        name: "soft_spl",
+        paper: "—",
+        unit: "1",
+        bound: MetricBound::One,
+        definition: "progress weighted by path length: the mean over targets of 1 if found, else \
+max(0, 1 − d_end / d_start) (nearest agent to its success region), times L* / max(L, L*)",
+    },
+    MetricDef {
+        name: "early_stop",
+        paper: "EarlyStop",
+        unit: "1",
+        bound: MetricBound::One,
+        definition: "1 if the episode failed before the horizon (every agent called STOP), so \
+succ + timeout + early_stop = 1",
+    },
+];
+
+/// The definition of metric `name`.
+pub fn metric(name: &str) -> Option<&'static MetricDef> {
+    METRICS.iter().find(|m| m.name == name)
+}
 
 /// Metrics of one finished episode.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -181,6 +279,15 @@ fn best_order(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn metric_definitions_are_in_name_order() {
+        let names: Vec<&str> = METRICS.iter().map(|m| m.name).collect();
+        assert_eq!(names, METRIC_NAMES);
+        assert_eq!(metric("detect").map(|m| m.upper_bound(3, 70)), Some(3.0));
+        assert_eq!(metric("steps").map(|m| m.upper_bound(3, 70)), Some(70.0));
+        assert!(metric("nope").is_none());
+    }
 
     #[test]
     fn optimal_path_splits_targets_between_agents() {

@@ -67,7 +67,6 @@ pub struct EpisodeRunner {
     poses: [AgentPose; MAX_AGENTS],
     t: u32,
     walked_m: f32,
-    early_stop: bool,
     optimal_m: f32,
     start_distance_m: [f32; MAX_TARGETS],
     // Per-step scratch, sized once.
@@ -90,7 +89,6 @@ impl EpisodeRunner {
             poses: [AgentPose::default(); MAX_AGENTS],
             t: 0,
             walked_m: 0.0,
-            early_stop: false,
             optimal_m: 0.0,
             start_distance_m: [0.0; MAX_TARGETS],
             distance_reduction_m: [0.0; MAX_AGENTS],
@@ -109,7 +107,6 @@ impl EpisodeRunner {
         }
         self.t = 0;
         self.walked_m = 0.0;
-        self.early_stop = false;
         let objects = self.world.target_objects();
         for k in 0..self.num_targets {
             self.start_distance_m[k] = (0..self.agents)
@@ -173,9 +170,6 @@ impl EpisodeRunner {
             if !self.stopped[a] {
                 continue;
             }
-            if !self.stopped_at_target[a] {
-                self.early_stop = true;
-            }
             for k in 0..self.num_targets {
                 if !self.found[k] && objects[self.targets[k]].is_goal(self.poses[a].node) {
                     self.found[k] = true;
@@ -211,15 +205,22 @@ impl EpisodeRunner {
         let objects = self.world.target_objects();
         let found = self.found_count();
         let succ = found == self.num_targets;
+        // The paper's Dist: each agent's distance to its nearest target object, found or not
+        // (so it is defined for successful episodes too), averaged over agents.
         let dist = (0..self.agents)
             .map(|a| {
                 self.targets[..self.num_targets]
                     .iter()
-                    .map(|&t| distance_m(objects[t].distance[self.poses[a].node as usize]))
+                    .map(|&t| {
+                        objects[t]
+                            .distance_to_object_m(self.poses[a].node)
+                            .unwrap_or(0.0)
+                    })
                     .fold(f32::INFINITY, f32::min)
             })
             .sum::<f32>()
             / self.agents as f32;
+        let timeout = !succ && self.t >= self.horizon;
         let efficiency = if self.optimal_m <= 0.0 {
             1.0
         } else {
@@ -252,10 +253,12 @@ impl EpisodeRunner {
             detect: found as f32,
             dist,
             steps: self.t as f32,
-            timeout: (!succ && self.t >= self.horizon) as u8 as f32,
+            timeout: timeout as u8 as f32,
             spl: if succ { efficiency } else { 0.0 },
             soft_spl: progress * efficiency,
-            early_stop: self.early_stop as u8 as f32,
+            // The paper's: a failed episode that ended before the horizon (all agents
+            // stopped), so succ + timeout + early_stop = 1 for every episode.
+            early_stop: (!succ && !timeout) as u8 as f32,
         }
     }
 
