@@ -437,7 +437,26 @@ pub(crate) fn row_labels<V>(rows: &BTreeMap<RowKey, V>, version: u32) -> BTreeMa
         s.budgets.insert(k.budget);
         s.modes.insert(k.mode);
     }
-    rows.keys()
+    // Budgets whose short labels collide are written out in full.
+    let short = |b: &Option<(u64, u64, u64)>| {
+        budget_label(
+            b.map(|(env_steps, updates, optimizer_steps)| TrainBudget {
+                env_steps,
+                updates,
+                optimizer_steps,
+            })
+            .as_ref(),
+        )
+    };
+    let long_budgets: BTreeSet<&str> = per_method
+        .iter()
+        .filter(|(_, s)| {
+            s.budgets.iter().map(short).collect::<BTreeSet<_>>().len() < s.budgets.len()
+        })
+        .map(|(m, _)| *m)
+        .collect();
+    let mut labels: BTreeMap<RowKey, String> = rows
+        .keys()
         .map(|k| {
             let s = &per_method[k.method.as_str()];
             let mut quals = Vec::new();
@@ -445,7 +464,12 @@ pub(crate) fn row_labels<V>(rows: &BTreeMap<RowKey, V>, version: u32) -> BTreeMa
                 quals.push(format!("team {}", team_name(&k.team)));
             }
             if s.budgets.len() > 1 {
-                quals.push(budget_label(k.budget().as_ref()));
+                quals.push(match k.budget {
+                    Some((e, u, o)) if long_budgets.contains(k.method.as_str()) => {
+                        format!("{e} env steps / {u} updates / {o} optimizer steps")
+                    }
+                    _ => short(&k.budget),
+                });
             }
             if s.modes.len() > 1 {
                 quals.push(k.mode.0.name().to_string());
@@ -460,7 +484,17 @@ pub(crate) fn row_labels<V>(rows: &BTreeMap<RowKey, V>, version: u32) -> BTreeMa
             };
             (k.clone(), label)
         })
-        .collect()
+        .collect();
+    // Labels name rows (tables, marl-eval's algorithms): never two rows under one.
+    let mut seen: BTreeMap<String, usize> = BTreeMap::new();
+    for label in labels.values_mut() {
+        let n = seen.entry(label.clone()).or_default();
+        *n += 1;
+        if *n > 1 {
+            label.push_str(&format!(" #{n}"));
+        }
+    }
+    labels
 }
 
 impl Leaderboard {

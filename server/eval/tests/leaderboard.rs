@@ -657,3 +657,45 @@ fn budgets_are_separate_rows_with_a_size_and_a_note() {
     assert!(!render_table(&same).contains(leaderboard::BUDGET_NOTE));
     let _ = std::fs::remove_dir_all(path.parent().expect("dir"));
 }
+
+#[test]
+fn budgets_with_the_same_short_label_stay_apart() {
+    use crona_eval::TrainBudget;
+    let path = temp("budget-labels");
+    let mut store = Store::open(&path).expect("open");
+    for optimizer_steps in [1000, 2000] {
+        let sub = Submission {
+            budget: Some(TrainBudget {
+                env_steps: 500_000,
+                updates: 417,
+                optimizer_steps,
+            }),
+            ..common::submission("crona", 0, 0.5, false)
+        };
+        store
+            .insert(
+                &sub,
+                &common::record(
+                    "studio",
+                    0.5,
+                    20,
+                    optimizer_steps,
+                    PolicyMode::Deterministic,
+                ),
+            )
+            .expect("insert");
+    }
+    let lb = lb_of(&store, &LeaderboardOptions::default());
+    let mut labels: Vec<&str> = lb.entries.iter().map(|e| e.label.as_str()).collect();
+    labels.sort_unstable();
+    assert_eq!(
+        labels,
+        [
+            "crona (500000 env steps / 417 updates / 1000 optimizer steps)",
+            "crona (500000 env steps / 417 updates / 2000 optimizer steps)",
+        ]
+    );
+    let me = export::marl_eval_json(&inputs(&store), &LeaderboardOptions::default());
+    assert_eq!(me["crona"]["studio"].as_object().map(|o| o.len()), Some(2));
+    let _ = std::fs::remove_dir_all(path.parent().expect("dir"));
+}
