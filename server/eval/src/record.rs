@@ -64,7 +64,8 @@ pub struct EvalRecord {
     /// Hash of the episode set played (the scene's val split): results are comparable only
     /// under the same one.
     pub episode_set: String,
-    /// Per agent, its sensors joined by '+'.
+    /// Per agent, its sensors joined by '+': the team, part of what identifies an evaluation
+    /// (another team's evaluation of the same run is another result, its own leaderboard row).
     pub agent_sensors: Vec<String>,
     pub policy_mode: PolicyMode,
     /// In the episode set's order, one per episode.
@@ -117,8 +118,9 @@ pub struct Submission {
     pub seed: Option<u64>,
     /// Where the policy came from (a checkpoint path, a script), for people.
     pub checkpoint: Option<String>,
-    /// Hash of the checkpoint's bytes, when there is one: the same checkpoint evaluated on the
-    /// same episodes replaces its earlier result.
+    /// Hash of the checkpoint's bytes, when there is one: the same checkpoint (and budget)
+    /// evaluated on the same episodes with the same team, policy mode and protocol version
+    /// replaces its earlier result (the store says so).
     pub checkpoint_hash: Option<String>,
     /// The run's configuration, as JSON.
     pub config: Option<serde_json::Value>,
