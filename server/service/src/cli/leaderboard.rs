@@ -1,5 +1,6 @@
-//! `crona leaderboard [--store PATH] [--scene S] [--json] [--marl-eval OUT.json] [--mode M]`
-//! and `crona leaderboard serve [--store PATH] [--addr HOST:PORT]`.
+//! `crona leaderboard [--store PATH] [--scene S] [--json] [--marl-eval OUT.json] [--mode M]
+//! [--protocol-version N]` and `crona leaderboard serve [--store PATH] [--addr HOST:PORT]
+//! [--mode M] [--protocol-version N]`.
 
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::{Path, PathBuf};
@@ -8,7 +9,9 @@ use anyhow::Context;
 use clap::{Args, Subcommand};
 use crona_eval::leaderboard::{self, check_scene};
 use crona_eval::store::{self, EvalFilter, Store};
-use crona_eval::{EvalInput, Leaderboard, LeaderboardOptions, PolicyMode, export, page};
+use crona_eval::{
+    EvalInput, Leaderboard, LeaderboardOptions, PROTOCOL_VERSION, PolicyMode, export, page,
+};
 
 #[derive(Debug, Args)]
 #[command(args_conflicts_with_subcommands = true)]
@@ -43,6 +46,11 @@ struct ShowArgs {
     /// Only results of this policy mode (default: both, one row each).
     #[arg(long, value_parser = parse_mode)]
     mode: Option<PolicyMode>,
+    /// Show the results of this evaluation protocol version (default: the current one). Results
+    /// of different versions measured early_stop and dist differently and are never ranked
+    /// together.
+    #[arg(long, value_name = "N", default_value_t = PROTOCOL_VERSION)]
+    protocol_version: u32,
 }
 
 #[derive(Debug, Args)]
@@ -56,6 +64,9 @@ struct ServeArgs {
     /// Only results of this policy mode.
     #[arg(long, value_parser = parse_mode)]
     mode: Option<PolicyMode>,
+    /// Show the results of this evaluation protocol version (default: the current one).
+    #[arg(long, value_name = "N", default_value_t = PROTOCOL_VERSION)]
+    protocol_version: u32,
 }
 
 fn parse_mode(s: &str) -> Result<PolicyMode, String> {
@@ -78,14 +89,16 @@ fn load(path: &Path, mode: Option<PolicyMode>) -> anyhow::Result<Vec<EvalInput>>
     Ok(evals.into_iter().map(EvalInput::from).collect())
 }
 
-fn compute(evals: &[EvalInput], mode: Option<PolicyMode>) -> anyhow::Result<Leaderboard> {
-    Ok(Leaderboard::compute(
-        evals,
-        &LeaderboardOptions {
-            policy_mode: mode,
-            ..LeaderboardOptions::default()
-        },
-    )?)
+fn options(mode: Option<PolicyMode>, protocol_version: u32) -> LeaderboardOptions {
+    LeaderboardOptions {
+        policy_mode: mode,
+        protocol_version: Some(protocol_version),
+        ..LeaderboardOptions::default()
+    }
+}
+
+fn compute(evals: &[EvalInput], options: &LeaderboardOptions) -> anyhow::Result<Leaderboard> {
+    Ok(Leaderboard::compute(evals, options)?)
 }
 
 fn show(a: ShowArgs) -> anyhow::Result<()> {
@@ -95,7 +108,8 @@ fn show(a: ShowArgs) -> anyhow::Result<()> {
     } else {
         Vec::new()
     };
-    let mut lb = compute(&evals, a.mode)?;
+    let opts = options(a.mode, a.protocol_version);
+    let mut lb = compute(&evals, &opts)?;
     if let Some(scene) = &a.scene {
         let scene = check_scene(scene, Some(&lb))?;
         if a.json {
@@ -104,11 +118,11 @@ fn show(a: ShowArgs) -> anyhow::Result<()> {
                 .filter(|e| e.record.scene == scene)
                 .cloned()
                 .collect();
-            lb = compute(&only, a.mode)?;
+            lb = compute(&only, &opts)?;
         }
     }
     if let Some(out) = &a.marl_eval {
-        let json = export::marl_eval_json(&evals, a.mode);
+        let json = export::marl_eval_json(&evals, &opts);
         let text = serde_json::to_string_pretty(&json).context("encoding marl-eval JSON")?;
         std::fs::write(out, text + "\n").with_context(|| format!("writing {}", out.display()))?;
         eprintln!("wrote marl-eval JSON to {}", out.display());
@@ -121,10 +135,13 @@ fn show(a: ShowArgs) -> anyhow::Result<()> {
         return Ok(());
     }
     if lb.is_empty() {
-        return emit(&format!(
-            "No results in {} yet: evaluate a policy to add some.\n",
-            path.display()
-        ));
+        if lb.notes.is_empty() {
+            return emit(&format!(
+                "No results in {} yet: evaluate a policy to add some.\n",
+                path.display()
+            ));
+        }
+        return emit(&leaderboard::render_table(&lb));
     }
     match &a.scene {
         Some(scene) => emit(&leaderboard::render_scene(&lb, scene)?),
@@ -143,7 +160,7 @@ fn emit(text: &str) -> anyhow::Result<()> {
 }
 
 /// What one request gets: status, content type, body.
-fn respond(url: &str, path: &Path, mode: Option<PolicyMode>) -> (u16, &'static str, String) {
+fn respond(url: &str, path: &Path, opts: &LeaderboardOptions) -> (u16, &'static str, String) {
     let route = url.split(['?', '#']).next().unwrap_or("/");
     let html = "text/html; charset=utf-8";
     let want_json = match route {
@@ -161,7 +178,7 @@ fn respond(url: &str, path: &Path, mode: Option<PolicyMode>) -> (u16, &'static s
         }
     };
     let result = catch_unwind(AssertUnwindSafe(|| -> anyhow::Result<String> {
-        let lb = compute(&load(path, mode)?, mode)?;
+        let lb = compute(&load(path, opts.policy_mode)?, opts)?;
         if want_json {
             Ok(serde_json::to_string_pretty(&lb)?)
         } else {
@@ -186,6 +203,7 @@ fn respond(url: &str, path: &Path, mode: Option<PolicyMode>) -> (u16, &'static s
 
 fn serve(a: ServeArgs) -> anyhow::Result<()> {
     let path = a.store.unwrap_or_else(store::default_path);
+    let opts = options(a.mode, a.protocol_version);
     // Open once up front: a bad store is an error now, not on every request.
     Store::open(&path)?;
     let server = tiny_http::Server::http(&a.addr)
@@ -201,7 +219,7 @@ fn serve(a: ServeArgs) -> anyhow::Result<()> {
     );
     for req in server.incoming_requests() {
         let (status, ctype, body) = match req.method() {
-            tiny_http::Method::Get | tiny_http::Method::Head => respond(req.url(), &path, a.mode),
+            tiny_http::Method::Get | tiny_http::Method::Head => respond(req.url(), &path, &opts),
             m => (
                 405,
                 "text/plain; charset=utf-8",
