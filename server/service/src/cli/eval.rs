@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use anyhow::{Context, Result, bail};
+use crona_eval::leaderboard::team_name;
 use crona_eval::store::{self, Store};
 use crona_eval::{EvalRecord, PolicyMode, Submission};
 use crona_sim::task::METRIC_NAMES;
@@ -219,7 +220,7 @@ pub fn run(args: EvalArgs) -> Result<()> {
                 .with_context(|| format!("evaluating {}", source.describe()))?;
             let s = &out.submission;
             for record in &out.records {
-                let id = store.insert(s, record).with_context(|| {
+                let stored = store.insert(s, record).with_context(|| {
                     format!(
                         "storing the {} evaluation of {}",
                         record.scene,
@@ -227,15 +228,20 @@ pub fn run(args: EvalArgs) -> Result<()> {
                     )
                 })?;
                 println!(
-                    "{:<16} seed {:<4} {:<10} succ {:5.1} %  spl {:.3}  {:>4} episodes  {}  (#{id})",
+                    "{:<16} seed {:<4} {:<10} team {:<6} succ {:5.1} %  spl {:.3}  {:>4} episodes  {}  (#{})",
                     s.method,
                     s.seed.map_or_else(|| "-".to_string(), |x| x.to_string()),
                     record.scene,
+                    team_name(&record.agent_sensors),
                     100.0 * mean(record, "succ"),
                     mean(record, "spl"),
                     record.episodes.len(),
                     record.policy_mode,
+                    stored.id,
                 );
+                if let Some(old) = &stored.replaced {
+                    println!("  {old} (evaluation {} takes its place)", stored.id);
+                }
             }
         }
         Ok(())

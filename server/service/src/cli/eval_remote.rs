@@ -10,7 +10,8 @@ use std::process::Command;
 use std::sync::{Arc, Mutex};
 
 use anyhow::{Context, Result, bail};
-use crona_eval::{EvalRecord, Submission};
+use crona_eval::leaderboard::team_name;
+use crona_eval::{EvalRecord, Inserted, Submission};
 use crona_server::server::{ResultSink, RunningServer, ServerConfig};
 
 use super::serve::StoreSink;
@@ -18,14 +19,15 @@ use super::serve::StoreSink;
 /// The store, plus a list of what was recorded during this run.
 struct Recording {
     store: StoreSink,
-    seen: Mutex<Vec<(Submission, EvalRecord, i64)>>,
+    seen: Mutex<Vec<(Submission, EvalRecord, Inserted)>>,
 }
 
 impl ResultSink for Recording {
     fn record(&self, submission: &Submission, record: &EvalRecord) -> Result<i64, String> {
-        let id = self.store.record(submission, record)?;
+        let stored = self.store.insert(submission, record)?;
+        let id = stored.id;
         if let Ok(mut seen) = self.seen.lock() {
-            seen.push((submission.clone(), record.clone(), id));
+            seen.push((submission.clone(), record.clone(), stored));
         }
         Ok(id)
     }
@@ -65,20 +67,25 @@ pub fn run(command: &str, method: Option<&str>, scenes: &str, store: &Path) -> R
         .with_context(|| format!("running the policy program `{command}`"))?;
     server.stop();
     let seen = recording.seen.lock().map(|s| s.clone()).unwrap_or_default();
-    for (submission, record, id) in &seen {
+    for (submission, record, stored) in &seen {
         let means = record.means();
         println!(
-            "{:<20} seed {:<4} {:<10} succ {:>5.1} %  spl {:.3}  {} episodes  (evaluation {id})",
+            "{:<20} seed {:<4} {:<10} team {:<6} succ {:>5.1} %  spl {:.3}  {} episodes  (evaluation {})",
             submission.method,
             submission
                 .seed
                 .map(|s| s.to_string())
                 .unwrap_or_else(|| "-".into()),
             record.scene,
+            team_name(&record.agent_sensors),
             100.0 * means[0],
             means[5],
-            record.episodes.len()
+            record.episodes.len(),
+            stored.id
         );
+        if let Some(old) = &stored.replaced {
+            println!("  {old} (evaluation {} takes its place)", stored.id);
+        }
     }
     if !status.success() {
         bail!(

@@ -59,6 +59,25 @@ impl StoreSink {
             store: std::sync::Mutex::new(store),
         })
     }
+
+    /// Stores one evaluation; says on stderr when it replaced an earlier one.
+    pub fn insert(
+        &self,
+        submission: &crona_eval::Submission,
+        record: &crona_eval::EvalRecord,
+    ) -> Result<crona_eval::Inserted, String> {
+        let mut store = self
+            .store
+            .lock()
+            .map_err(|_| "the store lock is poisoned".to_string())?;
+        let stored = store
+            .insert(submission, record)
+            .map_err(|e| e.to_string())?;
+        if let Some(old) = &stored.replaced {
+            eprintln!("crona serve: evaluation {} {old}", stored.id);
+        }
+        Ok(stored)
+    }
 }
 
 impl ResultSink for StoreSink {
@@ -67,11 +86,7 @@ impl ResultSink for StoreSink {
         submission: &crona_eval::Submission,
         record: &crona_eval::EvalRecord,
     ) -> Result<i64, String> {
-        let mut store = self
-            .store
-            .lock()
-            .map_err(|_| "the store lock is poisoned".to_string())?;
-        store.insert(submission, record).map_err(|e| e.to_string())
+        self.insert(submission, record).map(|s| s.id)
     }
 }
 

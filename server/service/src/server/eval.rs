@@ -105,6 +105,8 @@ pub(crate) fn check_request(
         config: config_json,
         source: nonempty(&request.source).unwrap_or_else(|| "remote".into()),
         curve: Vec::new(),
+        budget: None,
+        model_params: None,
     };
     Ok((plan, submission, mode))
 }
