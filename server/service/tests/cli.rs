@@ -239,3 +239,146 @@ fn demo_prints_the_metrics_table_and_draws_an_episode() {
     assert!(out.exists() && dir.join("demo.trajectory.json").exists());
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// A store with teams, partial coverage, budgets and an older protocol version, for
+/// `crona leaderboard`.
+fn leaderboard_store(path: &std::path::Path) {
+    use crona_eval::{EpisodeRecord, EvalRecord, PolicyMode, Store, Submission, TrainBudget};
+    use crona_sim::sensors::TeamPreset;
+    use crona_sim::task::EpisodeMetrics;
+    let record = |scene: &str, wins: u32, team: TeamPreset, version: u32| EvalRecord {
+        protocol_version: version,
+        scene: scene.into(),
+        scene_hash: format!("{scene}-hash"),
+        episode_set: format!("{scene}-set"),
+        agent_sensors: team.agents().iter().map(|s| s.to_string()).collect(),
+        policy_mode: PolicyMode::Deterministic,
+        episodes: (0..10)
+            .map(|i| EpisodeRecord {
+                episode_id: i,
+                metrics: EpisodeMetrics {
+                    succ: f32::from(u8::from(i < wins)),
+                    steps: 100.0,
+                    ..EpisodeMetrics::default()
+                },
+            })
+            .collect(),
+    };
+    let run = |method: &str, budget: Option<TrainBudget>| Submission {
+        method: method.into(),
+        seed: Some(0),
+        source: "test".into(),
+        budget,
+        model_params: budget.map(|_| 7_103_898),
+        ..Submission::default()
+    };
+    let budget = TrainBudget {
+        env_steps: 500_000,
+        updates: 417,
+        optimizer_steps: 6672,
+    };
+    let v = crona_eval::PROTOCOL_VERSION;
+    let mut store = Store::open(path).unwrap();
+    for scene in ["studio", "maze"] {
+        let crona = run("crona", Some(budget));
+        store
+            .insert(&crona, &record(scene, 5, TeamPreset::Crona, v))
+            .unwrap();
+        store
+            .insert(&crona, &record(scene, 4, TeamPreset::Vla, v))
+            .unwrap();
+    }
+    store
+        .insert(
+            &run("solo", None),
+            &record("studio", 10, TeamPreset::Single, v),
+        )
+        .unwrap();
+    store
+        .insert(
+            &run("legacy", None),
+            &record("studio", 7, TeamPreset::Crona, v - 1),
+        )
+        .unwrap();
+}
+
+#[test]
+fn leaderboard_shows_teams_coverage_budgets_and_one_protocol_version() {
+    let dir = std::env::temp_dir().join(format!("crona-cli-lb-{}", std::process::id()));
+    std::fs::remove_dir_all(&dir).ok();
+    let path = dir.join("results.sqlite");
+    leaderboard_store(&path);
+    let store = path.to_str().unwrap();
+    let v = crona_eval::PROTOCOL_VERSION;
+
+    let table = ok(&["leaderboard", "--store", store]);
+    for want in [
+        "Team",
+        "Scenes",
+        "Budget",
+        "Size MiB",
+        "crona (team crona)",
+        "crona (team vla)",
+        " 2/2 ",
+        " 1/2 ",
+        "500k env steps / 417 updates",
+        "27.10",
+        "evaluated on fewer scenes",
+        "compare them with care",
+        &format!("under protocol v{}", v - 1),
+        &format!("--protocol-version {}", v - 1),
+    ] {
+        assert!(table.contains(want), "{want:?} not in\n{table}");
+    }
+    assert!(!table.contains("legacy"), "{table}");
+    // The row on Studio alone (all successes) ranks after the rows on both scenes.
+    let rank = |label: &str| {
+        table
+            .lines()
+            .position(|l| l.split_whitespace().nth(1) == Some(label))
+            .unwrap_or_else(|| panic!("{label} not ranked in\n{table}"))
+    };
+    assert!(rank("crona") < rank("solo"), "{table}");
+
+    let json: serde_json::Value =
+        serde_json::from_str(&ok(&["leaderboard", "--store", store, "--json"])).unwrap();
+    let entries = json["entries"].as_array().unwrap();
+    let rows: Vec<(&str, &str, u64, bool)> = entries
+        .iter()
+        .map(|e| {
+            (
+                e["label"].as_str().unwrap(),
+                e["team"].as_str().unwrap(),
+                e["scenes_evaluated"].as_u64().unwrap(),
+                e["full_coverage"].as_bool().unwrap(),
+            )
+        })
+        .collect();
+    assert_eq!(
+        rows,
+        [
+            ("crona (team crona)", "crona", 2, true),
+            ("crona (team vla)", "vla", 2, true),
+            ("solo", "single", 1, false),
+        ]
+    );
+    assert_eq!(entries[0]["budget"]["updates"], 417);
+    assert_eq!(entries[0]["model_params"], 7_103_898);
+    assert!(entries[2]["budget"].is_null());
+    assert_eq!(json["protocol_version"], v);
+
+    let old = ok(&[
+        "leaderboard",
+        "--store",
+        store,
+        "--protocol-version",
+        &(v - 1).to_string(),
+    ]);
+    assert!(
+        old.contains(&format!("legacy (protocol v{})", v - 1)),
+        "{old}"
+    );
+    assert!(old.contains("older than the current"), "{old}");
+    assert!(!old.contains("solo"), "{old}");
+    std::fs::remove_dir_all(&dir).ok();
+}
