@@ -28,7 +28,7 @@ def stored_evaluations(path: Path) -> list[tuple[str, str, int]]:
         )]
 
 
-def test_native_evaluation_plays_every_val_episode_and_stores_it(tmp_path: Path) -> None:
+def test_native_evaluation_plays_every_val_episode_and_stores_it(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     store = tmp_path / "results.sqlite"
     plan = eval_plan("studio")
     first = evaluate(random_policy(3), ["studio"], "vla", method="random", num_envs=8, store=str(store), progress=False)
@@ -36,10 +36,21 @@ def test_native_evaluation_plays_every_val_episode_and_stores_it(tmp_path: Path)
     assert [e["episode_id"] for e in r["per_episode"]] == plan["episode_ids"]
     assert r["episodes"] == len(plan["episode_ids"]) and r["evaluation_id"] > 0
     assert 0.0 <= r["means"]["succ"] <= 1.0
-    # The same policy again gives the same numbers, and replaces the same run's evaluation.
+    assert r["replaced"] is None
+    assert "replaced" not in capsys.readouterr().err
+    # The same policy again gives the same numbers, and replaces the same run's evaluation, saying so.
     again = evaluate(random_policy(3), "studio", "vla", method="random", num_envs=8, store=str(store), progress=False)
     assert again["studio"]["means"] == r["means"]
     assert stored_evaluations(store) == [("random", "studio", len(plan["episode_ids"]))]
+    replaced = again["studio"]["replaced"]
+    assert replaced is not None and replaced["id"] == r["evaluation_id"]
+    assert replaced["episodes"] == r["episodes"] and replaced["succ"] == pytest.approx(r["means"]["succ"])
+    err = capsys.readouterr().err
+    assert f"replaced evaluation {r['evaluation_id']}" in err and "team vla" in err and replaced["created"] in err
+    # Another team is another evaluation beside it, not a replacement.
+    other = evaluate(random_policy(3), "studio", "crona", method="random", num_envs=8, store=str(store), progress=False)
+    assert other["studio"]["replaced"] is None
+    assert len(stored_evaluations(store)) == 2
 
 
 def test_evaluation_envs_refuse_what_the_protocol_forbids() -> None:

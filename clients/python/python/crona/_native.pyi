@@ -8,6 +8,8 @@ import numpy.typing as npt
 
 NUM_ACTIONS: Final[int]
 METRIC_NAMES: Final[list[str]]
+#: Every metric's ``paper`` column, ``unit`` and ``definition``, by name (``crona_sim::task::METRICS``).
+METRICS: Final[dict[str, dict[str, str]]]
 SCENES: Final[list[str]]
 
 __all__ = [
@@ -15,6 +17,7 @@ __all__ = [
     "ConfigError",
     "CronaError",
     "METRIC_NAMES",
+    "METRICS",
     "NUM_ACTIONS",
     "NativeVecEnv",
     "SCENES",
@@ -48,8 +51,10 @@ class ForbiddenError(CronaError):
 class StoreError(CronaError):
     """The result store could not be opened or written."""
 
-def store_insert(path: str, submission: str, record: str) -> int:
-    """Writes one evaluation (JSON of crona-eval's Submission and EvalRecord) to the SQLite store at ``path``."""
+def store_insert(path: str, submission: str, record: str) -> tuple[int, dict[str, Any] | None]:
+    """Writes one evaluation (JSON of crona-eval's Submission and EvalRecord) to the SQLite store at ``path``;
+    returns its id and, when it replaced an earlier evaluation (same run, scene, episode set, mode, team and
+    protocol version), ``{"id", "created", "episodes", "succ", "message"}`` of that one, else None."""
 
 def eval_plan(scene: str) -> dict[str, Any]:
     """The fixed test set of benchmark ``scene``: ``episode_ids`` (in order), ``episode_set`` (hash), ``protocol_version``."""

@@ -3,6 +3,8 @@
 >>> from crona.eval import evaluate, sb3_policy
 >>> results = evaluate(sb3_policy(model), scenes=["studio"], team="crona", method="sb3-ppo")
 
+(``rsl_rl_policy(runner.get_inference_policy())`` does the same for an rsl-rl model.)
+
 An evaluation plays each scene's val split once per episode in its fixed order, each episode with
 its own seed, through an *evaluation env*: in-process (``backend="native"``, the result is
 written to the SQLite store at ``store``, default ``$CRONA_STORE`` or
@@ -65,6 +67,24 @@ def sb3_policy(model: Any, *, deterministic: bool = True) -> Callable[[Mapping[s
     return act
 
 
+def rsl_rl_policy(policy: Any, *, deterministic: bool = True, device: str = "cpu") -> Callable[[Mapping[str, npt.NDArray[Any]], EnvSpec], npt.NDArray[Any]]:
+    """An rsl-rl policy trained on :class:`crona.rsl_rl.CronaRslRlVecEnv` (one shared policy over the
+    flattened (env, agent) rows, actions from :class:`crona.rsl_rl.CategoricalDistribution`) as a
+    policy: ``policy`` is ``OnPolicyRunner.get_inference_policy()`` (or any module taking the vec
+    env's observation ``TensorDict``); ``deterministic=False`` samples its actions."""
+    import torch
+
+    from crona.rsl_rl import observation_groups
+
+    def act(observations: Mapping[str, npt.NDArray[Any]], spec: EnvSpec) -> npt.NDArray[Any]:
+        groups = observation_groups(spec, observations, device=device)
+        with torch.inference_mode():
+            actions = policy(groups) if deterministic else policy(groups, stochastic_output=True)
+        return np.asarray(actions.reshape(spec.num_envs, spec.num_agents).round().long().cpu().numpy())
+
+    return act
+
+
 def _scenes(scenes: str | Sequence[str]) -> list[str]:
     if isinstance(scenes, str):
         scenes = list(SCENES) if scenes == "all" else [s.strip() for s in scenes.split(",")]
@@ -119,10 +139,11 @@ def _play(policy: Policy, backend: Any, spec: EnvSpec, progress: Callable[[], tu
     return [found[k] for k in sorted(found)]
 
 
-def _summary(scene: str, episodes: list[tuple[int, dict[str, float]]], evaluation_id: int) -> dict[str, Any]:
+def _summary(scene: str, episodes: list[tuple[int, dict[str, float]]], evaluation_id: int,
+             replaced: dict[str, Any] | None = None) -> dict[str, Any]:
     means = {m: float(np.mean([e[1][m] for e in episodes])) for m in METRIC_NAMES}
     return {"scene": scene, "episodes": len(episodes), "means": means, "evaluation_id": evaluation_id,
-            "per_episode": [{"episode_id": i, **m} for i, m in episodes]}
+            "replaced": replaced, "per_episode": [{"episode_id": i, **m} for i, m in episodes]}
 
 
 def evaluate(
@@ -148,8 +169,14 @@ def evaluate(
     the run on the leaderboard, ``curve`` (``[{"step", "succ", "ret"}, ...]``) its training curve
     (stored by the native backend only). Other options go to the backend (``depth_resolution``, and for
     ``remote`` ``connect``, ``timeout_s``, ...). Returns per scene: ``episodes``, ``means`` (every
-    metric), ``evaluation_id`` (the store's id; 0 when the server keeps no store) and
-    ``per_episode``."""
+    metric), ``evaluation_id`` (the store's id; 0 when the server keeps no store), ``replaced`` and
+    ``per_episode``.
+
+    The same run (method, ``training_seed``, checkpoint, training budget) evaluated again on a scene
+    with the same team, policy mode and protocol version replaces its earlier evaluation: the native
+    backend then prints a line on stderr saying which (and when it was stored) and returns it as
+    ``replaced`` (``{"id", "created", "episodes", "succ", "message"}``, else None); a remote
+    evaluation's server logs it (``replaced`` is None there)."""
     if not isinstance(method, str) or not method:
         raise ConfigError("method: the leaderboard name of what is evaluated, a non-empty string")
     if policy_mode not in POLICY_MODES:
@@ -189,10 +216,12 @@ def _evaluate_native(policy: Policy, scene: str, team: Team, num_envs: int, mode
         episodes = _play(policy, backend, backend.spec, lambda: env.eval_progress or (0, 0), bar)
         record = env.eval_record(mode)
         assert record is not None, "the evaluation completed, so it has a record"
-        evaluation_id = store_insert(store or store_default_path(), json.dumps(submission), record)
+        evaluation_id, replaced = store_insert(store or store_default_path(), json.dumps(submission), record)
     finally:
         backend.close()
-    return _summary(scene, episodes, evaluation_id)
+    if replaced is not None:
+        print(f"crona.eval: evaluation {evaluation_id} {replaced['message']}", file=sys.stderr)
+    return _summary(scene, episodes, evaluation_id, replaced)
 
 
 def _evaluate_remote(policy: Policy, scene: str, team: Team, num_envs: int, progress: bool,
@@ -224,4 +253,4 @@ def _val_episodes(scene: str) -> int:
     return len(eval_plan(scene)["episode_ids"])
 
 
-__all__ = ["POLICY_MODES", "Policy", "evaluate", "random_policy", "sb3_policy"]
+__all__ = ["POLICY_MODES", "Policy", "evaluate", "random_policy", "rsl_rl_policy", "sb3_policy"]

@@ -25,7 +25,7 @@ use crona_sim::env::{
     Batch, DType, EnvError, EnvSpec, ObservationsMut, SimVecEnv, Tensor, TensorData, TensorSpec,
     VecEnv,
 };
-use crona_sim::task::METRIC_NAMES;
+use crona_sim::task::{METRIC_NAMES, METRICS};
 use crona_sim::task::runner::NUM_ACTIONS;
 
 use crona_eval::{EvalPlan, EvalRecord, EvalTracker, PolicyMode, Submission};
@@ -798,19 +798,40 @@ impl NativeVecEnv {
 }
 
 /// Writes one evaluation (`submission` and `record` as JSON, the shapes of crona-eval's
-/// `Submission` and `EvalRecord`) to the SQLite result store at `path`; returns its id there.
+/// `Submission` and `EvalRecord`) to the SQLite result store at `path`; returns its id there
+/// and, when it replaced an earlier evaluation (same run, scene, episode set, mode, team and
+/// protocol version), `{"id", "created", "episodes", "succ", "message"}` of that one, else None.
 #[pyfunction]
-fn store_insert(py: Python<'_>, path: &str, submission: &str, record: &str) -> PyResult<i64> {
+fn store_insert<'py>(
+    py: Python<'py>,
+    path: &str,
+    submission: &str,
+    record: &str,
+) -> PyResult<(i64, Option<Bound<'py, PyDict>>)> {
     let submission: Submission = serde_json::from_str(submission)
         .map_err(|e| ConfigError::new_err(format!("submission: {e}")))?;
     let record: EvalRecord =
         serde_json::from_str(record).map_err(|e| ConfigError::new_err(format!("record: {e}")))?;
     let path = std::path::PathBuf::from(path);
-    py.detach(|| {
-        let mut store = crona_eval::store::Store::open(&path)?;
-        store.insert(&submission, &record)
-    })
-    .map_err(|e| StoreError::new_err(e.to_string()))
+    let stored = py
+        .detach(|| {
+            let mut store = crona_eval::store::Store::open(&path)?;
+            store.insert(&submission, &record)
+        })
+        .map_err(|e| StoreError::new_err(e.to_string()))?;
+    let replaced = match &stored.replaced {
+        Some(old) => {
+            let d = PyDict::new(py);
+            d.set_item("id", old.id)?;
+            d.set_item("created", &old.created)?;
+            d.set_item("episodes", old.episodes)?;
+            d.set_item("succ", old.succ)?;
+            d.set_item("message", old.to_string())?;
+            Some(d)
+        }
+        None => None,
+    };
+    Ok((stored.id, replaced))
 }
 
 /// The evaluation plan of benchmark scene `scene`: `{"episode_ids", "episode_set",
@@ -849,6 +870,16 @@ fn native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("SimulationError", py.get_type::<SimulationError>())?;
     m.add("NUM_ACTIONS", NUM_ACTIONS)?;
     m.add("METRIC_NAMES", METRIC_NAMES.to_vec())?;
+    // The metrics' definitions, from their one source (`crona_sim::task::METRICS`).
+    let metrics = PyDict::new(py);
+    for d in &METRICS {
+        let def = PyDict::new(py);
+        def.set_item("paper", d.paper)?;
+        def.set_item("unit", d.unit)?;
+        def.set_item("definition", d.definition)?;
+        metrics.set_item(d.name, def)?;
+    }
+    m.add("METRICS", metrics)?;
     let scenes: Vec<&str> = crona_sim::scene::benchmark::scene_names();
     m.add("SCENES", scenes)?;
     Ok(())
