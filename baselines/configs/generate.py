@@ -8,6 +8,21 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 SCENES = ["studio", "corridor", "apartment", "ranch", "maze"]
+# The Single-Agent is "a large monolithic model [that] takes all available modalities as
+# input" (tex 333): one AVLA agent with every width doubled, so that each of its parts is at
+# least as large as the same part of a two-agent AVLA team together (tests/paper.rs checks).
+SINGLE_MODEL = {
+    "d_model": 512,
+    "embed_size": 200,
+    "transformer_ff": 4096,
+    "resnet_channels": [32, 64, 128, 256],
+    "depth_out": 128,
+    "audio_channels": [64, 128, 128],
+    "audio_hidden": 256,
+    "instruction_out": 48,
+    "pose_out": 32,
+    "action_out": 32,
+}
 METHODS = {"single": "single", "vla-collab": "vla", "ala-collab": "ala", "avla-collab": "avla", "crona": "crona"}
 
 
@@ -25,8 +40,11 @@ def write(path, name, scene, team, model=None, env=None, comment=""):
 
 for scene in SCENES:
     for method, team in METHODS.items():
+        single = method == "single"
         write(HERE / "main" / f"{scene}-{method}.toml", f"{method}", scene, team,
-              comment=f"Table 'scene results': {method} on {scene} (paper defaults).")
+              model=SINGLE_MODEL if single else None,
+              comment=f"Table 'scene results': {method} on {scene} (paper defaults"
+                      + ("; the monolithic model: every width of one agent doubled)." if single else ")."))
 
 for size in [60, 100, 140, 180]:
     for method in ["avla-collab", "crona"]:

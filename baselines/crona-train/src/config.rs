@@ -38,7 +38,8 @@ pub struct EnvSection {
     pub scene: String,
     /// A team preset (single, vla, ala, avla, crona) or per-agent sensors (`pose+depth,pose+audio`).
     pub team: String,
-    /// Parallel environments.
+    /// Parallel environments. The paper does not say; 1 gives its 500 k env-step budget the
+    /// most updates (README.md, "The training budget").
     pub num_envs: usize,
     /// Depth camera resolution (the paper's ablation: 4, 8, 16, 32).
     pub depth_resolution: usize,
@@ -56,7 +57,7 @@ impl Default for EnvSection {
         EnvSection {
             scene: "studio".into(),
             team: "crona".into(),
-            num_envs: 8,
+            num_envs: 1,
             depth_resolution: 16,
             horizon: None,
             ir_cache_mb: crona_sim::sensors::audio::DEFAULT_IR_CACHE_MB,
@@ -69,12 +70,19 @@ impl Default for EnvSection {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ModelConfig {
-    /// Observation embedding size = transformer model width (the paper's "embedding size",
-    /// ablated 60/100/140/180; 100 is the pivot).
+    /// The paper's "embedding size" (Table 2a ablates 60/100/140/180; 100 is the pivot): the
+    /// width of the attention projections — queries, keys and values map `d_model` to
+    /// `heads × ⌈embed_size / heads⌉` and the output maps back. The one reading of the paper
+    /// under which Table 2a's sizes grow as they do (linearly, +0.94 MiB per +40); README.md,
+    /// "Model size", has the readings tried.
     pub embed_size: i64,
-    /// Attention heads (the paper: 8). Head width is ceil(embed_size / heads).
+    /// Token and transformer width, the fusion MLP's width d_h and what the policy and critic
+    /// read (the paper's "transformer hidden size" 256).
+    pub d_model: i64,
+    /// Attention heads (the paper: 8). Head width is ⌈embed_size / heads⌉.
     pub heads: i64,
-    /// Transformer feed-forward width (the paper's "transformer hidden size").
+    /// Transformer feed-forward width: PyTorch's default 2048 (the appendix says d_h, which
+    /// leaves the paper's model 40 % smaller than its Table 2a says; README.md).
     pub transformer_ff: i64,
     /// Previous steps the history transformer attends to (the paper: 150).
     pub cache_len: i64,
@@ -86,6 +94,8 @@ pub struct ModelConfig {
     pub resnet_channels: [i64; 4],
     /// GroupNorm groups in the ResNets (the paper does not say; 8).
     pub groupnorm_groups: i64,
+    /// Channels of the audio CNN's three convolutions (the paper: 32, 64, 64).
+    pub audio_channels: [i64; 3],
     /// Audio CNN projection after the flatten (the paper's "audio encoder hidden size" 128; 0: none).
     pub audio_hidden: i64,
     /// Instruction embedding projection (the paper: 384 → 24).
@@ -104,7 +114,7 @@ pub struct ModelConfig {
     pub belief_coef: f64,
     /// Critic sees the state group (ablation "critic without state": false).
     pub critic_state: bool,
-    /// Critic MLP width.
+    /// Critic MLP width; 0 (the paper's size): one Linear(·, 1) value head.
     pub critic_hidden: i64,
     /// Homogeneous teams: one set of weights for every agent (default: separate per agent).
     pub share_agents: bool,
@@ -118,13 +128,15 @@ impl Default for ModelConfig {
     fn default() -> Self {
         ModelConfig {
             embed_size: 100,
+            d_model: 256,
             heads: 8,
-            transformer_ff: 256,
+            transformer_ff: 2048,
             cache_len: 150,
             depth_input: 64,
             depth_out: 64,
             resnet_channels: [16, 32, 64, 128],
             groupnorm_groups: 8,
+            audio_channels: [32, 64, 64],
             audio_hidden: 128,
             instruction_out: 24,
             pose_out: 16,
@@ -134,7 +146,7 @@ impl Default for ModelConfig {
             belief_alpha: 0.5,
             belief_coef: 1.0,
             critic_state: true,
-            critic_hidden: 256,
+            critic_hidden: 0,
             share_agents: false,
             position_scale: 10.0,
             policy_init_scale: 0.01,
@@ -189,13 +201,22 @@ impl Default for PpoConfig {
     }
 }
 
+/// The paper's training budget: its results are at 500 k environment steps (tex 392, 2051).
+pub const PAPER_ENV_STEPS: u64 = 500_000;
+
 /// Length, logging, checkpoints.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RunSection {
-    /// Total env steps (summed over envs). The paper states 8000 updates and, in its figures,
-    /// 500 k steps; crona counts env steps (see README).
-    pub total_steps: u64,
+    /// The budget in env steps, summed over envs (one env step moves every agent of one env),
+    /// rounded up to whole updates. Unset with `updates` unset: [`PAPER_ENV_STEPS`]. The
+    /// paper's readings of its budget are in README.md ("The training budget").
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub total_steps: Option<u64>,
+    /// The budget in PPO updates (each: one rollout of `ppo.rollout_steps` per env, then
+    /// `ppo.epochs` × `ppo.minibatches` optimizer steps). Set this or `total_steps`, not both.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub updates: Option<u64>,
     pub seed: u64,
     /// Updates between checkpoints (0: only at the end).
     pub checkpoint_every: usize,
@@ -206,13 +227,18 @@ pub struct RunSection {
 impl Default for RunSection {
     fn default() -> Self {
         RunSection {
-            total_steps: 500_000,
+            total_steps: None,
+            updates: None,
             seed: 0,
             checkpoint_every: 20,
             threads: 0,
         }
     }
 }
+
+/// A training budget in the three units the paper's numbers are read in (the leaderboard's
+/// `crona_eval::TrainBudget`).
+pub type Budget = crona_eval::TrainBudget;
 
 /// A config error: the file, and what was wrong.
 #[derive(Debug, thiserror::Error)]
@@ -254,8 +280,11 @@ impl TrainConfig {
     pub fn validate(&self) -> Result<(), ConfigError> {
         let bad = |m: &str| Err(ConfigError::Invalid(m.to_string()));
         let m = &self.model;
-        if m.embed_size < 1 || m.heads < 1 || m.transformer_ff < 1 {
-            return bad("model.embed_size, heads and transformer_ff must be ≥ 1");
+        if m.embed_size < 1 || m.d_model < 1 || m.heads < 1 || m.transformer_ff < 1 {
+            return bad("model.embed_size, d_model, heads and transformer_ff must be ≥ 1");
+        }
+        if m.audio_channels.iter().any(|&c| c < 1) || m.critic_hidden < 0 {
+            return bad("model.audio_channels must be ≥ 1 and model.critic_hidden ≥ 0");
         }
         if m.cache_len < 0 {
             return bad("model.cache_len must be ≥ 0");
@@ -284,7 +313,44 @@ impl TrainConfig {
         if !(0.0..=1.0).contains(&p.mu) {
             return bad("ppo.mu must be in [0, 1]");
         }
+        if self.env.num_envs < 1 {
+            return bad("env.num_envs must be ≥ 1");
+        }
+        match (self.run.total_steps, self.run.updates) {
+            (Some(_), Some(_)) => {
+                return bad(
+                    "set run.total_steps (env steps) or run.updates (PPO updates), not both: \
+                     each fixes the other through env.num_envs × ppo.rollout_steps",
+                );
+            }
+            (Some(0), _) | (_, Some(0)) => {
+                return bad("run.total_steps and run.updates must be ≥ 1");
+            }
+            _ => {}
+        }
         Ok(())
+    }
+
+    /// Env steps one update collects: `env.num_envs × ppo.rollout_steps`.
+    pub fn steps_per_update(&self) -> u64 {
+        (self.env.num_envs * self.ppo.rollout_steps) as u64
+    }
+
+    /// The run's budget in env steps, updates and optimizer steps: `run.updates` if set,
+    /// else `run.total_steps` (default [`PAPER_ENV_STEPS`]) rounded up to whole updates.
+    pub fn budget(&self) -> Budget {
+        let per_update = self.steps_per_update().max(1);
+        let updates = self.run.updates.unwrap_or_else(|| {
+            self.run
+                .total_steps
+                .unwrap_or(PAPER_ENV_STEPS)
+                .div_ceil(per_update)
+        });
+        Budget {
+            env_steps: updates * per_update,
+            updates,
+            optimizer_steps: updates * (self.ppo.epochs * self.ppo.minibatches) as u64,
+        }
     }
 
     /// The config as TOML (written beside checkpoints).

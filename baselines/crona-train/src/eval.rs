@@ -5,6 +5,7 @@
 //! ends) — with the actions chosen by argmax (deterministic) or drawn from the policy's
 //! categorical with torch's RNG seeded by the evaluation seed (sampled).
 
+use std::collections::HashMap;
 use std::io::BufRead;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -41,6 +42,8 @@ pub struct Checkpoint {
     pub weights: PathBuf,
     /// blake3 of the weights file, hex.
     pub hash: String,
+    /// Elements of every tensor in the weights file: the model's parameter count.
+    pub params: u64,
     /// `DIR/state.json`, when there is one.
     pub state: Option<RunState>,
 }
@@ -76,6 +79,8 @@ impl Checkpoint {
             }
         })?;
         let hash = blake3::hash(&bytes).to_hex().to_string();
+        let params = safetensors_elements(&bytes)
+            .with_context(|| format!("{}: not a safetensors file", weights.display()))?;
         let state_path = dir.join("state.json");
         let state = match std::fs::read_to_string(&state_path) {
             Ok(text) => Some(
@@ -90,7 +95,19 @@ impl Checkpoint {
             config,
             weights,
             hash,
+            params,
             state,
+        })
+    }
+
+    /// The budget the run has trained so far (state.json's counters; None without one).
+    pub fn trained_budget(&self) -> Option<crate::config::Budget> {
+        let s = self.state.as_ref()?;
+        let per_update = (self.config.ppo.epochs * self.config.ppo.minibatches) as u64;
+        Some(crate::config::Budget {
+            env_steps: s.step,
+            updates: s.update as u64,
+            optimizer_steps: s.update as u64 * per_update,
         })
     }
 
@@ -104,6 +121,30 @@ impl Checkpoint {
     pub fn curve(&self) -> Result<Vec<CurvePoint>> {
         read_curve(&self.dir.join("metrics.jsonl"))
     }
+}
+
+/// Elements of every tensor in a safetensors file (its 8-byte header length, then a JSON
+/// header of shapes): a checkpoint's parameter count.
+fn safetensors_elements(bytes: &[u8]) -> Result<u64> {
+    let len = bytes
+        .get(..8)
+        .map(|b| u64::from_le_bytes(b.try_into().unwrap_or_default()) as usize)
+        .context("shorter than its header length")?;
+    let header = bytes
+        .get(8..8usize.saturating_add(len))
+        .context("shorter than its header")?;
+    let header: HashMap<String, serde_json::Value> = serde_json::from_slice(header)?;
+    let mut total = 0u64;
+    for (name, t) in header.iter().filter(|(k, _)| k.as_str() != "__metadata__") {
+        let shape = t["shape"]
+            .as_array()
+            .with_context(|| format!("tensor {name} has no shape"))?;
+        total += shape
+            .iter()
+            .map(|d| d.as_u64().unwrap_or(0))
+            .product::<u64>();
+    }
+    Ok(total)
 }
 
 /// The method name of a config: its name without the scene (`studio-crona` → `crona`,
@@ -412,6 +453,8 @@ pub fn submission(checkpoint: &Checkpoint, method: Option<&str>) -> Result<Submi
         config: Some(serde_json::to_value(&checkpoint.config)?),
         source: "crona-train".into(),
         curve: checkpoint.curve()?,
+        budget: checkpoint.trained_budget(),
+        model_params: Some(checkpoint.params),
     })
 }
 

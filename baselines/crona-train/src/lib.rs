@@ -5,7 +5,8 @@
 //!
 //! One responsibility: turn a training config into checkpoints and metrics. The networks are in
 //! [`model`], the PPO pieces in [`ppo`], rollouts and updates in [`trainer`], backends in
-//! [`env`], checkpoint evaluation on the benchmark protocol in [`eval`], curves in [`plot`].
+//! [`env`], checkpoint evaluation on the benchmark protocol in [`eval`], curves in [`plot`],
+//! parameter counts (`crona-train info`) in [`size`].
 
 pub mod config;
 pub mod dump;
@@ -14,6 +15,7 @@ pub mod eval;
 pub mod model;
 pub mod plot;
 pub mod ppo;
+pub mod size;
 pub mod trainer;
 
 pub use config::TrainConfig;

@@ -39,9 +39,12 @@ enum Command {
         /// Resume the run in this directory (its config.toml wins over --config).
         #[arg(long)]
         resume: Option<PathBuf>,
-        /// Overrides run.total_steps.
-        #[arg(long)]
+        /// The budget in env steps (summed over envs): overrides run.total_steps and run.updates.
+        #[arg(long, conflicts_with = "updates")]
         steps: Option<u64>,
+        /// The budget in PPO updates: overrides run.updates and run.total_steps.
+        #[arg(long)]
+        updates: Option<u64>,
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
@@ -76,6 +79,16 @@ enum Command {
         warmup: usize,
         #[arg(long, default_value_t = 1)]
         iters: usize,
+    },
+    /// Parameter count and fp32 MiB of a config's networks per component and agent, beside the
+    /// paper's Table 2a size where the config is one of its cells; and the training budget.
+    Info {
+        /// Config files (TOML or JSON); none: the defaults.
+        #[arg(long, num_args = 1..)]
+        config: Vec<PathBuf>,
+        /// One JSON object per config instead of the table.
+        #[arg(long)]
+        json: bool,
     },
     /// Success rate, return and SPL of the uniform random policy on a config's env.
     Random {
@@ -143,6 +156,7 @@ fn main() -> Result<()> {
             out,
             resume,
             steps,
+            updates,
             quiet,
         } => {
             let (mut cfg, out, resume) = match resume {
@@ -166,7 +180,10 @@ fn main() -> Result<()> {
                 cfg.run.seed = s;
             }
             if let Some(s) = steps {
-                cfg.run.total_steps = s;
+                (cfg.run.total_steps, cfg.run.updates) = (Some(s), None);
+            }
+            if let Some(u) = updates {
+                (cfg.run.total_steps, cfg.run.updates) = (None, Some(u));
             }
             cfg.validate()?;
             if cfg.run.threads > 0 {
@@ -244,6 +261,27 @@ fn main() -> Result<()> {
                     &serde_json::json!({ "step_ms": times, "threads": tch::get_num_threads() })
                 )?
             );
+            Ok(())
+        }
+        Command::Info { config, json } => {
+            let configs: Vec<(String, TrainConfig)> = if config.is_empty() {
+                vec![("defaults".into(), TrainConfig::default())]
+            } else {
+                config
+                    .iter()
+                    .map(|p| Ok((p.display().to_string(), TrainConfig::load(p)?)))
+                    .collect::<Result<_>>()?
+            };
+            for (label, cfg) in &configs {
+                if json {
+                    let mut record = crona_train::size::run_record(cfg)?;
+                    record["config"] = label.as_str().into();
+                    println!("{record}");
+                } else {
+                    let size = crona_train::size::model_size(cfg)?;
+                    print!("{}", crona_train::size::report(label, cfg, &size));
+                }
+            }
             Ok(())
         }
         Command::Random {

@@ -21,6 +21,10 @@ pub const INSTRUCTION_DIM: i64 = 384;
 pub const POSE_FEATURES: i64 = 5;
 /// Spectrogram shape.
 pub const AUDIO_SHAPE: [i64; 3] = [2, 65, 26];
+/// The audio CNN's kernel sizes (the paper: 5×5, 3×3, 3×3); channels are `audio_channels`.
+pub const AUDIO_KERNELS: [i64; 3] = [5, 3, 3];
+/// The audio CNN's strides (the paper: 2, 2, 1).
+pub const AUDIO_STRIDES: [i64; 3] = [2, 2, 1];
 
 fn conv(p: nn::Path, i: i64, o: i64, k: i64, stride: i64, pad: i64, bias: bool) -> nn::Conv2D {
     nn::conv2d(
@@ -130,6 +134,18 @@ fn down(n: i64) -> i64 {
     (n - 1) / 2 + 1
 }
 
+/// Inputs of the depth encoder's Linear: C4 · (D/8)² (the paper: 128 · 8 · 8 = 8192).
+pub fn depth_fc_in(m: &ModelConfig) -> i64 {
+    let s = down(down(down(m.depth_input)));
+    m.resnet_channels[3] * s * s
+}
+
+/// Inputs of the belief heads: C4 over the spectrogram's side thirds (the paper: 4608).
+pub fn belief_fc_in(m: &ModelConfig) -> i64 {
+    let [_, h, w] = AUDIO_SHAPE;
+    m.resnet_channels[3] * down(down(down(h))) * down(down(down(w)))
+}
+
 /// Depth encoder: resize to `depth_input`², ResNet, Linear(C4·(D/8)², depth_out).
 #[derive(Debug)]
 pub struct DepthEncoder {
@@ -140,16 +156,10 @@ pub struct DepthEncoder {
 
 impl DepthEncoder {
     pub fn new(p: nn::Path, m: &ModelConfig) -> Self {
-        let s = down(down(down(m.depth_input)));
         DepthEncoder {
             size: m.depth_input,
             resnet: ResNet::new(&p / "resnet", 1, m.resnet_channels, m.groupnorm_groups),
-            fc: nn::linear(
-                &p / "fc",
-                m.resnet_channels[3] * s * s,
-                m.depth_out,
-                Default::default(),
-            ),
+            fc: nn::linear(&p / "fc", depth_fc_in(m), m.depth_out, Default::default()),
         }
     }
 
@@ -162,8 +172,9 @@ impl DepthEncoder {
     }
 }
 
-/// Audio encoder: Conv(2→32, 5, s2)+ReLU, Conv(32→64, 3, s2)+ReLU, Conv(64→64, 3, s1),
-/// flatten, then Linear(·, audio_hidden)+ReLU when `audio_hidden > 0`.
+/// Audio encoder: Conv(2→c0, 5, s2)+ReLU, Conv(c0→c1, 3, s2)+ReLU, Conv(c1→c2, 3, s1)
+/// (`audio_channels`, the paper: 32, 64, 64), flatten, then Linear(·, audio_hidden)+ReLU when
+/// `audio_hidden > 0`.
 #[derive(Debug)]
 pub struct AudioEncoder {
     c1: nn::Conv2D,
@@ -175,16 +186,20 @@ pub struct AudioEncoder {
 
 impl AudioEncoder {
     pub fn new(p: nn::Path, m: &ModelConfig) -> Self {
-        let [_, h, w] = AUDIO_SHAPE;
-        let (h1, w1) = ((h - 5) / 2 + 1, (w - 5) / 2 + 1);
-        let (h2, w2) = ((h1 - 3) / 2 + 1, (w1 - 3) / 2 + 1);
-        let flat = 64 * (h2 - 2) * (w2 - 2);
+        let [cin, mut h, mut w] = AUDIO_SHAPE;
+        for (k, s) in AUDIO_KERNELS.iter().zip(AUDIO_STRIDES) {
+            (h, w) = ((h - k) / s + 1, (w - k) / s + 1);
+        }
+        let [c0, c1, c2] = m.audio_channels;
+        let flat = c2 * h * w;
         let fc = (m.audio_hidden > 0)
             .then(|| nn::linear(&p / "fc", flat, m.audio_hidden, Default::default()));
+        let [k0, k1, k2] = AUDIO_KERNELS;
+        let [s0, s1, s2] = AUDIO_STRIDES;
         AudioEncoder {
-            c1: conv(&p / "conv1", 2, 32, 5, 2, 0, true),
-            c2: conv(&p / "conv2", 32, 64, 3, 2, 0, true),
-            c3: conv(&p / "conv3", 64, 64, 3, 1, 0, true),
+            c1: conv(&p / "conv1", cin, c0, k0, s0, 0, true),
+            c2: conv(&p / "conv2", c0, c1, k1, s1, 0, true),
+            c3: conv(&p / "conv3", c1, c2, k2, s2, 0, true),
             out: if m.audio_hidden > 0 {
                 m.audio_hidden
             } else {
@@ -220,8 +235,7 @@ pub struct BeliefPredictor {
 
 impl BeliefPredictor {
     pub fn new(p: nn::Path, m: &ModelConfig) -> Self {
-        let [_, h, w] = AUDIO_SHAPE;
-        let flat = m.resnet_channels[3] * down(down(down(h))) * down(down(down(w)));
+        let flat = belief_fc_in(m);
         BeliefPredictor {
             resnet: ResNet::new(&p / "resnet", 2, m.resnet_channels, m.groupnorm_groups),
             loc: nn::linear(&p / "loc", flat, 2, Default::default()),
@@ -245,8 +259,10 @@ pub fn to_agent_frame(goal: &Tensor, xy: &Tensor, theta: &Tensor) -> Tensor {
     Tensor::stack(&[&c * &dx + &s * &dy, -&s * &dx + &c * &dy], -1)
 }
 
-/// Multi-head attention with PyTorch's parameter layout; head width ceil(E / heads), so any
-/// embedding size keeps the configured number of heads (equal to PyTorch's when E divides).
+/// Multi-head attention with PyTorch's parameter layout, on a `d_model` stream whose
+/// queries, keys and values are projected to `heads × ⌈embed / heads⌉` (the paper's
+/// "embedding size", see the crate README) and back. PyTorch's `MultiheadAttention` is the
+/// case `heads × ⌈embed / heads⌉ = d_model`.
 #[derive(Debug)]
 pub struct Attention {
     in_proj_weight: Tensor,
@@ -257,27 +273,27 @@ pub struct Attention {
 }
 
 impl Attention {
-    pub fn new(p: nn::Path, e: i64, heads: i64) -> Self {
-        let head_dim = (e + heads - 1) / heads;
+    pub fn new(p: nn::Path, d_model: i64, embed: i64, heads: i64) -> Self {
+        let head_dim = (embed + heads - 1) / heads;
         let inner = head_dim * heads;
-        let bound = (6.0 / (e + 3 * inner) as f64).sqrt();
+        let bound = (6.0 / (d_model + 3 * inner) as f64).sqrt();
         Attention {
             in_proj_weight: p.var(
                 "in_proj_weight",
-                &[3 * inner, e],
+                &[3 * inner, d_model],
                 nn::Init::Uniform {
                     lo: -bound,
                     up: bound,
                 },
             ),
             in_proj_bias: p.zeros("in_proj_bias", &[3 * inner]),
-            out_proj: nn::linear(&p / "out_proj", inner, e, Default::default()),
+            out_proj: nn::linear(&p / "out_proj", inner, d_model, Default::default()),
             heads,
             head_dim,
         }
     }
 
-    /// `q [B, Q, E]`, `kv [B, K, E]`, additive mask `[B, Q, K]` → `[B, Q, E]`.
+    /// `q [B, Q, D]`, `kv [B, K, D]`, additive mask `[B, Q, K]` → `[B, Q, D]`.
     pub fn forward(&self, q: &Tensor, kv: &Tensor, mask: &Tensor) -> Tensor {
         let inner = self.heads * self.head_dim;
         let w = self.in_proj_weight.split(inner, 0);
@@ -307,13 +323,14 @@ pub struct EncoderLayer {
 }
 
 impl EncoderLayer {
-    pub fn new(p: nn::Path, e: i64, heads: i64, ff: i64) -> Self {
+    pub fn new(p: nn::Path, m: &ModelConfig) -> Self {
+        let (d, ff) = (m.d_model, m.transformer_ff);
         EncoderLayer {
-            self_attn: Attention::new(&p / "self_attn", e, heads),
-            linear1: nn::linear(&p / "linear1", e, ff, Default::default()),
-            linear2: nn::linear(&p / "linear2", ff, e, Default::default()),
-            norm1: nn::layer_norm(&p / "norm1", vec![e], Default::default()),
-            norm2: nn::layer_norm(&p / "norm2", vec![e], Default::default()),
+            self_attn: Attention::new(&p / "self_attn", d, m.embed_size, m.heads),
+            linear1: nn::linear(&p / "linear1", d, ff, Default::default()),
+            linear2: nn::linear(&p / "linear2", ff, d, Default::default()),
+            norm1: nn::layer_norm(&p / "norm1", vec![d], Default::default()),
+            norm2: nn::layer_norm(&p / "norm2", vec![d], Default::default()),
         }
     }
 
@@ -336,15 +353,16 @@ pub struct DecoderLayer {
 }
 
 impl DecoderLayer {
-    pub fn new(p: nn::Path, e: i64, heads: i64, ff: i64) -> Self {
+    pub fn new(p: nn::Path, m: &ModelConfig) -> Self {
+        let (d, ff) = (m.d_model, m.transformer_ff);
         DecoderLayer {
-            self_attn: Attention::new(&p / "self_attn", e, heads),
-            multihead_attn: Attention::new(&p / "multihead_attn", e, heads),
-            linear1: nn::linear(&p / "linear1", e, ff, Default::default()),
-            linear2: nn::linear(&p / "linear2", ff, e, Default::default()),
-            norm1: nn::layer_norm(&p / "norm1", vec![e], Default::default()),
-            norm2: nn::layer_norm(&p / "norm2", vec![e], Default::default()),
-            norm3: nn::layer_norm(&p / "norm3", vec![e], Default::default()),
+            self_attn: Attention::new(&p / "self_attn", d, m.embed_size, m.heads),
+            multihead_attn: Attention::new(&p / "multihead_attn", d, m.embed_size, m.heads),
+            linear1: nn::linear(&p / "linear1", d, ff, Default::default()),
+            linear2: nn::linear(&p / "linear2", ff, d, Default::default()),
+            norm1: nn::layer_norm(&p / "norm1", vec![d], Default::default()),
+            norm2: nn::layer_norm(&p / "norm2", vec![d], Default::default()),
+            norm3: nn::layer_norm(&p / "norm3", vec![d], Default::default()),
         }
     }
 
@@ -392,6 +410,18 @@ pub struct AgentKind {
     pub instruction: bool,
 }
 
+impl AgentKind {
+    /// The kind of an agent with these sensors.
+    pub fn of(sensors: crona_sim::sensors::SensorSet) -> AgentKind {
+        use crona_sim::sensors::Sensor;
+        AgentKind {
+            depth: sensors.has(Sensor::Depth),
+            audio: sensors.has(Sensor::Audio),
+            instruction: sensors.has(Sensor::Instruction),
+        }
+    }
+}
+
 /// One agent's network: encoders, belief predictor, fusion, history transformer, policy head.
 #[derive(Debug)]
 pub struct AgentNet {
@@ -427,7 +457,7 @@ pub struct AgentObs<'a> {
 
 impl AgentNet {
     pub fn new(p: nn::Path, kind: AgentKind, m: &ModelConfig) -> Self {
-        let e = m.embed_size;
+        let e = m.d_model;
         let depth = kind.depth.then(|| DepthEncoder::new(&p / "depth", m));
         let audio = kind.audio.then(|| AudioEncoder::new(&p / "audio", m));
         let with_belief = kind.audio && (m.location_belief || m.category_belief);
@@ -460,8 +490,8 @@ impl AgentNet {
             instruction,
             fuse1: nn::linear(&p / "fuse1", d_in, e, Default::default()),
             fuse2: nn::linear(&p / "fuse2", e, e, Default::default()),
-            encoder: EncoderLayer::new(&p / "encoder", e, m.heads, m.transformer_ff),
-            decoder: DecoderLayer::new(&p / "decoder", e, m.heads, m.transformer_ff),
+            encoder: EncoderLayer::new(&p / "encoder", m),
+            decoder: DecoderLayer::new(&p / "decoder", m),
             // Small initial logits: a near-uniform first policy (the usual PPO practice).
             policy: nn::linear(
                 &p / "policy",
@@ -481,7 +511,7 @@ impl AgentNet {
         }
     }
 
-    /// Observation embedding z_o `[B, E]` (before the step encoding).
+    /// Observation embedding z_o `[B, d_model]` (before the step encoding).
     pub fn embed_obs(&self, o: &AgentObs<'_>) -> Tensor {
         let mut parts = Vec::new();
         if let (Some(enc), Some(d)) = (&self.depth, o.depth) {
@@ -516,23 +546,34 @@ impl AgentNet {
     }
 }
 
-/// Centralized critic head: MLP on the joint history embedding, the beliefs and the state.
+/// Centralized critic head on the joint history embedding, the beliefs and the state: one
+/// Linear(·, 1) (`hidden` 0, the paper's size), or Linear(·, hidden)+ReLU+Linear(hidden, 1).
 #[derive(Debug)]
 pub struct Critic {
     l1: nn::Linear,
-    l2: nn::Linear,
+    l2: Option<nn::Linear>,
 }
 
 impl Critic {
     pub fn new(p: nn::Path, d_in: i64, hidden: i64) -> Self {
+        if hidden == 0 {
+            return Critic {
+                l1: nn::linear(&p / "l1", d_in, 1, Default::default()),
+                l2: None,
+            };
+        }
         Critic {
             l1: nn::linear(&p / "l1", d_in, hidden, Default::default()),
-            l2: nn::linear(&p / "l2", hidden, 1, Default::default()),
+            l2: Some(nn::linear(&p / "l2", hidden, 1, Default::default())),
         }
     }
 
     pub fn forward(&self, x: &Tensor) -> Tensor {
-        x.apply(&self.l1).relu().apply(&self.l2).squeeze_dim(-1)
+        match &self.l2 {
+            Some(l2) => x.apply(&self.l1).relu().apply(l2),
+            None => x.apply(&self.l1),
+        }
+        .squeeze_dim(-1)
     }
 }
 
@@ -570,7 +611,7 @@ impl TeamNet {
         }
         let n = kinds.len() as i64;
         let belief: i64 = agent_net.iter().map(|&i| nets[i].belief_dim).sum();
-        let d_in = n * m.embed_size + belief + if m.critic_state { state_dim(n) } else { 0 };
+        let d_in = n * m.d_model + belief + if m.critic_state { state_dim(n) } else { 0 };
         let critic = Critic::new(root.set_group(1) / "critic", d_in, m.critic_hidden);
         TeamNet {
             nets,
@@ -603,8 +644,8 @@ impl TeamNet {
     }
 }
 
-/// Runs one agent's history transformer over a whole sequence: `tokens [B, L, E]` (step
-/// encoding added), queries the last `T` positions. Returns `z_h [B, T, E]`.
+/// Runs one agent's history transformer over a whole sequence: `tokens [B, L, D]` (step
+/// encoding added), queries the last `T` positions. Returns `z_h [B, T, D]`.
 pub fn history_sequence(
     net: &AgentNet,
     tokens: &Tensor,

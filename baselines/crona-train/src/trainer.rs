@@ -40,7 +40,10 @@ pub struct UpdateStats {
     pub success_rate: Option<f64>,
     pub spl: Option<f64>,
     pub soft_spl: Option<f64>,
-    pub detect_rate: Option<f64>,
+    /// Mean targets found per episode (the `detect` metric: a count, not a rate); files written
+    /// before the rename call it `detect_rate`.
+    #[serde(alias = "detect_rate")]
+    pub detect_mean: Option<f64>,
     pub episode_length_mean: Option<f64>,
     pub wall_s: f64,
     pub agent_steps_per_s: f64,
@@ -206,7 +209,7 @@ impl Actor {
         chunk: usize,
         device: Device,
     ) -> Actor {
-        let e = model.embed_size;
+        let e = model.d_model;
         let cap = model.cache_len + chunk as i64 + 1;
         let caches = (0..agents)
             .map(|_| Cache {
@@ -316,7 +319,7 @@ impl Actor {
         let _guard = tch::no_grad_guard();
         let m = &net.config;
         let n = self.n as i64;
-        let e = m.embed_size;
+        let e = m.d_model;
         let alpha = m.belief_alpha;
         let scale = m.position_scale;
         let q = self.cache_len;
@@ -477,11 +480,7 @@ pub struct Trainer {
 pub fn agent_kinds(spec: &EnvSpec) -> Vec<AgentKind> {
     spec.agent_sensors
         .iter()
-        .map(|s| AgentKind {
-            depth: s.has(Sensor::Depth),
-            audio: s.has(Sensor::Audio),
-            instruction: s.has(Sensor::Instruction),
-        })
+        .map(|&s| AgentKind::of(s))
         .collect()
 }
 
@@ -981,11 +980,8 @@ impl Trainer {
                 pose: &pose,
                 prev_action: &prev,
             };
-            let tok = (net.embed_obs(&o) + model::step_encoding(&steps, m.embed_size)).view([
-                nb,
-                t,
-                m.embed_size,
-            ]);
+            let tok = (net.embed_obs(&o) + model::step_encoding(&steps, m.d_model))
+                .view([nb, t, m.d_model]);
             let prefix = sel(&ro.prefix[a]);
             let seq = Tensor::cat(&[prefix, tok], 1);
             let ep = Tensor::cat(&[sel(&ro.prefix_ep), sel(&ro.ep)], 1);
@@ -1150,7 +1146,7 @@ impl Trainer {
             success_rate: mean(1),
             spl: mean(2),
             soft_spl: mean(3),
-            detect_rate: mean(4),
+            detect_mean: mean(4),
             episode_length_mean: mean(5),
             wall_s: self.wall_s,
             agent_steps_per_s: (steps * self.agents as u64) as f64 / dt,
@@ -1211,7 +1207,7 @@ pub struct RunOptions {
     pub resume: bool,
 }
 
-/// Trains to `config.run.total_steps`, writing `metrics.jsonl` and checkpoints into `out`.
+/// Trains for `config.budget()` updates, writing `metrics.jsonl` and checkpoints into `out`.
 /// Returns every update's statistics.
 pub fn run(mut trainer: Trainer, opts: &RunOptions) -> Result<Vec<UpdateStats>> {
     std::fs::create_dir_all(&opts.out)?;
@@ -1219,6 +1215,10 @@ pub fn run(mut trainer: Trainer, opts: &RunOptions) -> Result<Vec<UpdateStats>> 
         trainer.load(&opts.out)?;
     } else {
         std::fs::write(opts.out.join("config.toml"), trainer.config.to_toml())?;
+        std::fs::write(
+            opts.out.join("model.json"),
+            serde_json::to_string_pretty(&crate::size::run_record(&trainer.config)?)? + "\n",
+        )?;
     }
     let mut metrics = std::fs::OpenOptions::new()
         .create(true)
@@ -1226,17 +1226,17 @@ pub fn run(mut trainer: Trainer, opts: &RunOptions) -> Result<Vec<UpdateStats>> 
         .write(true)
         .truncate(!opts.resume)
         .open(opts.out.join("metrics.jsonl"))?;
-    let total = trainer.config.run.total_steps;
+    let budget = trainer.config.budget();
     let bar = crate::progress_bar(
         opts.progress,
-        total,
+        budget.env_steps,
         "{elapsed_precise} [{bar:30}] {human_pos}/{human_len} steps  {per_sec}  eta {eta}  {msg}",
     )?;
     bar.set_position(trainer.step);
     let every = trainer.config.run.checkpoint_every;
     let mut all = Vec::new();
     let (mut ret_ema, mut succ_ema): (Option<f64>, Option<f64>) = (None, None);
-    while trainer.step < total {
+    while (trainer.update as u64) < budget.updates {
         let s = trainer.train_update()?;
         writeln!(metrics, "{}", serde_json::to_string(&s)?)?;
         metrics.flush()?;
@@ -1306,4 +1306,27 @@ pub fn random_policy(config: &TrainConfig, episodes: usize, seed: u64) -> Result
         success_rate: s_sum / c,
         spl: spl_sum / c,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::UpdateStats;
+
+    #[test]
+    fn metrics_lines_name_detect_a_mean_and_still_read_the_old_name() {
+        let stats = UpdateStats {
+            detect_mean: Some(1.5),
+            ..Default::default()
+        };
+        let line = serde_json::to_value(&stats).unwrap();
+        assert_eq!(line["detect_mean"], 1.5);
+        assert!(line.get("detect_rate").is_none());
+        // A line written before the rename.
+        let mut old = line.clone();
+        let o = old.as_object_mut().unwrap();
+        let v = o.remove("detect_mean").unwrap();
+        o.insert("detect_rate".into(), v);
+        let back: UpdateStats = serde_json::from_value(old).unwrap();
+        assert_eq!(back, stats);
+    }
 }

@@ -23,6 +23,7 @@ team = "crona"
 num_envs = 4
 [model]
 embed_size = 16
+d_model = 16
 transformer_ff = 16
 cache_len = 6
 depth_input = 8

@@ -18,7 +18,7 @@ fn reduced_crona_learns_on_studio() {
     let env = env::open(&cfg.env, Backend::Local, 0).unwrap();
     let mut t = Trainer::new(cfg.clone(), env, tch::Device::Cpu, 0).unwrap();
     let mut stats = Vec::new();
-    while t.step < cfg.run.total_steps {
+    while (t.update as u64) < cfg.budget().updates {
         stats.push(t.train_update().unwrap());
     }
     let last = &stats[stats.len() - 4..];

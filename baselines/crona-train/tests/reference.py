@@ -80,13 +80,14 @@ class AudioEncoder(nn.Module):
         _, h, w = AUDIO_SHAPE
         h1, w1 = (h - 5) // 2 + 1, (w - 5) // 2 + 1
         h2, w2 = (h1 - 3) // 2 + 1, (w1 - 3) // 2 + 1
-        flat = 64 * (h2 - 2) * (w2 - 2)
-        self.conv1 = nn.Conv2d(2, 32, 5, 2)
-        self.conv2 = nn.Conv2d(32, 64, 3, 2)
-        self.conv3 = nn.Conv2d(64, 64, 3, 1)
+        c0, c1, c2 = m["audio_channels"]
+        self.flat = c2 * (h2 - 2) * (w2 - 2)
+        self.conv1 = nn.Conv2d(2, c0, 5, 2)
+        self.conv2 = nn.Conv2d(c0, c1, 3, 2)
+        self.conv3 = nn.Conv2d(c1, c2, 3, 1)
         self.has_fc = m["audio_hidden"] > 0
         if self.has_fc:
-            self.fc = nn.Linear(flat, m["audio_hidden"])
+            self.fc = nn.Linear(self.flat, m["audio_hidden"])
 
     def forward(self, a):
         h = self.conv3(F.relu(self.conv2(F.relu(self.conv1(a))))).flatten(1)
@@ -123,16 +124,17 @@ def history_mask(qpos, kpos, qep, kep, window):
 
 
 class Attention(nn.Module):
-    """Multi-head attention with torch's parameter layout and head width ceil(E / heads)."""
+    """Multi-head attention with torch's parameter layout on a d_model stream, projected to
+    heads × ceil(E / heads) (E: the paper's embedding size) and back."""
 
-    def __init__(self, e, heads):
+    def __init__(self, d, e, heads):
         super().__init__()
         self.heads = heads
         self.head_dim = -(-e // heads)
         inner = self.heads * self.head_dim
-        self.in_proj_weight = nn.Parameter(torch.empty(3 * inner, e))
+        self.in_proj_weight = nn.Parameter(torch.empty(3 * inner, d))
         self.in_proj_bias = nn.Parameter(torch.zeros(3 * inner))
-        self.out_proj = nn.Linear(inner, e)
+        self.out_proj = nn.Linear(inner, d)
         nn.init.xavier_uniform_(self.in_proj_weight)
 
     def forward(self, q, kv, mask):
@@ -148,11 +150,11 @@ class Attention(nn.Module):
 
 
 class EncoderLayer(nn.Module):
-    def __init__(self, e, heads, ff):
+    def __init__(self, d, e, heads, ff):
         super().__init__()
-        self.self_attn = Attention(e, heads)
-        self.linear1, self.linear2 = nn.Linear(e, ff), nn.Linear(ff, e)
-        self.norm1, self.norm2 = nn.LayerNorm(e), nn.LayerNorm(e)
+        self.self_attn = Attention(d, e, heads)
+        self.linear1, self.linear2 = nn.Linear(d, ff), nn.Linear(ff, d)
+        self.norm1, self.norm2 = nn.LayerNorm(d), nn.LayerNorm(d)
 
     def forward(self, q, kv, mask):
         h = self.norm1(q + self.self_attn(q, kv, mask))
@@ -160,12 +162,12 @@ class EncoderLayer(nn.Module):
 
 
 class DecoderLayer(nn.Module):
-    def __init__(self, e, heads, ff):
+    def __init__(self, d, e, heads, ff):
         super().__init__()
-        self.self_attn = Attention(e, heads)
-        self.multihead_attn = Attention(e, heads)
-        self.linear1, self.linear2 = nn.Linear(e, ff), nn.Linear(ff, e)
-        self.norm1, self.norm2, self.norm3 = nn.LayerNorm(e), nn.LayerNorm(e), nn.LayerNorm(e)
+        self.self_attn = Attention(d, e, heads)
+        self.multihead_attn = Attention(d, e, heads)
+        self.linear1, self.linear2 = nn.Linear(d, ff), nn.Linear(ff, d)
+        self.norm1, self.norm2, self.norm3 = nn.LayerNorm(d), nn.LayerNorm(d), nn.LayerNorm(d)
 
     def forward(self, q, tgt, memory, mask):
         h = self.norm1(q + self.self_attn(q, tgt, mask))
@@ -176,7 +178,7 @@ class DecoderLayer(nn.Module):
 class AgentNet(nn.Module):
     def __init__(self, kind, m):
         super().__init__()
-        e = m["embed_size"]
+        e = m["d_model"]
         self.kind = kind
         self.heads = m["heads"]
         self.embed = e
@@ -186,7 +188,7 @@ class AgentNet(nn.Module):
             d_in += m["depth_out"]
         if kind["audio"]:
             self.audio = AudioEncoder(m)
-            d_in += m["audio_hidden"] if m["audio_hidden"] > 0 else 2496
+            d_in += m["audio_hidden"] if m["audio_hidden"] > 0 else self.audio.flat
         self.belief_dim = 0
         if kind["audio"]:
             self.belief_dim = 2 * int(m["location_belief"]) + NUM_CATEGORIES * int(m["category_belief"])
@@ -199,16 +201,18 @@ class AgentNet(nn.Module):
         self.action = nn.Linear(NUM_ACTIONS, m["action_out"])
         self.fuse1 = nn.Linear(d_in, e)
         self.fuse2 = nn.Linear(e, e)
-        if e % m["heads"] == 0:
-            # torch's own layers (the parity test uses this case)
+        inner = m["heads"] * -(-m["embed_size"] // m["heads"])
+        if inner == e:
+            # torch's own layers: the attention width is the model width (parity.toml)
             self.torch_layers = True
             self.encoder = nn.TransformerEncoderLayer(e, m["heads"], m["transformer_ff"], dropout=0.0, batch_first=True)
             self.decoder = nn.TransformerDecoderLayer(e, m["heads"], m["transformer_ff"], dropout=0.0, batch_first=True)
         else:
-            # head width ceil(E / heads), as crona-train
+            # attention projected to heads × ceil(E / heads) and back, as crona-train (the
+            # paper-size model: 8 × 13 on 256; parity-odd.toml)
             self.torch_layers = False
-            self.encoder = EncoderLayer(e, m["heads"], m["transformer_ff"])
-            self.decoder = DecoderLayer(e, m["heads"], m["transformer_ff"])
+            self.encoder = EncoderLayer(e, m["embed_size"], m["heads"], m["transformer_ff"])
+            self.decoder = DecoderLayer(e, m["embed_size"], m["heads"], m["transformer_ff"])
         self.policy = nn.Linear(e + self.belief_dim, NUM_ACTIONS)
 
     def embed_obs(self, depth, audio, instruction, pose, prev):
@@ -246,10 +250,14 @@ class AgentNet(nn.Module):
 class Critic(nn.Module):
     def __init__(self, d_in, hidden):
         super().__init__()
-        self.l1 = nn.Linear(d_in, hidden)
-        self.l2 = nn.Linear(hidden, 1)
+        self.hidden = hidden
+        self.l1 = nn.Linear(d_in, hidden if hidden > 0 else 1)
+        if hidden > 0:
+            self.l2 = nn.Linear(hidden, 1)
 
     def forward(self, x):
+        if self.hidden == 0:
+            return self.l1(x).squeeze(-1)
         return self.l2(F.relu(self.l1(x))).squeeze(-1)
 
 
@@ -271,7 +279,7 @@ class TeamNet(nn.Module):
                 self.nets.append(net)
         n = len(agents)
         belief = sum(self.nets[i].belief_dim for i in self.agent_net)
-        d_in = n * m["embed_size"] + belief + (state_dim(n) if m["critic_state"] else 0)
+        d_in = n * m["d_model"] + belief + (state_dim(n) if m["critic_state"] else 0)
         self.critic = Critic(d_in, m["critic_hidden"])
 
     def agent(self, a):
@@ -326,7 +334,7 @@ def losses(net, ro, m, p, window):
         g = lambda k: ro.get(f"a{a}.{k}")
         fl = lambda x: None if x is None else x.flatten(0, 1)
         tok = an.embed_obs(fl(g("depth")), fl(g("audio")), fl(g("instruction")), fl(g("pose")), fl(g("prev_action")))
-        tok = (tok + step_encoding(fl(g("steps")), m["embed_size"])).view(n, t, -1)
+        tok = (tok + step_encoding(fl(g("steps")), m["d_model"])).view(n, t, -1)
         seq = torch.cat([g("prefix"), tok], 1)
         ep = torch.cat([ro["prefix_ep"], ro["ep"]], 1)
         zh = an.history(seq, ep, t, window)

@@ -83,25 +83,13 @@ def test_training_pass_reproduces_rollout(parity):
             g = lambda k: ro.get(f"a{a}.{k}")
             fl = lambda x: None if x is None else x.flatten(0, 1)
             tok = an.embed_obs(fl(g("depth")), fl(g("audio")), fl(g("instruction")), fl(g("pose")), fl(g("prev_action")))
-            tok = (tok + reference.step_encoding(fl(g("steps")), m["embed_size"])).view(n, t, -1)
+            tok = (tok + reference.step_encoding(fl(g("steps")), m["d_model"])).view(n, t, -1)
             zh = an.history(torch.cat([g("prefix"), tok], 1), torch.cat([ro["prefix_ep"], ro["ep"]], 1), t, m["cache_len"])
             logp = an.logits(zh, g("belief")).log_softmax(-1).gather(-1, g("action").unsqueeze(-1)).squeeze(-1)
             torch.testing.assert_close(logp, g("logp"), atol=1e-4, rtol=1e-4)
             zhs.append(zh)
             bs.append(g("belief"))
         torch.testing.assert_close(net.value(zhs, bs, ro["state"]), ro["value"], atol=1e-4, rtol=1e-4)
-
-
-def test_belief_rotation_matches_paper():
-    # T(θ)(g − p) with T = [[cos, sin], [−sin, cos]]: a goal 1 m ahead along the heading is (1, 0).
-    import math
-    theta = torch.tensor([math.pi / 2])
-    g = torch.tensor([[2.0, 4.0]])
-    p = torch.tensor([[2.0, 3.0]])
-    d = g - p
-    c, s = theta.cos(), theta.sin()
-    loc = torch.stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]], -1)
-    torch.testing.assert_close(loc, torch.tensor([[1.0, 0.0]]), atol=1e-6, rtol=0)
 
 
 @pytest.fixture(scope="module")

@@ -69,6 +69,7 @@ fn tiny(team: &str) -> TrainConfig {
         horizon = 12
         [model]
         embed_size = 16
+        d_model = 16
         transformer_ff = 16
         cache_len = 6
         depth_input = 8
@@ -147,7 +148,7 @@ fn checkpoint_resume_continues_the_run() {
     let dir = std::env::temp_dir().join(format!("crona-train-resume-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let mut cfg = tiny("vla");
-    cfg.run.total_steps = 40;
+    cfg.run.total_steps = Some(40);
     let t = Trainer::new(
         cfg.clone(),
         env::open(&cfg.env, Backend::Local, 1).unwrap(),
@@ -168,7 +169,7 @@ fn checkpoint_resume_continues_the_run() {
     assert!(dir.join("checkpoint.safetensors").exists());
     let mut cfg2 = TrainConfig::load(&dir.join("config.toml")).unwrap();
     assert_eq!(cfg2, cfg);
-    cfg2.run.total_steps = 80;
+    cfg2.run.total_steps = Some(80);
     let t = Trainer::new(
         cfg2.clone(),
         env::open(&cfg2.env, Backend::Local, 1).unwrap(),
