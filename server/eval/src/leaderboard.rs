@@ -962,6 +962,10 @@ fn text_table(
     let _ = writeln!(out);
 }
 
+/// What the paper's Table 1 layout means here, said under every table (text and page): the
+/// layout and definitions are the paper's, the values are not comparable with its figures.
+pub const NOT_COMPARABLE: &str = "The paper's Table 1 layout and metric definitions, not its values: crona's scenes, room responses and sounds are procedural stand-ins for licensed scans and recordings, so compare patterns, not figures (docs/paper-fidelity.md, \"What cannot match\")";
+
 /// The terminal leaderboard: the ranking with aggregates, then Table 1 (a) task performance
 /// and (b) navigation efficiency, in the paper's layout. Succ, Timeout, SPL, IQM and OptGap
 /// in %, Dist in m, Detect in targets found; `*` marks the best value of each column.
@@ -1064,6 +1068,7 @@ fn footer(out: &mut String, lb: &Leaderboard) {
     for n in lb.notes.iter().filter(|n| *n != BUDGET_NOTE) {
         let _ = writeln!(out, "Note: {n}");
     }
+    let _ = writeln!(out, "{NOT_COMPARABLE}.");
 }
 
 /// One scene's full metrics with both CIs, per row of the leaderboard that has the scene.

@@ -9,8 +9,8 @@ use std::fmt::Write as _;
 use crona_sim::task::METRIC_NAMES;
 
 use crate::leaderboard::{
-    BUDGET_NOTE, Column, Leaderboard, budget_label, display_unit, metric_title, overall_columns,
-    size_label, table_columns,
+    BUDGET_NOTE, Column, Leaderboard, NOT_COMPARABLE, budget_label, display_unit, metric_title,
+    overall_columns, size_label, table_columns,
 };
 use crate::stats::Interval;
 
@@ -132,7 +132,7 @@ pub fn render_page(lb: &Leaderboard, title: &str) -> String {
         );
     }
     ranking(&mut h, lb);
-    h.push_str("<h2>(a) Task performance</h2><p class=\"caption\">Dist: mean distance of each agent to its nearest target at the end (m). Detect: targets found per episode. Succ: success rate (%). Underlined bold: best per column.</p>");
+    h.push_str("<h2>(a) Task performance</h2><p class=\"caption\">Dist: mean over agents of the geodesic distance at the end to the nearest target object, found or not (m). Detect: targets found per episode. Succ: success rate (%). Underlined bold: best per column.</p>");
     table(&mut h, lb, &table_columns(lb, false));
     budget_note(&mut h, lb);
     h.push_str("<h2>(b) Navigation efficiency</h2><p class=\"caption\">Steps: mean steps per episode. Timeout: episodes ended by the horizon (%). Underlined bold: best per column.</p>");
@@ -636,5 +636,6 @@ fn footer(h: &mut String, lb: &Leaderboard) {
     for n in lb.notes.iter().filter(|n| *n != BUDGET_NOTE) {
         let _ = write!(h, "<p>Note: {}</p>", escape(n));
     }
+    let _ = write!(h, "<p>{}.</p>", escape(NOT_COMPARABLE));
     h.push_str("</footer>");
 }

@@ -149,6 +149,8 @@ fn two_methods_two_seeds_two_scenes() {
     // The table: both methods, the paper's columns, best marks.
     let table = render_table(&lb);
     assert!(table.contains("good") && table.contains("weak"), "{table}");
+    // The paper's layout, and a word that its values are not the paper's to compare with.
+    assert!(table.contains(leaderboard::NOT_COMPARABLE), "{table}");
     assert!(
         table.contains("Studio") && table.contains("Maze"),
         "{table}"
@@ -216,6 +218,10 @@ fn two_methods_two_seeds_two_scenes() {
     // The page: self-contained, every method as text.
     let html = page::render_page(&lb, "crona leaderboard");
     assert!(html.starts_with("<!DOCTYPE html>"));
+    assert!(
+        html.contains("What cannot match"),
+        "the page links the fidelity notes"
+    );
     for m in ["good", "weak"] {
         assert!(html.contains(&format!(">{m}<")), "{m}");
     }
