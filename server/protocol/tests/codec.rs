@@ -105,6 +105,44 @@ fn replies_rebuild_the_in_process_batch_exactly() {
 }
 
 #[test]
+fn metric_specs_bound_detect_by_the_scenes_targets_and_say_what_each_is() {
+    // The paper's Detect is a count of targets found (up to 2 on Ranch, 3 on Maze): a client
+    // checking bounds must accept a Ranch episode with detect = 2.
+    for (scene, targets) in [("studio", 1.0), ("ranch", 2.0), ("maze", 3.0)] {
+        let env = SimVecEnv::new(&EnvConfig::new(scene, 1, TeamPreset::Vla.agents())).unwrap();
+        let wire = env_spec_to_pb(env.spec(), 0, 1);
+        let detect = wire.metrics.iter().find(|m| m.name == "detect").unwrap();
+        assert_eq!((detect.low, detect.high), (0.0, targets), "{scene}");
+        assert!(
+            detect.description.contains("targets found"),
+            "{}",
+            detect.description
+        );
+        let steps = wire.metrics.iter().find(|m| m.name == "steps").unwrap();
+        assert_eq!(steps.high, env.spec().horizon as f32);
+        let dist = wire.metrics.iter().find(|m| m.name == "dist").unwrap();
+        assert!(
+            dist.description.contains("target object"),
+            "{}",
+            dist.description
+        );
+        // The client's spec keeps the bound.
+        assert_eq!(
+            env_spec_from_pb(&wire).unwrap().max_targets,
+            targets as usize
+        );
+    }
+    // A spec whose detect bound is no number of targets is refused.
+    let env = SimVecEnv::new(&EnvConfig::new("studio", 1, TeamPreset::Vla.agents())).unwrap();
+    let mut wire = env_spec_to_pb(env.spec(), 0, 1);
+    for m in wire.metrics.iter_mut().filter(|m| m.name == "detect") {
+        m.high = 0.5;
+    }
+    let e = env_spec_from_pb(&wire).unwrap_err();
+    assert!(e.to_string().contains("detect"), "{e}");
+}
+
+#[test]
 fn configs_round_trip_and_bad_ones_get_their_codes() {
     let mut config = EnvConfig::new("maze", 12, TeamPreset::Crona.agents());
     config.seed = 99;
