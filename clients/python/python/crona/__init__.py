@@ -4,6 +4,10 @@
 >>> env = crona.make_vec("ranch", 16, team="crona", seed=0)   # a Gymnasium VectorEnv
 >>> backend = crona.make_backend("ranch", 16, "crona")         # the raw batched env (dict of numpy arrays)
 
+Metrics: ``crona.METRICS[name]`` (``unit``, ``definition``), tabled in :mod:`crona.backend`. Errors:
+every one a :class:`crona.CronaError` (``ConfigError``, ``ActionError``, ``StateError``,
+``ForbiddenError``, ``StoreError``, ``SimulationError``, ``RemoteError``, ``BackendUnavailableError``).
+
 Adapters: :mod:`crona.gym` (registered ids ``crona/Ranch-v0``, ``crona/Ranch-single-v0``, ...),
 :mod:`crona.vector`, :mod:`crona.pettingzoo`, :mod:`crona.sb3`, :mod:`crona.rsl_rl`.
 """
@@ -12,7 +16,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from crona._native import METRIC_NAMES, NUM_ACTIONS, SCENES
+from crona._native import METRIC_NAMES, METRICS, NUM_ACTIONS, SCENES
 from crona.backend import BACKENDS, Backend, Batch, Team, make_backend
 from crona.errors import (
     ActionError,
@@ -57,6 +61,7 @@ _register()
 
 __all__ = [
     "BACKENDS",
+    "METRICS",
     "METRIC_NAMES",
     "MOVE_FORWARD",
     "NUM_ACTIONS",

@@ -33,6 +33,32 @@ instruction          list[tuple[str, ...]]        ``[N][A]`` instruction text ("
                                                   immutable per-env tuples may be shared across calls
 state                dict[str, ndarray]           per ``spec.state`` key (empty unless ``state=True``)
 ==================== ============================ =====================================================
+
+Metrics: ``metrics[name]`` is one float32 per env, the finished episode's value, valid where
+``terminated | truncated``. The paper's definitions (``docs/paper-fidelity.md#metrics`` in the
+repository says how each was read from the paper); at runtime ``crona.METRICS[name]`` gives each
+one's ``unit`` and ``definition`` (both from ``crona_sim::task::METRICS``, as these lines are), and
+a server's wire spec carries them too (``EnvSpec.metrics[*].description``, schemas/crona/v1):
+
+============ ========= ===========================================================================
+metric       unit      definition
+============ ========= ===========================================================================
+succ         1         1 if every target of the episode was found, else 0
+detect       targets   targets found, a count from 0 to the episode's number of targets (not a
+                       rate: an episode of 2 or 3 targets can score above 1)
+dist         m         mean over agents of the geodesic distance from the agent's final position to
+                       its nearest target object, found or not: along the grid to the object's
+                       success region, then straight to its footprint
+steps        steps     steps the episode took, up to the horizon
+timeout      1         1 if the episode failed and reached the horizon
+spl          1         success weighted by path length: succ · L* / max(L, L*), with L the metres
+                       all agents walked and L* the shortest total team walk that finds every target
+soft_spl     1         progress weighted by path length: the mean over targets of 1 if found, else
+                       max(0, 1 − d_end / d_start) (nearest agent to its success region), times
+                       L* / max(L, L*)
+early_stop   1         1 if the episode failed before the horizon (every agent called STOP), so
+                       succ + timeout + early_stop = 1
+============ ========= ===========================================================================
 """
 
 from __future__ import annotations

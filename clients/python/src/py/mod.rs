@@ -25,8 +25,8 @@ use crona_sim::env::{
     Batch, DType, EnvError, EnvSpec, ObservationsMut, SimVecEnv, Tensor, TensorData, TensorSpec,
     VecEnv,
 };
-use crona_sim::task::{METRIC_NAMES, METRICS};
 use crona_sim::task::runner::NUM_ACTIONS;
+use crona_sim::task::{METRIC_NAMES, METRICS};
 
 use crona_eval::{EvalPlan, EvalRecord, EvalTracker, PolicyMode, Submission};
 
