@@ -23,9 +23,11 @@ from crona.errors import (
     BackendUnavailableError,
     ConfigError,
     CronaError,
+    ForbiddenError,
     RemoteError,
     SimulationError,
     StateError,
+    StoreError,
 )
 from crona.spec import EnvSpec, TensorSpec
 from crona.vector import CronaVectorEnv
@@ -77,9 +79,11 @@ __all__ = [
     "CronaError",
     "CronaVectorEnv",
     "EnvSpec",
+    "ForbiddenError",
     "RemoteError",
     "SimulationError",
     "StateError",
+    "StoreError",
     "Team",
     "TensorSpec",
     "make_backend",

@@ -158,10 +158,23 @@ def make_backend(
     try:
         module = importlib.import_module(module_name)
     except ImportError as e:
-        raise BackendUnavailableError(
-            f"backend {backend!r} needs packages that are not installed ({e}); "
-            f"install them with: pip install 'crona[{backend}]'"
-        ) from e
+        raise missing_extra(backend, e) from e
     cls = getattr(module, attr)
     made: Backend = cls(scene, num_envs, team, seed=seed, **options)
     return made
+
+
+#: The pip package of a top-level module the extras bring, where the names differ.
+_PIP_NAMES = {"zenoh": "eclipse-zenoh", "google": "protobuf"}
+
+
+def missing_extra(extra: str, error: ImportError) -> BackendUnavailableError:
+    """The error for a backend (or adapter) whose packages, the package's extra ``extra``, are not
+    installed: which module is missing and the pip command that installs them."""
+    module = (error.name or "").split(".")[0]
+    missing = _PIP_NAMES.get(module, module) or str(error)
+    return BackendUnavailableError(
+        f"backend {extra!r} needs the Python package {missing!r}, which is not installed; "
+        f"install the {extra!r} extra: pip install './clients/python[{extra}]' (in a crona checkout), "
+        f"or pip install 'crona[{extra}]' from a package index"
+    )

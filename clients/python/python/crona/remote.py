@@ -15,6 +15,7 @@ import json
 import math
 import os
 import random
+import re
 import sys
 import time
 from collections.abc import Sequence
@@ -23,13 +24,21 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from crona.backend import Batch, Team
+from crona.backend import Batch, Team, missing_extra
 from crona.errors import ActionError, ConfigError, ForbiddenError, RemoteError, StateError
 from crona.spec import EnvSpec
-from crona.v1 import env_pb2, error_pb2, service_pb2, tensor_pb2
+
+try:
+    from crona.v1 import env_pb2, error_pb2, service_pb2, tensor_pb2
+except ImportError as _e:  # protobuf, the `remote` extra, is not installed
+    raise missing_extra("remote", _e) from _e
 
 SCHEMA_VERSION = 1
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+#: Zenoh's link protocols: an endpoint is ``PROTOCOL/ADDRESS`` (``tcp/HOST:PORT``, ...).
+PROTOCOLS = ("tcp", "udp", "tls", "quic", "ws", "unixsock-stream", "unixpipe", "serial", "vsock")
+#: The protocols whose address is ``HOST:PORT``.
+_HOST_PORT = ("tcp", "udp", "tls", "quic", "ws")
 NUM_ACTIONS = 4
 
 _DTYPES: dict[int, np.dtype[Any]] = {
@@ -96,6 +105,34 @@ def _may_lock(nbytes: int) -> bool:
     except (ImportError, OSError, ValueError):
         return False
     return soft == resource.RLIM_INFINITY or soft >= nbytes
+
+
+def check_endpoints(value: Any, source: str = "connect") -> list[str]:
+    """The endpoints of ``connect`` (``source`` names where they came from), each checked to be a
+    Zenoh endpoint ``PROTOCOL/ADDRESS`` (``tcp/HOST:PORT``); a :class:`ConfigError` says what is
+    allowed otherwise (Zenoh's own error names only its source files)."""
+    items = [value] if isinstance(value, str) else value
+    if not isinstance(items, (list, tuple)) or not items or not all(isinstance(x, str) for x in items):
+        raise ConfigError(f"{source}: is {value!r}; expected an endpoint such as {DEFAULT_ENDPOINT!r}, or a list of them")
+    for ep in items:
+        protocol, slash, rest = ep.partition("/")
+        address = rest.split("?", 1)[0].split("#", 1)[0]
+        if not slash or protocol not in PROTOCOLS or not address:
+            hint = f" (did you mean 'tcp/{ep}'?)" if not slash and ":" in ep else ""
+            raise ConfigError(
+                f"{source}: {ep!r} is not a Zenoh endpoint{hint}; write PROTOCOL/ADDRESS, e.g. {DEFAULT_ENDPOINT!r} "
+                f"(the address `crona serve` logs); protocols: {', '.join(PROTOCOLS)}"
+            )
+        if protocol in _HOST_PORT:
+            host, colon, port = address.rpartition(":")
+            if not colon or not host or not port.isdigit() or not 0 < int(port) < 65536:
+                raise ConfigError(f"{source}: {ep!r} needs a host and a port: write {protocol}/HOST:PORT, e.g. {DEFAULT_ENDPOINT!r}")
+    return list(items)
+
+
+def _zenoh_text(e: BaseException) -> str:
+    """A Zenoh error's message without the source locations it carries (`` at /…/file.rs:123.``)."""
+    return re.sub(r"\s+at \S+\.rs:\d+\.?", "", str(e)).strip()
 
 
 def _team_text(team: Team) -> str:
@@ -262,28 +299,40 @@ class RemoteBackend:
 
     # -- connection ---------------------------------------------------------------------------
     def _connect(self) -> None:
-        import zenoh
-
         a = self._args
-        endpoints = a.get("connect") or os.environ.get("CRONA_CONNECT") or DEFAULT_ENDPOINT
-        endpoints = [endpoints] if isinstance(endpoints, str) else list(endpoints)
-        if a.get("zenoh_config"):
-            config = zenoh.Config.from_file(str(a["zenoh_config"]))
+        if a.get("connect"):
+            endpoints = check_endpoints(a["connect"])
+        elif os.environ.get("CRONA_CONNECT"):
+            endpoints = check_endpoints(os.environ["CRONA_CONNECT"], "connect (from $CRONA_CONNECT)")
         else:
-            config = zenoh.Config()
-        # A Zenoh client keeps one connection; with several endpoints, join as a peer (connects to all).
-        config.insert_json5("mode", json.dumps("client" if len(endpoints) == 1 else "peer"))
-        config.insert_json5("connect/endpoints", json.dumps(endpoints))
-        config.insert_json5("scouting/multicast/enabled", "false")
-        shm = a.get("shared_memory")
-        if shm is None and not a.get("zenoh_config"):
-            shm = _may_lock(_SHARED_MEMORY_NEED)
-        if shm is not None:
-            config.insert_json5("transport/shared_memory/enabled", json.dumps(shm))
+            endpoints = [DEFAULT_ENDPOINT]
+        try:
+            import zenoh
+        except ImportError as e:  # eclipse-zenoh, the `remote` extra, is not installed
+            raise missing_extra("remote", e) from e
+        try:
+            if a.get("zenoh_config"):
+                config = zenoh.Config.from_file(str(a["zenoh_config"]))
+            else:
+                config = zenoh.Config()
+            # A Zenoh client keeps one connection; with several endpoints, join as a peer (connects to all).
+            config.insert_json5("mode", json.dumps("client" if len(endpoints) == 1 else "peer"))
+            config.insert_json5("connect/endpoints", json.dumps(endpoints))
+            config.insert_json5("scouting/multicast/enabled", "false")
+            shm = a.get("shared_memory")
+            if shm is None and not a.get("zenoh_config"):
+                shm = _may_lock(_SHARED_MEMORY_NEED)
+            if shm is not None:
+                config.insert_json5("transport/shared_memory/enabled", json.dumps(shm))
+        except zenoh.ZError as e:
+            what = f"zenoh_config {str(a['zenoh_config'])!r}" if a.get("zenoh_config") else "connect"
+            raise ConfigError(f"{what}: {_zenoh_text(e)}") from None
         try:
             self._zenoh = zenoh.open(config)
         except Exception as e:  # zenoh raises its own ZError
-            raise RemoteError(f"cannot reach a crona server at {endpoints}: {e} (is `crona serve` running?)") from None
+            raise RemoteError(
+                f"cannot reach a crona server at {', '.join(endpoints)}: {_zenoh_text(e)} (is `crona serve` running?)"
+            ) from None
         self._client_id = f"c{random.getrandbits(128):032x}"
         self._lease = self._zenoh.liveliness().declare_token(f"crona/v1/alive/client/{self._client_id}")
         servers = a.get("servers", 1)
