@@ -10,8 +10,11 @@ from pathlib import Path
 
 import pytest
 
+from crona.metrics import EpisodeWindow, read_jsonl
+
 ROOT = Path(os.environ.get("CRONA_ROOT", Path(__file__).resolve().parents[3]))
-REQUIRED = {"step", "agent_steps", "episodes", "window_episodes", "return_mean", "success_rate", "spl", "wall_s"}
+REQUIRED = {"step", "agent_steps", "episodes", "window_episodes", "return_mean", "success_rate", "spl", "wall_s",
+            "detect_mean"}
 
 
 def run(script: str, tmp_path: Path, *args: str) -> list[dict]:
@@ -25,6 +28,7 @@ def run(script: str, tmp_path: Path, *args: str) -> list[dict]:
     rows = [json.loads(line) for line in out.read_text().splitlines()]
     for r in rows:
         assert REQUIRED <= set(r), REQUIRED - set(r)
+        assert "detect_rate" not in r
     assert [r["iteration"] for r in rows] == list(range(1, len(rows) + 1))
     assert rows[-1]["episodes"] > 0
     return rows
@@ -40,3 +44,15 @@ def test_sb3_train_ppo(backend: str, policy: str, tmp_path: Path) -> None:
 def test_rsl_rl_train_ppo(backend: str, tmp_path: Path) -> None:
     rows = run("rsl_rl/train_ppo.py", tmp_path, "--backend", backend, "--iterations", "3", "--n-steps", "16")
     assert len(rows) == 3 and rows[-1]["step"] == 3 * 16 * 4
+
+
+def test_metrics_files_name_detect_for_what_it_is(tmp_path: Path) -> None:
+    w = EpisodeWindow()
+    for found in (2.0, 1.0, 3.0):
+        w.add(1.0, {"succ": 0.0, "spl": 0.0, "soft_spl": 0.0, "detect": found, "steps": 10.0})
+    s = w.summary()
+    assert s["detect_mean"] == 2.0 and "detect_rate" not in s
+    # A file written before the rename reads with the new name.
+    old = tmp_path / "old.jsonl"
+    old.write_text(json.dumps({"iteration": 1, "detect_rate": 1.5}) + "\n" + json.dumps({"iteration": 2, "detect_mean": 0.5}) + "\n")
+    assert [r["detect_mean"] for r in read_jsonl(old)] == [1.5, 0.5]

@@ -5,12 +5,14 @@ finished since the previous line::
 
     {"trainer": "sb3-ppo", "scene": "studio", "team": "crona", "backend": "native", "seed": 0,
      "iteration": 3, "step": 6144, "agent_steps": 12288, "episodes": 41, "window_episodes": 12,
-     "return_mean": -1.9, "success_rate": 0.25, "spl": 0.11, "soft_spl": 0.30, "detect_rate": 0.42,
+     "return_mean": -1.9, "success_rate": 0.25, "spl": 0.11, "soft_spl": 0.30, "detect_mean": 1.42,
      "episode_length_mean": 150.2, "wall_s": 12.8, "agent_steps_per_s": 960.0}
 
 ``step`` counts env steps (one team transition of one env; summed over envs), ``agent_steps`` =
 ``step * num_agents``; ``episodes`` is cumulative; the means are over the window and ``null`` when no
-episode finished in it.
+episode finished in it. ``detect_mean`` is the mean of the ``detect`` metric, the targets found per
+episode (a count, up to the episode's targets; not a rate); files written before it was named so
+call it ``detect_rate`` (:func:`read_jsonl` reads both as ``detect_mean``).
 """
 
 from __future__ import annotations
@@ -40,7 +42,7 @@ class EpisodeWindow:
 
     def summary(self) -> dict[str, Any]:
         n = len(self._rows)
-        keys = ("return_mean", "success_rate", "spl", "soft_spl", "detect_rate", "episode_length_mean")
+        keys = ("return_mean", "success_rate", "spl", "soft_spl", "detect_mean", "episode_length_mean")
         if n == 0:
             out: dict[str, Any] = dict.fromkeys(keys)
         else:
@@ -98,6 +100,24 @@ class JsonlWriter:
         if self._file is not None:
             self._file.close()
             self._file = None
+
+
+#: Keys renamed since files were first written: old name -> new name.
+RENAMED = {"detect_rate": "detect_mean"}
+
+
+def read_jsonl(path: str | Path) -> list[dict[str, Any]]:
+    """The rows of a metrics file, old key names (``detect_rate``) read as the current ones."""
+    rows = []
+    with Path(path).open() as f:
+        for line in f:
+            if line.strip():
+                row = json.loads(line)
+                for old, new in RENAMED.items():
+                    if old in row and new not in row:
+                        row[new] = row.pop(old)
+                rows.append(row)
+    return rows
 
 
 def run_random(
