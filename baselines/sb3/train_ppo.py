@@ -4,9 +4,11 @@
 One policy for every agent of the team: crona.sb3 flattens (env, agent) into SB3's env axis, each
 agent observing the union of the team's sensors (zeros for what it lacks) plus a one-hot of its index.
 A small CNN encodes depth (16×16) and the binaural spectrogram (2×65×26), which SB3's default
-NatureCNN cannot take. Metrics go to a JSONL file, one line per rollout (format: baselines/README.md).
+NatureCNN cannot take. Metrics go to a JSONL file, one line per rollout (format: baselines/README.md),
+the model beside it (--out runs/sb3.jsonl: runs/sb3.zip), and one progress line per rollout to stdout.
 
     python baselines/sb3/train_ppo.py --scene studio --team crona --timesteps 200000 --out runs/sb3.jsonl
+    python baselines/sb3/train_ppo.py --load runs/sb3.zip --iterations 0 --evaluate --out runs/sb3.jsonl
     python baselines/sb3/train_ppo.py --policy random --iterations 20 --out runs/random.jsonl
 """
 
@@ -14,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import math
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -24,7 +27,8 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 
 import crona
-from crona.metrics import EpisodeWindow, JsonlWriter, run_random
+from crona._native import store_default_path
+from crona.metrics import EpisodeWindow, JsonlWriter, progress_line, read_jsonl, run_random
 from crona.sb3 import CronaSB3VecEnv
 
 
@@ -68,11 +72,12 @@ class CronaExtractor(BaseFeaturesExtractor):
 
 
 class JsonlCallback(BaseCallback):
-    """One JSONL line per rollout over the episodes that ended in it (agent 0's row of each env)."""
+    """One JSONL line per rollout over the episodes that ended in it (agent 0's row of each env), and
+    one progress line (unless quiet)."""
 
-    def __init__(self, writer: JsonlWriter, num_agents: int) -> None:
+    def __init__(self, writer: JsonlWriter, num_agents: int, iterations: int, quiet: bool = False) -> None:
         super().__init__()
-        self.writer, self.num_agents = writer, num_agents
+        self.writer, self.num_agents, self.iterations, self.quiet = writer, num_agents, iterations, quiet
         self.window = EpisodeWindow()
         self.iteration = 0
 
@@ -91,91 +96,138 @@ class JsonlCallback(BaseCallback):
             agent_steps=agent_steps,
             **self.window.summary(),
         )
-        if self.verbose:
-            print(row, flush=True)
+        if not self.quiet:
+            print(progress_line(row, self.iterations), flush=True)
+
+
+class Formatter(argparse.RawDescriptionHelpFormatter):
+    """The module docs as written, and the default of every option that takes a value."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        if "default" not in text and not any(action.default is v for v in (None, False, argparse.SUPPRESS)):
+            text += " (default: %(default)s)"
+        return text
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=Formatter)
+    p.add_argument("--scene", default="studio", help="benchmark scene (studio, corridor, apartment, ranch, maze)")
+    p.add_argument("--team", default="crona", help="team preset (single, vla, ala, avla, crona) or sensors per agent")
+    p.add_argument("--backend", default="native", choices=["native", "remote"],
+                   help="native: in-process envs; remote: envs on a crona server ($CRONA_CONNECT)")
+    p.add_argument("--num-envs", type=int, default=16, help="envs stepped together (each of the team's agents is a row)")
+    p.add_argument("--n-steps", type=int, default=128, help="rollout length per env (one iteration: n-steps x num-envs env steps)")
+    p.add_argument("--timesteps", type=int, default=200_000, help="agent-steps to train")
+    p.add_argument("--iterations", type=int, default=None,
+                   help="rollouts to train (default: as many as --timesteps fill; 0 with --load: evaluate only)")
+    p.add_argument("--policy", default="ppo", choices=["ppo", "random"], help="ppo, or the random-policy reference")
+    p.add_argument("--lr", type=float, default=3e-4, help="learning rate")
+    p.add_argument("--seed", type=int, default=0, help="seed of the envs, the network and the sampling")
+    p.add_argument("--threads", type=int, default=1, help="torch threads (1: the machine is small and shared)")
+    p.add_argument("--out", default="runs/sb3-ppo.jsonl", help="metrics JSONL, one line per iteration (format: baselines/README.md)")
+    p.add_argument("--model", default=None,
+                   help="where the trained model is saved (default: beside --out, its name with .zip: runs/sb3-ppo.zip)")
+    p.add_argument("--no-save", action="store_true", help="do not save the model")
+    p.add_argument("--load", default=None, metavar="MODEL", help="start from this saved model (.zip; default: a fresh one)")
+    p.add_argument("--quiet", action="store_true", help="no progress line per iteration")
+    p.add_argument("--evaluate", action="store_true",
+                   help="then evaluate the policy on the scene's fixed test episodes (crona.eval) and store the result: "
+                   "native: in --store; remote: in the server's store (crona serve --store)")
+    p.add_argument("--method", default=None, help="leaderboard name (default: sb3-ppo / sb3-random)")
+    p.add_argument("--store", default=None,
+                   help="result store --evaluate writes (native backend; default: $CRONA_STORE, else "
+                   "~/.local/share/crona/results.sqlite)")
+    return p
 
 
 def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--scene", default="studio")
-    p.add_argument("--team", default="crona")
-    p.add_argument("--backend", default="native", choices=["native", "remote"])
-    p.add_argument("--num-envs", type=int, default=16)
-    p.add_argument("--n-steps", type=int, default=128, help="rollout length per env")
-    p.add_argument("--timesteps", type=int, default=200_000, help="agent-steps to train")
-    p.add_argument("--iterations", type=int, default=None, help="rollouts to train (overrides --timesteps)")
-    p.add_argument("--policy", default="ppo", choices=["ppo", "random"])
-    p.add_argument("--lr", type=float, default=3e-4)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--threads", type=int, default=1, help="torch threads (1: the machine is small and shared)")
-    p.add_argument("--out", default="runs/sb3-ppo.jsonl")
-    p.add_argument("--verbose", action="store_true")
-    p.add_argument("--evaluate", action="store_true",
-                   help="then evaluate the policy on the scene's fixed test episodes (crona.eval) and store the result")
-    p.add_argument("--method", default=None, help="leaderboard name (default: sb3-ppo / sb3-random)")
-    p.add_argument("--store", default=None, help="result store for --evaluate (native backend; default $CRONA_STORE)")
-    args = p.parse_args()
+    args = parser().parse_args()
+    if args.load is not None and args.policy == "random":
+        raise SystemExit("train_ppo.py: --load takes a PPO model; the random policy has none")
     torch.set_num_threads(args.threads)
     env = CronaSB3VecEnv(args.scene, args.num_envs, args.team, backend=args.backend, seed=args.seed)
     a = env.agents
     rollout = args.n_steps * env.num_envs
-    iterations = args.iterations if args.iterations is not None else max(1, args.timesteps // rollout)
-    writer = JsonlWriter(
-        args.out, trainer=f"sb3-{args.policy}", scene=args.scene, team=args.team, backend=args.backend, seed=args.seed
-    )
-    if args.policy == "random":
-        last = run_random(env.backend, writer, iterations, args.n_steps, seed=args.seed)
+    if args.iterations is not None:
+        iterations = args.iterations
     else:
-        model = PPO(
-            "MultiInputPolicy",
-            env,
-            n_steps=args.n_steps,
-            batch_size=min(256, rollout),
-            n_epochs=4,
-            learning_rate=args.lr,
-            gamma=0.99,
-            gae_lambda=0.95,
-            ent_coef=0.01,
-            clip_range=0.2,
-            policy_kwargs=dict(
-                features_extractor_class=CronaExtractor,
-                features_extractor_kwargs=dict(horizon=env.spec_.horizon),
-                net_arch=dict(pi=[64], vf=[64]),
-            ),
-            seed=args.seed,
-            device="cpu",
-            verbose=0,
-        )
-        cb = JsonlCallback(writer, a)
-        cb.verbose = int(args.verbose)
-        model.learn(total_timesteps=iterations * rollout, callback=cb)
+        iterations = max(1, args.timesteps // rollout)
+    if iterations == 0 and args.load is None:
+        raise SystemExit("train_ppo.py: --iterations 0 trains nothing: give --load MODEL to evaluate a saved model")
+    model_path = None if args.no_save or args.policy == "random" else Path(args.model or Path(args.out).with_suffix(".zip"))
+    # Evaluating a loaded model without training leaves an earlier run's metrics as they are.
+    writer = JsonlWriter(
+        args.out if iterations > 0 else None,
+        trainer=f"sb3-{args.policy}", scene=args.scene, team=args.team, backend=args.backend, seed=args.seed,
+    )
+    model = None
+    if args.policy == "random":
+        last = run_random(env.backend, writer, iterations, args.n_steps, seed=args.seed,
+                          on_row=None if args.quiet else lambda row: print(progress_line(row, iterations), flush=True))
+    else:
+        if args.load is not None:
+            model = PPO.load(args.load, env=env, device="cpu",
+                             custom_objects={"n_steps": args.n_steps, "learning_rate": args.lr})
+        else:
+            model = PPO(
+                "MultiInputPolicy",
+                env,
+                n_steps=args.n_steps,
+                batch_size=min(256, rollout),
+                n_epochs=4,
+                learning_rate=args.lr,
+                gamma=0.99,
+                gae_lambda=0.95,
+                ent_coef=0.01,
+                clip_range=0.2,
+                policy_kwargs=dict(
+                    features_extractor_class=CronaExtractor,
+                    features_extractor_kwargs=dict(horizon=env.spec_.horizon),
+                    net_arch=dict(pi=[64], vf=[64]),
+                ),
+                seed=args.seed,
+                device="cpu",
+                verbose=0,
+            )
+        if iterations > 0:
+            cb = JsonlCallback(writer, a, iterations, quiet=args.quiet)
+            model.learn(total_timesteps=iterations * rollout, callback=cb)
         last = writer.last
+        if model_path is not None and iterations > 0:
+            model_path.parent.mkdir(parents=True, exist_ok=True)
+            model.save(model_path)
     writer.close()
     env.close()
-    print({k: last.get(k) for k in ("iteration", "step", "episodes", "success_rate", "spl", "return_mean", "wall_s")})
+    if iterations > 0:
+        print({k: last.get(k) for k in ("iteration", "step", "episodes", "success_rate", "spl", "return_mean", "wall_s")})
+        print(f"metrics: {args.out}" + (f"; model: {model_path} (--load {model_path} to go on or evaluate)"
+                                        if model_path is not None else ""))
     if args.evaluate:
         from crona.eval import evaluate, random_policy, sb3_policy
 
-        policy = random_policy(args.seed) if args.policy == "random" else sb3_policy(model)
+        policy = random_policy(args.seed) if model is None else sb3_policy(model)
+        store = (args.store or store_default_path()) if args.backend == "native" else None
+        checkpoint = model_path if model_path is not None and iterations > 0 else args.load
         results = evaluate(
             policy, [args.scene], args.team, method=args.method or f"sb3-{args.policy}", backend=args.backend,
             training_seed=args.seed, config=vars(args), curve=read_curve(args.out),
-            store=args.store if args.backend == "native" else None,
+            checkpoint=str(Path(checkpoint).resolve()) if checkpoint else None, store=store,
         )
         for scene, r in results.items():
             m = r["means"]
+            where = f"in {store} (crona leaderboard --store {store})" if store else "by the server in its store (crona serve --store)"
             print(f"evaluation on {scene}: {r['episodes']} episodes, succ {100 * m['succ']:.1f} %, "
-                  f"spl {m['spl']:.3f}, stored as evaluation {r['evaluation_id']}")
+                  f"spl {m['spl']:.3f}, stored as evaluation {r['evaluation_id']} {where}")
 
 
 def read_curve(path: str) -> list[dict[str, float]]:
-    """The training curve (agent-steps, success rate, mean return) of a metrics JSONL file."""
-    import json
-
-    with open(path) as f:
-        rows = [json.loads(line) for line in f if line.strip()]
+    """The training curve (agent-steps, success rate, mean return) of a metrics JSONL file (none if
+    there is no such file)."""
+    if not Path(path).exists():
+        return []
     return [{"step": int(r["agent_steps"]), "succ": float(r.get("success_rate") or 0.0),
-             "ret": float(r.get("return_mean") or 0.0)} for r in rows if "agent_steps" in r]
+             "ret": float(r.get("return_mean") or 0.0)} for r in read_jsonl(path) if "agent_steps" in r]
 
 
 if __name__ == "__main__":

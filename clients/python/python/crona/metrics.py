@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import json
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import IO, Any
 
@@ -120,14 +121,40 @@ def read_jsonl(path: str | Path) -> list[dict[str, Any]]:
     return rows
 
 
+def progress_line(row: dict[str, Any], iterations: int) -> str:
+    """One line of progress for a metrics row: iteration, steps, episodes, the window's success rate
+    and return, speed, elapsed time and the time left at that speed."""
+    it, wall = int(row["iteration"]), float(row["wall_s"])
+    left = wall / it * (iterations - it) if it else 0.0
+    succ = row.get("success_rate")
+    ret = row.get("return_mean")
+    parts = [
+        f"{row.get('trainer', '')} iteration {it}/{iterations}",
+        f"agent-steps {row.get('agent_steps', 0)}",
+        f"episodes {row.get('episodes', 0)}",
+        f"succ {'-' if succ is None else f'{100 * succ:.1f} %'}",
+        f"return {'-' if ret is None else f'{ret:.2f}'}",
+        f"{row.get('agent_steps_per_s', 0):.0f} agent-steps/s",
+        f"{_duration(wall)} elapsed, {_duration(left)} left",
+    ]
+    return "  ".join(parts)
+
+
+def _duration(s: float) -> str:
+    s = int(round(s))
+    return f"{s // 3600}h{s % 3600 // 60:02d}m" if s >= 3600 else f"{s // 60}m{s % 60:02d}s"
+
+
 def run_random(
     backend: Backend,
     writer: JsonlWriter,
     iterations: int,
     steps_per_iteration: int,
     seed: int = 0,
+    on_row: Callable[[dict[str, Any]], None] | None = None,
 ) -> dict[str, Any]:
-    """The random-policy reference: uniform actions, the same JSONL lines as a trainer."""
+    """The random-policy reference: uniform actions, the same JSONL lines as a trainer (each also
+    given to ``on_row``, e.g. to print progress)."""
     rng = np.random.default_rng(seed)
     n, a = backend.num_envs, backend.num_agents
     window = EpisodeWindow()
@@ -138,5 +165,7 @@ def run_random(
         for _ in range(steps_per_iteration):
             tracker.update(backend.step(rng.integers(0, 4, size=(n, a), dtype=np.int64)))
             step += n
-        writer.write(iteration=it, step=step, agent_steps=step * a, **window.summary())
+        row = writer.write(iteration=it, step=step, agent_steps=step * a, **window.summary())
+        if on_row is not None:
+            on_row(row)
     return writer.last

@@ -17,6 +17,7 @@ Use the distribution in rsl-rl's PPO as
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -29,6 +30,7 @@ from torch.distributions import Categorical
 
 from crona.backend import Batch, Team, make_backend
 from crona.spaces import flatten_agents
+from crona.spec import EnvSpec
 
 
 class CategoricalDistribution(Distribution):
@@ -120,6 +122,29 @@ class _ArgmaxOutput(nn.Module):
         return mlp_output.reshape(shape).argmax(dim=-1).float()
 
 
+def observation_groups(
+    spec: EnvSpec, observations: Mapping[str, np.ndarray], state: Mapping[str, np.ndarray] | None = None,
+    device: str = "cpu",
+) -> TensorDict:
+    """A batch's observations (``[N, carriers, ...]`` per key) as the vec env's ``TensorDict`` of
+    ``N * num_agents`` rows (see the module docs); ``state`` adds the ``state`` group."""
+    flat = flatten_agents(spec, dict(observations))
+    n = next(iter(observations.values())).shape[0]
+    groups: dict[str, torch.Tensor] = {}
+    for k, v in flat.items():
+        if k == "depth":
+            v = v[:, None]  # [B, 1, R, R]: one channel for rsl-rl's CNNModel
+        elif k == "rgb":
+            v = np.ascontiguousarray(v.transpose(0, 3, 1, 2), dtype=np.float32) / np.float32(255.0)
+        elif k == "audio_wave":
+            v = v.reshape(v.shape[0], -1)
+        groups[k] = torch.from_numpy(v).to(device)
+    if state:
+        joined = np.concatenate([v.reshape(n, -1) for v in state.values()], axis=1)
+        groups["state"] = torch.from_numpy(np.repeat(joined, spec.num_agents, axis=0)).to(device)
+    return TensorDict(groups, batch_size=[n * spec.num_agents], device=device)
+
+
 class CronaRslRlVecEnv(VecEnv):
     """See the module docs."""
 
@@ -149,20 +174,8 @@ class CronaRslRlVecEnv(VecEnv):
         self._obs = self._observations(self.backend.reset(seed))
 
     def _observations(self, b: Batch, final: bool = False) -> TensorDict:
-        flat = flatten_agents(self.spec_, b["final_observations"] if final else b["observations"])
-        groups: dict[str, torch.Tensor] = {}
-        for k, v in flat.items():
-            if k == "depth":
-                v = v[:, None]  # [B, 1, R, R]: one channel for rsl-rl's CNNModel
-            elif k == "rgb":
-                v = np.ascontiguousarray(v.transpose(0, 3, 1, 2), dtype=np.float32) / np.float32(255.0)
-            elif k == "audio_wave":
-                v = v.reshape(v.shape[0], -1)
-            groups[k] = torch.from_numpy(v).to(self.device)
-        if b["state"]:
-            state = np.concatenate([v.reshape(self.envs, -1) for v in b["state"].values()], axis=1)
-            groups["state"] = torch.from_numpy(np.repeat(state, self.agents, axis=0)).to(self.device)
-        return TensorDict(groups, batch_size=[self.num_envs], device=self.device)
+        return observation_groups(self.spec_, b["final_observations"] if final else b["observations"],
+                                  b["state"], self.device)
 
     def get_observations(self) -> TensorDict:
         return self._obs
