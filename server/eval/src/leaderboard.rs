@@ -1069,6 +1069,10 @@ fn footer(out: &mut String, lb: &Leaderboard) {
         let _ = writeln!(out, "Note: {n}");
     }
     let _ = writeln!(out, "{NOT_COMPARABLE}.");
+    let _ = writeln!(out, "Metrics, as the paper defines them:");
+    for m in crona_sim::task::METRICS {
+        let _ = writeln!(out, "  {:<11} {} ({})", m.name, m.definition, m.unit);
+    }
 }
 
 /// One scene's full metrics with both CIs, per row of the leaderboard that has the scene.

@@ -151,6 +151,13 @@ fn two_methods_two_seeds_two_scenes() {
     assert!(table.contains("good") && table.contains("weak"), "{table}");
     // The paper's layout, and a word that its values are not the paper's to compare with.
     assert!(table.contains(leaderboard::NOT_COMPARABLE), "{table}");
+    for m in crona_sim::task::METRICS {
+        assert!(
+            table.contains(m.definition),
+            "the footer defines {}",
+            m.name
+        );
+    }
     assert!(
         table.contains("Studio") && table.contains("Maze"),
         "{table}"

@@ -8,7 +8,7 @@ use std::collections::BTreeSet;
 use crona_sim::scene::benchmark::{benchmark_scene, benchmark_world, scene_names};
 use crona_sim::sensors::depth::{DepthConfig, PAPER_RESOLUTIONS};
 use crona_sim::sensors::{SensorSet, TeamPreset};
-use crona_sim::task::{NUM_ACTIONS, Range, RewardConfig, paper_dataset};
+use crona_sim::task::{METRICS, NUM_ACTIONS, Range, RewardConfig, paper_dataset};
 use crona_sim::world::SUCCESS_DISTANCE_M;
 use crona_sim::{EnvConfig, SimVecEnv, VecEnv};
 use toml::Value;
@@ -283,5 +283,20 @@ fn each_methods_team_has_the_papers_sensors() {
             .map(|s| SensorSet::parse(s).expect("sensors"))
             .collect();
         assert_eq!(preset.agents(), want, "team {}", preset.name());
+    }
+}
+
+#[test]
+fn the_readmes_metric_table_is_the_code_s() {
+    // The README defines the metrics for users; METRICS defines them for the wire spec: the
+    // two must say the same, word for word.
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../README.md");
+    let readme = std::fs::read_to_string(path).expect("README.md");
+    for m in METRICS {
+        let row = format!(
+            "| `{}` | {} | {} | {} |",
+            m.name, m.paper, m.unit, m.definition
+        );
+        assert!(readme.contains(&row), "README.md lacks the row\n{row}");
     }
 }
