@@ -14,6 +14,10 @@ use crate::leaderboard::{
 };
 use crate::stats::Interval;
 
+/// The x axis of every training curve, on this page and in `crona plot`: the `agent_steps` of
+/// `metrics.jsonl` (env steps summed over envs, times the team's agents).
+pub const STEP_AXIS: &str = "agent-steps (env steps × agents)";
+
 /// Where the page's JSON lives (served beside it by `crona leaderboard serve`).
 pub const JSON_PATH: &str = "/api/leaderboard.json";
 
@@ -141,7 +145,7 @@ pub fn render_page(lb: &Leaderboard, title: &str) -> String {
     h.push_str("<h2>Success per scene</h2>");
     let _ = write!(
         h,
-        "<p class=\"caption\">Mean success rate per scene; whiskers: {:.0}&nbsp;% CI over seeds where a method has two or more, else over episodes.</p>",
+        "<p class=\"caption\">Mean success rate per scene; whiskers: {:.0}&nbsp;% CI over seeds where a method has two or more, else over episodes. A bar at 0&nbsp;% is a flat bar marked 0; a dashed empty box with n/e: not evaluated on that scene.</p>",
         lb.bootstrap.confidence * 100.0
     );
     legend(&mut h, lb);
@@ -325,7 +329,7 @@ fn percent_grid(h: &mut String, y: &dyn Fn(f64) -> f64, left: f64, x_end: f64) {
 
 fn success_bars(h: &mut String, lb: &Leaderboard) {
     let (w, ht) = (1240.0f64, 300.0f64);
-    let (left, right, top, bottom) = (48.0, 10.0, 12.0, 34.0);
+    let (left, right, top, bottom) = (64.0, 10.0, 12.0, 34.0);
     let plot_w = w - left - right;
     let plot_h = ht - top - bottom;
     let y = |v: f64| top + plot_h * (1.0 - v.clamp(0.0, 1.0));
@@ -338,35 +342,38 @@ fn success_bars(h: &mut String, lb: &Leaderboard) {
     let n_rows = lb.entries.len().max(1) as f64;
     let group = plot_w / n_scenes;
     let bar = (group * 0.8 / n_rows).min(46.0);
+    y_title(h, "success rate (%)", 12.0, top + plot_h / 2.0);
     for (s, info) in lb.scenes.iter().enumerate() {
         let gx = left + group * s as f64 + (group - bar * n_rows) / 2.0;
         for (r, e) in lb.entries.iter().enumerate() {
-            let Some(res) = e.scene(&info.name) else {
-                continue;
-            };
-            let Some(est) = res.metric("succ") else {
-                continue;
-            };
             let x = gx + bar * r as f64;
+            let Some((res, est)) = e
+                .scene(&info.name)
+                .and_then(|res| res.metric("succ").map(|est| (res, est)))
+            else {
+                h.push_str(&not_evaluated_mark(x, bar, y(0.0), &e.label, &info.name));
+                continue;
+            };
             let ci = if res.runs > 1 {
                 est.ci_seeds
             } else {
                 est.ci_episodes
             };
-            let _ = write!(
-                h,
-                "<rect x=\"{:.1}\" y=\"{:.1}\" width=\"{:.1}\" height=\"{:.1}\" fill=\"{}\"><title>{} on {}: {:.2} % [{:.2}, {:.2}]</title></rect>",
-                x + 1.0,
-                y(est.mean),
-                (bar - 2.0).max(1.0),
-                (y(0.0) - y(est.mean)).max(0.0),
+            h.push_str(&bar_mark(
+                x,
+                bar,
+                (y(est.mean), y(0.0)),
                 color(r),
-                escape(&e.label),
-                escape(&info.name),
-                est.mean * 100.0,
-                ci.lo * 100.0,
-                ci.hi * 100.0
-            );
+                &format!(
+                    "{} on {}: {:.2} % [{:.2}, {:.2}]",
+                    escape(&e.label),
+                    escape(&info.name),
+                    est.mean * 100.0,
+                    ci.lo * 100.0,
+                    ci.hi * 100.0
+                ),
+                est.mean,
+            ));
             let cx = x + bar / 2.0;
             let _ = write!(
                 h,
@@ -447,21 +454,95 @@ where
     h.push_str("</svg>");
 }
 
-fn fmt_steps(s: f64) -> String {
-    if s >= 1e9 {
-        format!("{:.1}G", s / 1e9)
-    } else if s >= 1e6 {
-        format!("{:.1}M", s / 1e6)
-    } else if s >= 1e3 {
-        format!("{:.0}k", s / 1e3)
-    } else {
-        format!("{s:.0}")
+/// A bar of a success chart from `top` down to the baseline `base`: at least 2 px tall, so a
+/// bar at 0 % shows as a flat bar with a "0" above it, unlike a slot that was not evaluated.
+fn bar_mark(x: f64, bar: f64, (top, base): (f64, f64), fill: &str, title: &str, v: f64) -> String {
+    let height = (base - top).max(2.0);
+    let mut s = format!(
+        "<rect x=\"{:.1}\" y=\"{:.1}\" width=\"{:.1}\" height=\"{height:.1}\" fill=\"{fill}\"><title>{title}</title></rect>",
+        x + 1.0,
+        base - height,
+        (bar - 2.0).max(1.0),
+    );
+    if v < 0.005 {
+        let _ = write!(
+            s,
+            "<text class=\"muted\" x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"middle\" font-size=\"11\">0</text>",
+            x + bar / 2.0,
+            base - height - 4.0
+        );
     }
+    s
+}
+
+/// The slot of a method not evaluated on a scene: a dashed empty box marked "n/e".
+fn not_evaluated_mark(x: f64, bar: f64, base: f64, method: &str, scene: &str) -> String {
+    format!(
+        "<rect x=\"{:.1}\" y=\"{:.1}\" width=\"{:.1}\" height=\"18\" fill=\"none\" stroke=\"#8c959f\" stroke-dasharray=\"3 2\"><title>{} on {}: not evaluated</title></rect><text class=\"muted\" x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"middle\" font-size=\"10\">n/e</text>",
+        x + 1.0,
+        base - 18.0,
+        (bar - 2.0).max(1.0),
+        escape(method),
+        escape(scene),
+        x + bar / 2.0,
+        base - 5.0
+    )
+}
+
+/// A vertical axis title centred at (`x`, `y`).
+fn y_title(h: &mut String, title: &str, x: f64, y: f64) {
+    let _ = write!(
+        h,
+        "<text class=\"muted\" x=\"{x:.1}\" y=\"{y:.1}\" text-anchor=\"middle\" transform=\"rotate(-90 {x:.1} {y:.1})\">{}</text>",
+        escape(title)
+    );
+}
+
+/// Round tick values from 0 to at most `max` (steps of 1, 2 or 5 × 10ⁿ, about `n` of them).
+pub fn nice_ticks(max: f64, n: usize) -> Vec<f64> {
+    if max.is_nan() || max <= 0.0 {
+        return vec![0.0];
+    }
+    let raw = max / n.max(1) as f64;
+    let mag = 10f64.powf(raw.log10().floor());
+    let step = [1.0, 2.0, 2.5, 5.0, 10.0]
+        .iter()
+        .map(|m| m * mag)
+        .find(|s| *s >= raw)
+        .unwrap_or(10.0 * mag);
+    (0..)
+        .map(|k| k as f64 * step)
+        .take_while(|t| *t <= max * (1.0 + 1e-9))
+        .collect()
+}
+
+/// A step count as a tick label with a k/M/G suffix and just enough decimals that ticks
+/// `tick_step` apart read differently: 0, 500, 1k, 1.5k, 2k.
+pub fn fmt_steps(s: f64, tick_step: f64) -> String {
+    let (unit, suffix) = [(1e9, "G"), (1e6, "M"), (1e3, "k")]
+        .into_iter()
+        .find(|(u, _)| s >= *u)
+        .unwrap_or((1.0, ""));
+    let mut decimals = 0usize;
+    while decimals < 6 {
+        let scaled = tick_step / unit * 10f64.powi(decimals as i32);
+        if (scaled - scaled.round()).abs() < 1e-6 {
+            break;
+        }
+        decimals += 1;
+    }
+    let text = format!("{:.*}", decimals, s / unit);
+    let text = if text.contains('.') {
+        text.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        text
+    };
+    format!("{text}{suffix}")
 }
 
 fn curves(h: &mut String, lb: &Leaderboard) {
     let (w, ht) = (900.0f64, 320.0f64);
-    let (left, right, top, bottom) = (52.0, 16.0, 12.0, 40.0);
+    let (left, right, top, bottom) = (66.0, 16.0, 12.0, 40.0);
     let max_step = lb
         .curves
         .iter()
@@ -494,19 +575,21 @@ fn curves(h: &mut String, lb: &Leaderboard) {
         "<svg width=\"{w}\" height=\"{ht}\" viewBox=\"0 0 {w} {ht}\" role=\"img\" aria-label=\"training curves\">"
     );
     percent_grid(h, &y, left, w - right);
-    for k in 0..=4 {
-        let s = max_step * f64::from(k) / 4.0;
+    y_title(h, "success rate (%)", 12.0, top + (ht - top - bottom) / 2.0);
+    let ticks = nice_ticks(max_step, 5);
+    let tick_step = ticks.get(1).copied().unwrap_or(1.0);
+    for s in ticks {
         let _ = write!(
             h,
             "<text class=\"muted\" x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"middle\">{}</text>",
             x(s),
             ht - bottom + 18.0,
-            fmt_steps(s)
+            fmt_steps(s, tick_step)
         );
     }
     let _ = write!(
         h,
-        "<text class=\"muted\" x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"middle\">agent-steps</text>",
+        "<text class=\"muted\" x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"middle\">{STEP_AXIS}</text>",
         left + (w - left - right) / 2.0,
         ht - 4.0
     );
@@ -638,4 +721,40 @@ fn footer(h: &mut String, lb: &Leaderboard) {
     }
     let _ = write!(h, "<p>{}.</p>", escape(NOT_COMPARABLE));
     h.push_str("</footer>");
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn step_ticks_are_round_and_read_differently() {
+        let ticks = nice_ticks(2048.0, 5);
+        let step = ticks[1];
+        let labels: Vec<String> = ticks.iter().map(|t| fmt_steps(*t, step)).collect();
+        assert_eq!(labels, ["0", "500", "1k", "1.5k", "2k"]);
+        let mut uniq = labels.clone();
+        uniq.dedup();
+        assert_eq!(uniq, labels);
+        let ticks = nice_ticks(1_200_000.0, 5);
+        let labels: Vec<String> = ticks.iter().map(|t| fmt_steps(*t, ticks[1])).collect();
+        assert_eq!(labels, ["0", "250k", "500k", "750k", "1M"]);
+        assert_eq!(nice_ticks(0.0, 5), [0.0]);
+    }
+
+    #[test]
+    fn a_bar_at_zero_differs_from_not_evaluated() {
+        let zero = bar_mark(10.0, 20.0, (100.0, 100.0), "#4e79a7", "m on s: 0.00 %", 0.0);
+        assert!(zero.contains("height=\"2.0\""), "{zero}");
+        assert!(zero.contains(">0</text>"), "{zero}");
+        let ne = not_evaluated_mark(10.0, 20.0, 100.0, "m", "s");
+        assert!(ne.contains("not evaluated") && ne.contains("n/e"), "{ne}");
+        assert!(ne.contains("stroke-dasharray"), "{ne}");
+        assert_ne!(zero, ne);
+        let half = bar_mark(10.0, 20.0, (50.0, 100.0), "#4e79a7", "t", 0.5);
+        assert!(
+            half.contains("height=\"50.0\"") && !half.contains(">0</text>"),
+            "{half}"
+        );
+    }
 }
