@@ -130,11 +130,15 @@ enum Command {
         #[arg(long)]
         quiet: bool,
     },
-    /// Plot return and success curves of run directories (several seeds of a method share a
-    /// label: the run config's name) into a PNG.
+    /// Plot return and success curves against agent-steps into a PNG. Runs with the same label
+    /// and the same `trainer` are one line, averaged over seeds; different trainers are never
+    /// merged.
     Plot {
+        /// Run directories (label: the config's name, else the directory's name) or
+        /// `.jsonl` files (label: the file's name), without a trailing `-sN` seed suffix.
         #[arg(required = true)]
         runs: Vec<PathBuf>,
+        /// Output PNG.
         #[arg(long)]
         out: PathBuf,
         /// EMA smoothing weight of the previous value.

@@ -1,34 +1,57 @@
-//! Training curves: return and success rate against env steps, like the paper's figures — each
-//! run's series EMA-smoothed, runs of one method (same config `name`) averaged over seeds on a
-//! common step grid, with a 90 % bootstrap band over seeds. Reads `metrics.jsonl` (the format
-//! the Python baselines write too) and draws a PNG with tiny-skia.
+//! Training curves: return and success rate against agent-steps (`agent_steps` of
+//! `metrics.jsonl`: env steps summed over envs, times the team's agents — the leaderboard page's
+//! unit too), like the paper's figures — each run's series EMA-smoothed, runs of one method (same
+//! label and same `trainer`) averaged over seeds on a common step grid, with a 90 % bootstrap
+//! band over seeds. Runs of different trainers are never averaged together. Reads
+//! `metrics.jsonl` (the format the Python baselines write too) and draws a PNG with tiny-skia.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
+use crona_eval::page::{STEP_AXIS, fmt_steps, nice_ticks};
 use crona_sim::render::colour::Rgb;
 use crona_sim::render::text::{self, Align, TextStyle, Weight};
 use rand::{Rng, SeedableRng};
 use tiny_skia::{Color, FillRule, Paint, PathBuilder, Pixmap, Stroke, Transform};
 
-/// One run's series: steps and the metric (None where no episode finished).
+/// One run's series: agent-steps and the metric (None where no episode finished), and the
+/// `trainer` its lines name (None if they name none).
 #[derive(Clone, Debug, Default)]
 pub struct Series {
+    pub trainer: Option<String>,
     pub step: Vec<f64>,
     pub ret: Vec<Option<f64>>,
     pub success: Vec<Option<f64>>,
 }
 
-/// Reads `DIR/metrics.jsonl` (or a `.jsonl` file) and the run's label (config `name`, else the
-/// directory name without a trailing `-sN` seed suffix).
+/// Drops a trailing `-sN` seed suffix.
+fn strip_seed(n: &str) -> String {
+    match n.rsplit_once("-s") {
+        Some((head, tail)) if !tail.is_empty() && tail.chars().all(|c| c.is_ascii_digit()) => {
+            head.to_string()
+        }
+        _ => n.to_string(),
+    }
+}
+
+/// Reads `DIR/metrics.jsonl` (or a `.jsonl` file) and the run's label: for `DIR` or
+/// `DIR/metrics.jsonl` the config `name` of `DIR/config.toml`, else the directory's name; for
+/// any other file (`runs/sb3.jsonl`) its name without `.jsonl`; without a trailing `-sN` seed
+/// suffix. The x values are the lines' `agent_steps`.
 pub fn read_run(path: &Path) -> Result<(String, Series)> {
-    let (file, dir) = if path.is_dir() {
-        (path.join("metrics.jsonl"), path.to_path_buf())
+    let (file, dir, stem) = if path.is_dir() {
+        (path.join("metrics.jsonl"), path.to_path_buf(), None)
     } else {
+        let stem = path
+            .file_name()
+            .map(|n| n.to_string_lossy().to_string())
+            .filter(|n| n != "metrics.jsonl")
+            .map(|n| n.strip_suffix(".jsonl").map(str::to_string).unwrap_or(n));
         (
             path.to_path_buf(),
             path.parent().map(Path::to_path_buf).unwrap_or_default(),
+            stem,
         )
     };
     let text =
@@ -40,27 +63,41 @@ pub fn read_run(path: &Path) -> Result<(String, Series)> {
         }
         let v: serde_json::Value = serde_json::from_str(line)
             .with_context(|| format!("{} line {}", file.display(), i + 1))?;
-        let step = v["step"]
-            .as_f64()
-            .with_context(|| format!("{} line {}: no `step`", file.display(), i + 1))?;
+        let step = v["agent_steps"].as_f64().with_context(|| {
+            format!(
+                "{} line {}: no `agent_steps` (the curves' x axis; see baselines/README.md)",
+                file.display(),
+                i + 1
+            )
+        })?;
+        if let Some(t) = v["trainer"].as_str() {
+            match &s.trainer {
+                Some(have) if have != t => bail!(
+                    "{} line {}: trainer {t:?}, but earlier lines say {have:?}",
+                    file.display(),
+                    i + 1
+                ),
+                _ => s.trainer = Some(t.to_string()),
+            }
+        }
         s.step.push(step);
         s.ret.push(v["return_mean"].as_f64());
         s.success.push(v["success_rate"].as_f64());
     }
-    let label = std::fs::read_to_string(dir.join("config.toml"))
-        .ok()
-        .and_then(|t| t.parse::<toml::Table>().ok())
-        .and_then(|t| t.get("name").and_then(|n| n.as_str()).map(str::to_string))
-        .unwrap_or_else(|| {
-            let n = dir
-                .file_name()
-                .map(|n| n.to_string_lossy().to_string())
-                .unwrap_or_default();
-            match n.rsplit_once("-s") {
-                Some((head, tail)) if tail.chars().all(|c| c.is_ascii_digit()) => head.to_string(),
-                _ => n,
-            }
-        });
+    let label = match stem {
+        Some(stem) => strip_seed(&stem),
+        None => std::fs::read_to_string(dir.join("config.toml"))
+            .ok()
+            .and_then(|t| t.parse::<toml::Table>().ok())
+            .and_then(|t| t.get("name").and_then(|n| n.as_str()).map(str::to_string))
+            .unwrap_or_else(|| {
+                strip_seed(
+                    &dir.file_name()
+                        .map(|n| n.to_string_lossy().to_string())
+                        .unwrap_or_default(),
+                )
+            }),
+    };
     Ok((label, s))
 }
 
@@ -125,18 +162,32 @@ pub struct Curve {
     pub points: Vec<(f64, f64, f64, f64)>,
 }
 
-/// Curves of one metric for every method.
+/// Curves of one metric for every method: runs with the same label and the same trainer are
+/// one method (averaged over seeds); a label that several trainers share is shown as
+/// `label (trainer)` per trainer.
 pub fn curves(
     runs: &[(String, Series)],
     metric: fn(&Series) -> &Vec<Option<f64>>,
     smooth: f64,
 ) -> Vec<Curve> {
-    let mut groups: BTreeMap<String, Vec<&Series>> = BTreeMap::new();
+    let mut groups: BTreeMap<(String, Option<String>), Vec<&Series>> = BTreeMap::new();
     for (label, s) in runs {
-        groups.entry(label.clone()).or_default().push(s);
+        groups
+            .entry((label.clone(), s.trainer.clone()))
+            .or_default()
+            .push(s);
     }
+    let shared = |label: &str| groups.keys().filter(|(l, _)| l == label).count() > 1;
+    let labels: Vec<String> = groups
+        .keys()
+        .map(|(label, trainer)| match trainer {
+            Some(t) if shared(label) => format!("{label} ({t})"),
+            None if shared(label) => format!("{label} (no trainer)"),
+            _ => label.clone(),
+        })
+        .collect();
     let mut out = Vec::new();
-    for (label, series) in groups {
+    for (label, series) in labels.into_iter().zip(groups.into_values()) {
         let smoothed: Vec<(Vec<f64>, Vec<Option<f64>>)> = series
             .iter()
             .map(|s| (s.step.clone(), ema(metric(s), smooth)))
@@ -185,6 +236,44 @@ struct Panel {
     xmax: f64,
     ymin: f64,
     ymax: f64,
+    /// y tick values (round, from `ymin` to `ymax`) and the factor their labels show them at.
+    yticks: Vec<f64>,
+    yscale: f64,
+    ytitle: &'static str,
+}
+
+/// Round ticks covering `lo..=hi` (steps of 1, 2, 2.5 or 5 × 10ⁿ, about `n` of them) and their
+/// step; the first and last tick enclose the range.
+pub fn range_ticks(lo: f64, hi: f64, n: usize) -> (Vec<f64>, f64) {
+    let span = (hi - lo).max(1e-9);
+    let step = nice_ticks(span, n).get(1).copied().unwrap_or(span);
+    let first = (lo / step - 1e-9).floor() as i64;
+    let last = (hi / step + 1e-9).ceil() as i64;
+    let ticks = (first..=last.max(first + 1))
+        .map(|k| k as f64 * step)
+        .collect();
+    (ticks, step)
+}
+
+/// A y tick label with just enough decimals for ticks `step` apart: 0, 0.5, 1 or 20, 40.
+pub fn fmt_tick(v: f64, step: f64) -> String {
+    let mut decimals = 0usize;
+    while decimals < 6 {
+        let scaled = step * 10f64.powi(decimals as i32);
+        if (scaled - scaled.round()).abs() < 1e-6 {
+            break;
+        }
+        decimals += 1;
+    }
+    let t = format!("{:.*}", decimals, v);
+    if t.trim_start_matches('-')
+        .chars()
+        .all(|c| c == '0' || c == '.')
+    {
+        "0".to_string()
+    } else {
+        t
+    }
 }
 
 impl Panel {
@@ -212,8 +301,8 @@ fn draw_panel(pix: &mut Pixmap, panel: &Panel, curves: &[Curve], title: &str) ->
         width: 1.0,
         ..Default::default()
     };
-    for k in 0..=4 {
-        let y = panel.ymin + (panel.ymax - panel.ymin) * k as f64 / 4.0;
+    let ystep = panel.yticks.get(1).map_or(1.0, |t| t - panel.yticks[0]);
+    for &y in &panel.yticks {
         let (_, py) = panel.px(0.0, y);
         let mut pb = PathBuilder::new();
         pb.move_to(panel.x0, py);
@@ -223,22 +312,20 @@ fn draw_panel(pix: &mut Pixmap, panel: &Panel, curves: &[Curve], title: &str) ->
         }
         text::draw(
             pix,
-            &format!("{y:.2}"),
+            &fmt_tick(y * panel.yscale, ystep * panel.yscale),
             panel.x0 - 6.0,
             py + 4.0,
             Align::Right,
             &style,
         )?;
-        let x = panel.xmax * k as f64 / 4.0;
+    }
+    let xticks = nice_ticks(panel.xmax, 5);
+    let xstep = xticks.get(1).copied().unwrap_or(1.0);
+    for &x in &xticks {
         let (px, _) = panel.px(x, panel.ymin);
-        let label = if panel.xmax >= 1e6 {
-            format!("{:.1}M", x / 1e6)
-        } else {
-            format!("{:.0}k", x / 1e3)
-        };
         text::draw(
             pix,
-            &label,
+            &fmt_steps(x, xstep),
             px,
             panel.y0 + panel.h + 18.0,
             Align::Centre,
@@ -262,10 +349,18 @@ fn draw_panel(pix: &mut Pixmap, panel: &Panel, curves: &[Curve], title: &str) ->
     )?;
     text::draw(
         pix,
-        "env steps",
+        STEP_AXIS,
         panel.x0 + panel.w / 2.0,
         panel.y0 + panel.h + 36.0,
         Align::Centre,
+        &style,
+    )?;
+    text::draw(
+        pix,
+        panel.ytitle,
+        panel.x0,
+        panel.y0 - 10.0,
+        Align::Left,
         &style,
     )?;
     for (i, c) in curves.iter().enumerate() {
@@ -363,7 +458,7 @@ pub fn plot_runs_with(runs: &[PathBuf], out: &Path, smooth: f64, refs: &[Referen
     } else {
         (0.0, 1.0)
     };
-    let pad = 0.05 * (hi - lo);
+    let (yticks, _) = range_ticks(lo, hi, 5);
     let (w, h) = (1100u32, 460u32);
     let mut pix = Pixmap::new(w, h).context("pixmap")?;
     pix.fill(Color::WHITE);
@@ -373,8 +468,11 @@ pub fn plot_runs_with(runs: &[PathBuf], out: &Path, smooth: f64, refs: &[Referen
         w: 400.0,
         h: 320.0,
         xmax,
-        ymin: lo - pad,
-        ymax: hi + pad,
+        ymin: yticks[0],
+        ymax: *yticks.last().unwrap_or(&1.0),
+        yticks,
+        yscale: 1.0,
+        ytitle: "mean return",
     };
     let p2 = Panel {
         x0: 600.0,
@@ -384,6 +482,9 @@ pub fn plot_runs_with(runs: &[PathBuf], out: &Path, smooth: f64, refs: &[Referen
         xmax,
         ymin: 0.0,
         ymax: 1.0,
+        yticks: (0..=5).map(|k| k as f64 * 0.2).collect(),
+        yscale: 100.0,
+        ytitle: "success (%)",
     };
     draw_panel(&mut pix, &p1, &ret, "episode return")?;
     draw_panel(&mut pix, &p2, &succ, "success rate")?;
@@ -407,7 +508,7 @@ pub fn plot_runs_with(runs: &[PathBuf], out: &Path, smooth: f64, refs: &[Referen
         let st = TextStyle::new(12.0, Weight::Regular, Rgb(96, 100, 110));
         text::draw(
             &mut pix,
-            &format!("{} {:.2}", r.label, r.success),
+            &format!("{} {:.1} %", r.label, r.success * 100.0),
             p2.x0 + p2.w - 4.0,
             y - 5.0,
             Align::Right,
@@ -459,6 +560,87 @@ mod tests {
     fn ema_carries_over_gaps() {
         let e = ema(&[None, Some(1.0), None, Some(0.0)], 0.5);
         assert_eq!(e, vec![None, Some(1.0), Some(1.0), Some(0.5)]);
+    }
+
+    fn write_run(path: &Path, trainer: &str, seed: u64) {
+        std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+        let lines: Vec<String> = (1..=4)
+            .map(|i| {
+                format!(
+                    r#"{{"trainer": "{trainer}", "seed": {seed}, "iteration": {i}, "step": {}, "agent_steps": {}, "return_mean": {}, "success_rate": 0.{i}}}"#,
+                    i * 512,
+                    i * 1024,
+                    i as f64 * 1.5
+                )
+            })
+            .collect();
+        std::fs::write(path, lines.join("\n")).unwrap();
+    }
+
+    fn temp(name: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("crona-plot-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        d
+    }
+
+    #[test]
+    fn files_of_two_trainers_are_two_lines_named_by_file() {
+        let d = temp("files");
+        let (a, b) = (d.join("runs/sb3.jsonl"), d.join("runs/rsl.jsonl"));
+        write_run(&a, "sb3-ppo", 0);
+        write_run(&b, "rsl-rl-ppo", 0);
+        let runs = vec![read_run(&a).unwrap(), read_run(&b).unwrap()];
+        assert_eq!(runs[0].0, "sb3");
+        assert_eq!(runs[0].1.trainer.as_deref(), Some("sb3-ppo"));
+        let c = curves(&runs, |s| &s.success, 0.0);
+        let mut labels: Vec<(&str, usize)> =
+            c.iter().map(|c| (c.label.as_str(), c.seeds)).collect();
+        labels.sort();
+        assert_eq!(labels, [("rsl", 1), ("sb3", 1)]);
+        // x is agent-steps, not env steps.
+        assert_eq!(runs[0].1.step, [1024.0, 2048.0, 3072.0, 4096.0]);
+        let out = d.join("plot.png");
+        plot_runs(&[a, b], &out, 0.6).unwrap();
+        assert!(out.exists());
+        let _ = std::fs::remove_dir_all(&d);
+    }
+
+    #[test]
+    fn one_label_of_two_trainers_is_never_merged() {
+        let d = temp("dirs");
+        let (a, b, c) = (
+            d.join("ppo-s0/metrics.jsonl"),
+            d.join("ppo-s1/metrics.jsonl"),
+            d.join("other/ppo-s0/metrics.jsonl"),
+        );
+        write_run(&a, "sb3-ppo", 0);
+        write_run(&b, "sb3-ppo", 1);
+        write_run(&c, "rsl-rl-ppo", 0);
+        let runs: Vec<_> = [&a, &b, &c]
+            .iter()
+            .map(|p| read_run(p.parent().unwrap()).unwrap())
+            .collect();
+        assert!(runs.iter().all(|r| r.0 == "ppo"));
+        let cs = curves(&runs, |s| &s.ret, 0.0);
+        let mut labels: Vec<(&str, usize)> =
+            cs.iter().map(|c| (c.label.as_str(), c.seeds)).collect();
+        labels.sort();
+        assert_eq!(labels, [("ppo (rsl-rl-ppo)", 1), ("ppo (sb3-ppo)", 2)]);
+        let _ = std::fs::remove_dir_all(&d);
+    }
+
+    #[test]
+    fn y_ticks_are_round() {
+        let (t, step) = range_ticks(-0.37, 2.91, 5);
+        assert_eq!(step, 1.0);
+        let labels: Vec<String> = t.iter().map(|v| fmt_tick(*v, step)).collect();
+        assert_eq!(labels, ["-1", "0", "1", "2", "3"]);
+        let (t, step) = range_ticks(0.1, 1.9, 5);
+        let labels: Vec<String> = t.iter().map(|v| fmt_tick(*v, step)).collect();
+        assert_eq!(labels, ["0", "0.5", "1.0", "1.5", "2.0"]);
+        let (t, step) = range_ticks(12.0, 87.0, 5);
+        let labels: Vec<String> = t.iter().map(|v| fmt_tick(*v, step)).collect();
+        assert_eq!(labels, ["0", "20", "40", "60", "80", "100"]);
     }
 
     #[test]
