@@ -47,9 +47,12 @@ impl Sensor {
         }
     }
 
-    /// Parses a sensor name.
+    /// Parses a sensor name (any case, as `--scene` is).
     pub fn from_name(name: &str) -> Option<Sensor> {
-        Sensor::ALL.into_iter().find(|s| s.name() == name)
+        let name = name.trim();
+        Sensor::ALL
+            .into_iter()
+            .find(|s| s.name().eq_ignore_ascii_case(name))
     }
 
     fn bit(self) -> u8 {
@@ -150,9 +153,12 @@ impl TeamPreset {
         }
     }
 
-    /// Parses a preset name.
+    /// Parses a preset name (any case: `VLA` and `Crona` are `vla` and `crona`).
     pub fn from_name(name: &str) -> Option<TeamPreset> {
-        TeamPreset::ALL.into_iter().find(|p| p.name() == name)
+        let name = name.trim();
+        TeamPreset::ALL
+            .into_iter()
+            .find(|p| p.name().eq_ignore_ascii_case(name))
     }
 
     /// The sensors of each agent.
@@ -185,4 +191,20 @@ pub fn parse_team(text: &str) -> Result<Vec<SensorSet>, String> {
         ));
     }
     text.split(',').map(SensorSet::parse).collect()
+}
+
+#[cfg(test)]
+mod team_name_tests {
+    use super::*;
+
+    #[test]
+    fn teams_and_sensors_parse_in_any_case() {
+        assert_eq!(parse_team("VLA"), parse_team("vla"));
+        assert_eq!(parse_team("Crona"), Ok(TeamPreset::Crona.agents()));
+        assert_eq!(
+            parse_team("Depth+POSE,audio+Pose"),
+            parse_team("depth+pose,audio+pose")
+        );
+        assert!(parse_team("vlax").is_err());
+    }
 }
