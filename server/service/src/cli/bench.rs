@@ -39,9 +39,13 @@ pub struct EnvArgs {
     /// Env counts, comma-separated (one row each).
     #[arg(long, default_value = "64", value_delimiter = ',')]
     envs: Vec<usize>,
-    /// Timed steps per row.
-    #[arg(long, default_value_t = 2000)]
+    /// Fewest timed steps per row (it runs on until --min-time has passed as well).
+    #[arg(long, default_value_t = 200)]
     steps: usize,
+    /// Fewest timed seconds per row: short runs are noise (2000 steps of 64 depth envs take
+    /// 50 ms), so each row steps until both --steps and this much wall time are done.
+    #[arg(long, default_value_t = 1.0, value_name = "SECONDS")]
+    min_time: f64,
     /// Team preset or per-agent sensors.
     #[arg(long, default_value = "depth+pose,depth+pose")]
     team: String,
@@ -69,6 +73,10 @@ pub fn run(command: BenchCommand) -> anyhow::Result<()> {
 
 fn env(args: EnvArgs) -> anyhow::Result<()> {
     anyhow::ensure!(args.steps > 0, "--steps must be > 0");
+    anyhow::ensure!(
+        args.min_time.is_finite() && args.min_time >= 0.0,
+        "--min-time must be a number of seconds, 0 or more"
+    );
     let agents = parse_team(&args.team).map_err(anyhow::Error::msg)?;
     let mut rows = Vec::new();
     for &n in &args.envs {
@@ -98,8 +106,10 @@ fn env(args: EnvArgs) -> anyhow::Result<()> {
         let lookups = || audio_world.as_ref().map(|a| a.cache_lookups());
         let lookups_start = lookups();
         let (start, cpu_start) = (Instant::now(), process_cpu_seconds());
-        for k in 0..args.steps {
-            env.step(&actions[k % actions.len()])?;
+        let mut steps = 0usize;
+        while steps < args.steps || start.elapsed().as_secs_f64() < args.min_time {
+            env.step(&actions[steps % actions.len()])?;
+            steps += 1;
         }
         let env_s = start.elapsed().as_secs_f64();
         let cpu_s = process_cpu_seconds() - cpu_start;
@@ -107,8 +117,8 @@ fn env(args: EnvArgs) -> anyhow::Result<()> {
         let audio = lookups()
             .zip(lookups_start)
             .map(|(end, start)| end.since(&start));
-        let copy_s = copy_limit_seconds(obs_bytes, args.steps, warmup);
-        let agent_steps = (args.steps * n * a) as f64;
+        let copy_s = copy_limit_seconds(obs_bytes, steps, warmup);
+        let agent_steps = (steps * n * a) as f64;
         let env_rate = agent_steps / env_s;
         let copy_rate = agent_steps / copy_s;
         rows.push(serde_json::json!({
@@ -117,7 +127,8 @@ fn env(args: EnvArgs) -> anyhow::Result<()> {
             "agents": a,
             "team": args.team,
             "depth_resolution": args.resolution,
-            "steps": args.steps,
+            "steps": steps,
+            "seconds": env_s,
             "threads": args.threads.unwrap_or_else(rayon::current_num_threads),
             "obs_bytes_per_step": obs_bytes,
             "agent_steps_per_s": env_rate,
@@ -134,9 +145,11 @@ fn env(args: EnvArgs) -> anyhow::Result<()> {
         println!("{}", serde_json::to_string_pretty(&rows)?);
     } else {
         println!(
-            "{:>6} {:>7} {:>16} {:>16} {:>20} {:>8} {:>12} {:>12}",
+            "{:>6} {:>7} {:>8} {:>7} {:>16} {:>16} {:>20} {:>8} {:>12} {:>12}",
             "envs",
             "agents",
+            "steps",
+            "seconds",
             "agent-steps/s",
             "per CPU-second",
             "copy limit /s",
@@ -151,9 +164,11 @@ fn env(args: EnvArgs) -> anyhow::Result<()> {
                     .map_or_else(|| "-".to_string(), |v| format!("{:.1} %", 100.0 * v))
             };
             println!(
-                "{:>6} {:>7} {:>16.0} {:>16.0} {:>20.0} {:>8.3} {:>12} {:>12}",
+                "{:>6} {:>7} {:>8} {:>7.2} {:>16.0} {:>16.0} {:>20.0} {:>8.3} {:>12} {:>12}",
                 r["envs"].to_string(),
                 r["agents"].to_string(),
+                r["steps"].to_string(),
+                r["seconds"].as_f64().unwrap_or(0.0),
                 r["agent_steps_per_s"].as_f64().unwrap_or(0.0),
                 r["agent_steps_per_cpu_s"].as_f64().unwrap_or(0.0),
                 r["copy_limit_agent_steps_per_s"].as_f64().unwrap_or(0.0),
