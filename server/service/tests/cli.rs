@@ -382,3 +382,193 @@ fn leaderboard_shows_teams_coverage_budgets_and_one_protocol_version() {
     assert!(!old.contains("solo"), "{old}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn instructions_list_into_a_closed_pipe_ends_quietly() {
+    use std::io::Read;
+    let mut child = Command::new(env!("CARGO_BIN_EXE_crona"))
+        .args(["instructions", "list"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut stdout = child.stdout.take().unwrap();
+    let mut first = [0u8; 64];
+    stdout.read_exact(&mut first).unwrap();
+    drop(stdout); // `| head`: the reader goes away
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert_eq!(out.status.code(), Some(0), "{stderr}");
+}
+
+#[test]
+fn pictures_are_png_only() {
+    for args in [
+        &["scenes", "render", "studio", "--out", "/tmp/crona-x.jpg"][..],
+        &[
+            "scenes",
+            "depth",
+            "studio",
+            "--node",
+            "0",
+            "--out",
+            "/tmp/x.jpg",
+        ],
+        &["demo", "--scene", "studio", "--out", "/tmp/crona-demo.jpeg"],
+        &["plot", "runs/a", "--out", "/tmp/curves.svg"],
+        &[
+            "audio",
+            "render",
+            "--listener",
+            "1,1,0",
+            "--source",
+            "2,2",
+            "--out",
+            "/tmp/x.wav",
+            "--png",
+            "/tmp/x.jpg",
+        ],
+    ] {
+        let err = fails(args);
+        assert!(err.contains("ending in .png"), "{args:?}: {err}");
+    }
+    assert!(
+        fails(&[
+            "audio",
+            "render",
+            "--listener",
+            "1,1,0",
+            "--source",
+            "2,2",
+            "--out",
+            "/tmp/x.mp3"
+        ])
+        .contains("ending in .wav")
+    );
+}
+
+#[test]
+fn a_failing_crona_train_is_reported_once_with_its_own_exit_status() {
+    use std::os::unix::fs::PermissionsExt;
+    let dir = std::env::temp_dir().join(format!("crona-cli-train-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let fake = dir.join("crona-train");
+    std::fs::write(
+        &fake,
+        "#!/bin/sh\necho \"error: no config $3\" >&2\nexit 3\n",
+    )
+    .unwrap();
+    std::fs::set_permissions(&fake, std::fs::Permissions::from_mode(0o755)).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_crona"))
+        .args(["train", "--config", "nope.toml"])
+        .env("CRONA_TRAIN_BIN", &fake)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(3), "{stderr}");
+    assert_eq!(stderr.trim(), "error: no config nope.toml", "{stderr}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn serve_on_a_taken_port_says_another_server_runs_and_how_to_move() {
+    let taken = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let port = taken.local_addr().unwrap().port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let err = fails(&["serve", "--no-store", "--listen", &endpoint]);
+    assert!(err.contains("already in use"), "{err}");
+    assert!(err.contains("another crona server"), "{err}");
+    assert!(
+        err.contains(&format!("--listen tcp/127.0.0.1:{}", port + 1)),
+        "{err}"
+    );
+}
+
+#[test]
+fn audio_render_off_the_floor_warns() {
+    let out = crona(&[
+        "audio",
+        "render",
+        "--scene",
+        "studio",
+        "--listener",
+        "-40,-40,0",
+        "--source",
+        "1,1",
+        "--out",
+        "/tmp/crona-cli-off-floor.wav",
+    ]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("warning: --listener -40,-40") && stderr.contains("outside the scene"),
+        "{stderr}"
+    );
+    assert!(!stderr.contains("warning: --source"), "{stderr}");
+}
+
+#[test]
+fn teams_parse_in_any_case_and_bench_env_runs_for_its_minimum_time() {
+    let rows: serde_json::Value = serde_json::from_str(&ok(&[
+        "bench",
+        "env",
+        "--scene",
+        "Studio",
+        "--envs",
+        "1",
+        "--team",
+        "VLA",
+        "--steps",
+        "1",
+        "--min-time",
+        "0.2",
+        "--json",
+    ]))
+    .unwrap();
+    let row = &rows[0];
+    assert!(row["seconds"].as_f64().unwrap() >= 0.2, "{row}");
+    assert!(row["steps"].as_u64().unwrap() > 1, "{row}");
+}
+
+#[test]
+fn eval_remote_policy_runs_once_per_seed_with_its_variables() {
+    let dir = std::env::temp_dir().join(format!("crona-cli-eval-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let log = dir.join("seen.txt");
+    let store = dir.join("results.sqlite");
+    let program = format!(
+        "echo \"$CRONA_EVAL_SEED $CRONA_EVAL_TEAM $CRONA_EVAL_SCENES $CRONA_EVAL_METHOD\" >> {}",
+        log.display()
+    );
+    let err = fails(&[
+        "eval",
+        "--remote-policy",
+        &program,
+        "--seeds",
+        "0,1",
+        "--team",
+        "ala",
+        "--scenes",
+        "studio",
+        "--method",
+        "m",
+        "--store",
+        store.to_str().unwrap(),
+    ]);
+    assert!(err.contains("without completing"), "{err}");
+    let seen = std::fs::read_to_string(&log).unwrap();
+    assert_eq!(seen, "0 ala studio m\n1 ala studio m\n");
+    let help = ok(&["eval", "--help"]);
+    for var in [
+        "CRONA_CONNECT",
+        "CRONA_EVAL_SCENES",
+        "CRONA_EVAL_TEAM",
+        "CRONA_EVAL_MODE",
+        "CRONA_EVAL_METHOD",
+        "CRONA_EVAL_ENVS",
+        "CRONA_EVAL_SEED",
+    ] {
+        assert!(help.contains(var), "{var} missing from crona eval --help");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}

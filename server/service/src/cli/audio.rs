@@ -64,6 +64,15 @@ pub fn run(command: AudioCommand) -> anyhow::Result<()> {
 }
 
 fn sounds(out: &PathBuf, seed: u64) -> anyhow::Result<()> {
+    if out
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("png"))
+    {
+        anyhow::bail!(
+            "--out {}: crona audio sounds writes seven WAV and PNG files into a folder; give a folder (e.g. out/sounds)",
+            out.display()
+        );
+    }
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     for sound in Sound::ALL {
         let clip = sound.synthesize(seed);
@@ -99,9 +108,40 @@ fn parse_floats<const N: usize>(text: &str, what: &str) -> anyhow::Result<[f32; 
     Ok(std::array::from_fn(|i| values[i]))
 }
 
+/// Says on stderr when a point lies off the scene's floor (farther than a grid step from
+/// every navigable node): sound rendered there comes through walls or from outside the
+/// building, which is rarely what was meant.
+fn warn_if_outside(world: &crona_sim::world::World, scene: &str, flag: &str, xy: [f32; 2]) {
+    let grid = world.grid();
+    let nearest = (0..grid.len() as u32)
+        .map(|n| {
+            let p = grid.position_m(n);
+            ((p[0] - xy[0]).powi(2) + (p[1] - xy[1]).powi(2)).sqrt()
+        })
+        .fold(f32::INFINITY, f32::min);
+    if nearest > 1.0 {
+        eprintln!(
+            "crona audio render: warning: {flag} {},{} is {nearest:.1} m from the nearest navigable point of {scene}: it is outside the scene or inside a wall or object (`crona scenes render {scene} --out out/{scene}.png` shows the floor)",
+            xy[0], xy[1]
+        );
+    }
+}
+
 fn render(args: RenderArgs) -> anyhow::Result<()> {
     let [lx, ly, heading_deg] = parse_floats::<3>(&args.listener, "--listener")?;
     let [sx, sy] = parse_floats::<2>(&args.source, "--source")?;
+    let wav_ext = args.out.extension().and_then(|e| e.to_str());
+    if !wav_ext.is_some_and(|e| e.eq_ignore_ascii_case("wav")) {
+        anyhow::bail!(
+            "--out {}: crona audio render writes WAV; give a file name ending in .wav (e.g. {})",
+            args.out.display(),
+            args.out.with_extension("wav").display()
+        );
+    }
+    super::create_parent(&args.out)?;
+    if let Some(png) = &args.png {
+        super::require_png(png, "--png")?;
+    }
     let clip = match Sound::from_name(&args.sound) {
         Ok(sound) => sound.synthesize(0),
         Err(_) if std::path::Path::new(&args.sound).exists() => SoundClip::from_wav(&args.sound)?,
@@ -110,7 +150,11 @@ fn render(args: RenderArgs) -> anyhow::Result<()> {
     let scene = if args.free_field {
         AcousticScene::new(&AcousticGeometry::default(), Materials::builtin())?
     } else {
-        acoustic_scene(&*benchmark_world(&args.scene)?)?
+        let world = benchmark_world(&args.scene)?;
+        for (flag, xy) in [("--listener", [lx, ly]), ("--source", [sx, sy])] {
+            warn_if_outside(&world, &args.scene, flag, xy);
+        }
+        acoustic_scene(&world)?
     };
     let listener = [lx, ly, EAR_HEIGHT_M];
     let source = [sx, sy, args.source_height];

@@ -32,15 +32,19 @@ pub struct InfoArgs {
 pub struct RunArgs {
     #[command(flatten)]
     net: NetArgs,
+    /// Benchmark scene (any case).
     #[arg(long, default_value = "studio")]
     scene: String,
+    /// Envs in all (spread over the --servers).
     #[arg(long, default_value_t = 4)]
     envs: usize,
     /// Team preset or per-agent sensors.
     #[arg(long, default_value = "crona")]
     team: String,
+    /// Steps of every env.
     #[arg(long, default_value_t = 200)]
     steps: usize,
+    /// Seed of the envs and the random policy.
     #[arg(long, default_value_t = 0)]
     seed: u64,
     /// Wait for this many servers before spreading the envs over them.

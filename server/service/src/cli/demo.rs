@@ -39,6 +39,7 @@ struct Rollout {
 }
 
 pub fn run(args: DemoArgs) -> anyhow::Result<()> {
+    super::require_png(&args.out, "--out")?;
     let agents = parse_team(&args.team).map_err(anyhow::Error::msg)?;
     let mut config = EnvConfig::new(&args.scene, 1, agents);
     config.split = Split::Val;

@@ -28,12 +28,15 @@ pub struct EvalArgs {
     /// A policy program (run with `sh -c`) that evaluates through evaluation sessions on
     /// $CRONA_CONNECT, in any language (e.g. `python my_policy.py` calling
     /// crona.eval.evaluate(..., backend="remote")); crona starts a private evaluation server
-    /// that records every episode into the store. $CRONA_EVAL_SCENES and $CRONA_EVAL_METHOD
-    /// carry --scenes and --method.
+    /// that records every episode into the store. The program's environment:
+    /// CRONA_CONNECT (the server's endpoint), CRONA_EVAL_SCENES (--scenes, default `all`),
+    /// CRONA_EVAL_TEAM (--team, when given), CRONA_EVAL_MODE (--mode),
+    /// CRONA_EVAL_METHOD (--method, when given), CRONA_EVAL_ENVS (--envs, when given) and
+    /// CRONA_EVAL_SEED (with --seeds the program runs once per seed, with that seed).
     #[arg(long, value_name = "CMD")]
     remote_policy: Option<String>,
     /// Training seeds, comma-separated: evaluates the checkpoint of each (`{seed}` in
-    /// --checkpoint).
+    /// --checkpoint), or runs --remote-policy once per seed with $CRONA_EVAL_SEED.
     #[arg(long, value_delimiter = ',')]
     seeds: Vec<u64>,
     /// Comma-separated benchmark scenes, or `all` (default: each run config's scene).
@@ -51,6 +54,11 @@ pub struct EvalArgs {
     /// Method name on the leaderboard (default: the run config's name without the scene).
     #[arg(long)]
     method: Option<String>,
+    /// The team for --remote-policy ($CRONA_EVAL_TEAM: a preset single, vla, ala, avla,
+    /// crona, or per-agent sensors); a checkpoint is evaluated with the team it was trained
+    /// with.
+    #[arg(long, conflicts_with = "checkpoint")]
+    team: Option<String>,
     /// cpu, cuda or cuda:N (for crona-train).
     #[arg(long, default_value = "cpu")]
     device: String,
@@ -170,13 +178,7 @@ fn run_trainer_eval(dir: &Path, args: &EvalArgs, scratch: &Path) -> Result<EvalO
     let status = cmd
         .status()
         .with_context(|| format!("running {}", trainer.display()))?;
-    if !status.success() {
-        bail!(
-            "{} eval --checkpoint {} failed ({status})",
-            trainer.display(),
-            dir.display()
-        );
-    }
+    super::train::exit_of(status, "crona-train eval")?;
     let text = std::fs::read_to_string(&json)
         .with_context(|| format!("reading {} (written by crona-train eval)", json.display()))?;
     let _ = std::fs::remove_file(&json);
@@ -207,8 +209,24 @@ pub fn run(args: EvalArgs) -> Result<()> {
     }
     let store_path = args.store.clone().unwrap_or_else(store::default_path);
     if let Some(command) = &args.remote_policy {
-        let scenes = args.scenes.as_deref().unwrap_or("all");
-        return super::eval_remote::run(command, args.method.as_deref(), scenes, &store_path);
+        let mut env = vec![
+            (
+                "CRONA_EVAL_SCENES",
+                args.scenes.clone().unwrap_or_else(|| "all".into()),
+            ),
+            ("CRONA_EVAL_MODE", args.mode.name().to_string()),
+        ];
+        if let Some(team) = &args.team {
+            crona_sim::sensors::parse_team(team).map_err(|e| anyhow::anyhow!("--team: {e}"))?;
+            env.push(("CRONA_EVAL_TEAM", team.clone()));
+        }
+        if let Some(m) = &args.method {
+            env.push(("CRONA_EVAL_METHOD", m.clone()));
+        }
+        if let Some(n) = args.envs {
+            env.push(("CRONA_EVAL_ENVS", n.to_string()));
+        }
+        return super::eval_remote::run(command, &env, &args.seeds, &store_path);
     }
     let sources = sources(&args)?;
     let mut store = Store::open(&store_path)?;
@@ -266,6 +284,7 @@ mod tests {
             envs: None,
             store: None,
             method: None,
+            team: None,
             device: "cpu".into(),
         }
     }

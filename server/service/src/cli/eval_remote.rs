@@ -1,7 +1,8 @@
 //! `crona eval --remote-policy CMD`: a submission is a program that acts. crona starts a
 //! private server whose evaluation sessions write to the result store, runs CMD with
-//! `$CRONA_CONNECT` pointing at it (plus `$CRONA_EVAL_SCENES` and `$CRONA_EVAL_METHOD`), and
-//! reports what the server recorded. The program evaluates through the ordinary step API in any
+//! `$CRONA_CONNECT` pointing at it (plus the `$CRONA_EVAL_*` variables `crona eval --help`
+//! lists; with `--seeds`, once per seed with `$CRONA_EVAL_SEED`), and reports what the server
+//! recorded. The program evaluates through the ordinary step API in any
 //! language (`crona.eval.evaluate(..., backend="remote")` in Python); the server, not the
 //! program, records the episodes.
 
@@ -33,8 +34,9 @@ impl ResultSink for Recording {
     }
 }
 
-/// Runs the policy program `command` (through `sh -c`) against a private evaluation server.
-pub fn run(command: &str, method: Option<&str>, scenes: &str, store: &Path) -> Result<()> {
+/// Runs the policy program `command` (through `sh -c`) against a private evaluation server,
+/// with `env` set, once per seed of `seeds` (`$CRONA_EVAL_SEED`), or once without a seed.
+pub fn run(command: &str, env: &[(&str, String)], seeds: &[u64], store: &Path) -> Result<()> {
     let recording = Arc::new(Recording {
         store: StoreSink::open(store)?,
         seen: Mutex::new(Vec::new()),
@@ -49,22 +51,58 @@ pub fn run(command: &str, method: Option<&str>, scenes: &str, store: &Path) -> R
     config.net.listen = vec![endpoint.clone()];
     config.results = Some(recording.clone());
     let mut server = RunningServer::start(config).context("starting the evaluation server")?;
-    eprintln!(
-        "crona eval: evaluation server {} on {endpoint}; running `{command}` with CRONA_CONNECT={endpoint}",
-        server.id()
-    );
-    let mut child = Command::new("sh");
-    child
-        .arg("-c")
-        .arg(command)
-        .env("CRONA_CONNECT", &endpoint)
-        .env("CRONA_EVAL_SCENES", scenes);
-    if let Some(m) = method {
-        child.env("CRONA_EVAL_METHOD", m);
+    let runs: Vec<Option<u64>> = if seeds.is_empty() {
+        vec![None]
+    } else {
+        seeds.iter().copied().map(Some).collect()
+    };
+    let mut status = None;
+    for seed in runs {
+        let before = recording.seen.lock().map(|s| s.len()).unwrap_or_default();
+        let mut child = Command::new("sh");
+        child
+            .arg("-c")
+            .arg(command)
+            .env("CRONA_CONNECT", &endpoint)
+            .env_remove("CRONA_EVAL_SEED");
+        for (k, v) in env {
+            child.env(k, v);
+        }
+        let vars: Vec<String> = env.iter().map(|(k, v)| format!("{k}={v}")).collect();
+        let seed_var = seed
+            .map(|s| format!(" CRONA_EVAL_SEED={s}"))
+            .unwrap_or_default();
+        if let Some(s) = seed {
+            child.env("CRONA_EVAL_SEED", s.to_string());
+        }
+        eprintln!(
+            "crona eval: evaluation server {} on {endpoint}; running `{command}` with CRONA_CONNECT={endpoint} {}{seed_var}",
+            server.id(),
+            vars.join(" ")
+        );
+        let done = child
+            .status()
+            .with_context(|| format!("running the policy program `{command}`"))?;
+        if let Some(want) = seed
+            && let Ok(seen) = recording.seen.lock()
+        {
+            for (submission, _, _) in &seen[before..] {
+                if submission.seed != Some(want) {
+                    eprintln!(
+                        "crona eval: warning: the program ran with CRONA_EVAL_SEED={want} but recorded {} seed {}; pass it on (crona.eval.evaluate(..., training_seed=int(os.environ[\"CRONA_EVAL_SEED\"]))) or one seed's evaluation replaces another's",
+                        submission.method,
+                        submission
+                            .seed
+                            .map_or_else(|| "none".to_string(), |s| s.to_string())
+                    );
+                }
+            }
+        }
+        if !done.success() {
+            status = Some(done);
+            break;
+        }
     }
-    let status = child
-        .status()
-        .with_context(|| format!("running the policy program `{command}`"))?;
     server.stop();
     let seen = recording.seen.lock().map(|s| s.clone()).unwrap_or_default();
     for (submission, record, stored) in &seen {
@@ -87,7 +125,7 @@ pub fn run(command: &str, method: Option<&str>, scenes: &str, store: &Path) -> R
             println!("  {old} (evaluation {} takes its place)", stored.id);
         }
     }
-    if !status.success() {
+    if let Some(status) = status {
         bail!(
             "the policy program `{command}` failed ({status}); {} evaluation(s) were recorded before",
             seen.len()

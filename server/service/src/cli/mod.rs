@@ -52,12 +52,14 @@ enum Command {
     /// Train CRONA or a baseline (runs crona-train: `crona train --config F [--backend local|remote] [--seed S] [--device cpu|cuda]`).
     #[command(disable_help_flag = true)]
     Train {
+        /// Passed to `crona-train train` as they are (`crona train --help` shows its options).
         #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
         args: Vec<String>,
     },
     /// Draw training curves (runs crona-train: `crona plot RUN_DIR... --out F.png`).
     #[command(disable_help_flag = true)]
     Plot {
+        /// Passed to `crona-train plot` as they are (`crona plot --help` shows its options).
         #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
         args: Vec<String>,
     },
@@ -90,5 +92,48 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Eval(a) => eval::run(a),
         Command::Train { args } => train::hand_over("train", &args),
         Command::Plot { args } => train::hand_over("plot", &args),
+    }
+}
+
+/// The exit status to end with, when what failed has already said why on stderr.
+#[derive(Debug)]
+pub struct Exit(pub u8);
+
+impl std::fmt::Display for Exit {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "exit status {}", self.0)
+    }
+}
+
+impl std::error::Error for Exit {}
+
+/// Whether an error comes from writing to a closed stdout (`crona ... | head`).
+pub fn is_broken_pipe(e: &anyhow::Error) -> bool {
+    e.chain().any(|c| {
+        c.downcast_ref::<std::io::Error>()
+            .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
+    })
+}
+
+/// Refuses a picture path that does not end in `.png`: crona writes PNG only, and PNG data
+/// under another name (`x.jpg`) misleads every viewer that trusts the extension.
+pub fn require_png(path: &std::path::Path, flag: &str) -> anyhow::Result<()> {
+    let ext = path.extension().and_then(|e| e.to_str());
+    if ext.is_some_and(|e| e.eq_ignore_ascii_case("png")) {
+        return create_parent(path);
+    }
+    anyhow::bail!(
+        "{flag} {}: crona writes PNG pictures only; give a file name ending in .png (e.g. {})",
+        path.display(),
+        path.with_extension("png").display()
+    )
+}
+
+/// Creates the folder an output file goes into (`--out out/x.png` in a fresh checkout).
+pub fn create_parent(path: &std::path::Path) -> anyhow::Result<()> {
+    match path.parent() {
+        Some(dir) if !dir.as_os_str().is_empty() => std::fs::create_dir_all(dir)
+            .map_err(|e| anyhow::anyhow!("creating {}: {e}", dir.display())),
+        _ => Ok(()),
     }
 }

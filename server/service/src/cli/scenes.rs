@@ -214,6 +214,7 @@ fn scene_stats(
 }
 
 fn render_scene(args: RenderArgs) -> anyhow::Result<()> {
+    super::require_png(&args.out, "--out")?;
     let spec = benchmark_scene(&args.name)?;
     let world = benchmark_world(spec.name)?;
     let mut overlay = Overlay {
@@ -293,6 +294,7 @@ pub fn trajectory_nodes(
 }
 
 fn depth(args: DepthArgs) -> anyhow::Result<()> {
+    super::require_png(&args.out, "--out")?;
     let world = benchmark_world(&args.name)?;
     let grid = world.grid();
     anyhow::ensure!(

@@ -113,7 +113,9 @@ pub fn serve(args: ServeArgs) -> anyhow::Result<()> {
         config.results = Some(std::sync::Arc::new(StoreSink::open(path)?));
     }
     let net = config.net.clone();
-    let mut server = RunningServer::start(config).context("starting the server")?;
+    let mut server = RunningServer::start(config)
+        .map_err(|e| in_use_hint(anyhow::Error::from(e), &net.listen, "serve"))
+        .context("starting the server")?;
     let endpoints = if net.listen.is_empty() {
         "no endpoint of its own".to_string()
     } else {
@@ -179,7 +181,8 @@ pub fn router(args: RouterArgs) -> anyhow::Result<()> {
     net.mode = Mode::Router;
     let session = zenoh::open(net.to_zenoh()?)
         .wait()
-        .map_err(|e| anyhow::anyhow!("cannot start the router on {:?}: {e}", net.listen))?;
+        .map_err(|e| anyhow::anyhow!("cannot start the router on {:?}: {e}", net.listen))
+        .map_err(|e| in_use_hint(e, &net.listen, "router"))?;
     eprintln!(
         "crona router: routing on {}; start servers with `crona serve --connect {}` and point clients at it",
         net.listen.join(", "),
@@ -188,4 +191,28 @@ pub fn router(args: RouterArgs) -> anyhow::Result<()> {
     wait_for_signal()?;
     let _ = session.close().wait();
     Ok(())
+}
+
+/// Adds what to do to Zenoh's "Address already in use": another process (most often another
+/// `crona serve`) holds the port.
+fn in_use_hint(e: anyhow::Error, listen: &[String], what: &str) -> anyhow::Error {
+    if !format!("{e:#}").contains("Address already in use") {
+        return e;
+    }
+    let endpoint = listen
+        .first()
+        .map(String::as_str)
+        .unwrap_or("tcp/127.0.0.1:7447");
+    let other = match endpoint.rsplit_once(':') {
+        Some((host, port)) => format!(
+            "{host}:{}",
+            port.parse::<u16>().map_or(7448, |p| p.wrapping_add(1))
+        ),
+        None => "tcp/127.0.0.1:7448".to_string(),
+    };
+    e.context(format!(
+        "{endpoint} is already in use: another crona server (or another program) listens there. \
+         Stop it, connect to it (`crona client info --connect {endpoint}`), or listen elsewhere \
+         with `crona {what} --listen {other}`"
+    ))
 }

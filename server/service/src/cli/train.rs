@@ -28,6 +28,18 @@ pub(crate) fn find_trainer() -> Option<PathBuf> {
 
 /// Runs `crona-train SUBCOMMAND ARGS...` and returns its exit status as ours.
 pub fn hand_over(subcommand: &str, args: &[String]) -> anyhow::Result<()> {
+    if subcommand == "plot" {
+        for pair in args.windows(2) {
+            if pair[0] == "--out" {
+                super::require_png(std::path::Path::new(&pair[1]), "--out")?;
+            }
+        }
+        for a in args {
+            if let Some(v) = a.strip_prefix("--out=") {
+                super::require_png(std::path::Path::new(v), "--out")?;
+            }
+        }
+    }
     let Some(trainer) = find_trainer() else {
         anyhow::bail!(
             "`crona {subcommand}` runs the crona-train binary (it needs libtorch, so the default crona build leaves it out), \
@@ -40,9 +52,20 @@ pub fn hand_over(subcommand: &str, args: &[String]) -> anyhow::Result<()> {
         .args(args)
         .status()
         .map_err(|e| anyhow::anyhow!("running {}: {e}", trainer.display()))?;
+    exit_of(status, &format!("crona-train {subcommand}"))
+}
+
+/// Ok on success; otherwise the child's exit status as ours, quietly: crona-train has
+/// printed its own error already, and a second line naming its absolute path only repeats
+/// it. A child killed by a signal is said once.
+pub(crate) fn exit_of(status: std::process::ExitStatus, what: &str) -> anyhow::Result<()> {
     if status.success() {
-        Ok(())
-    } else {
-        anyhow::bail!("{} {subcommand} failed ({status})", trainer.display())
+        return Ok(());
+    }
+    match status.code() {
+        Some(code) => {
+            Err(super::Exit(u8::try_from(code).ok().filter(|&c| c != 0).unwrap_or(1)).into())
+        }
+        None => anyhow::bail!("{what} was stopped ({status})"),
     }
 }
