@@ -50,6 +50,8 @@ pub struct Style {
     /// Multiplies every text size and marker; `None` grows it gently with the map width.
     pub text_scale: Option<f32>,
     pub show_nodes: bool,
+    /// Writes every node's index beside it (what `--node` options take).
+    pub show_node_labels: bool,
     pub show_edges: bool,
     pub show_room_names: bool,
     pub show_legend: bool,
@@ -67,6 +69,7 @@ impl Default for Style {
             max_map_width_px: 2300.0,
             text_scale: None,
             show_nodes: true,
+            show_node_labels: false,
             show_edges: true,
             show_room_names: true,
             show_legend: true,
@@ -138,12 +141,75 @@ impl View {
 
 /// A legend entry's symbol.
 #[derive(Clone, Copy, Debug)]
-enum Swatch {
+pub(super) enum Swatch {
     Box(Rgb),
     Dot(Rgb),
     Arrow(Rgb),
     Star,
     Ring,
+    /// A trajectory's line, fading in from the start.
+    Path(Rgb),
+    /// A trajectory's end marker (a disc with the heading as an arrow).
+    End(Rgb),
+}
+
+/// The legend: categories present, grid, overlay (agents, trajectories, targets).
+pub(super) fn legend_entries(
+    world: &World,
+    overlay: &Overlay,
+    style: &Style,
+) -> Vec<(Swatch, String)> {
+    let file = world.scene().file();
+    let mut entries: Vec<(Swatch, String)> = Vec::new();
+    if style.show_legend {
+        for category in Category::ALL {
+            if file.objects.iter().any(|o| o.category == category) {
+                let label = category.name().replace('_', " ");
+                entries.push((Swatch::Box(Rgb::from_array(category.colour())), label));
+            }
+        }
+        let grid = world.grid();
+        if style.show_nodes && !grid.is_empty() {
+            entries.push((Swatch::Dot(colour::NODE), "navigable node".to_string()));
+            if grid.component_sizes().len() > 1 {
+                entries.push((
+                    Swatch::Dot(colour::NODE_ISOLATED),
+                    "node outside the largest component".to_string(),
+                ));
+            }
+        }
+        let agents = overlay.agent_starts.len().max(overlay.trajectories.len());
+        for a in 0..agents {
+            let label = if a < overlay.agent_starts.len() {
+                format!("agent {a} start")
+            } else {
+                format!("agent {a}")
+            };
+            entries.push((Swatch::Arrow(colour::agent(a)), label));
+        }
+        if overlay.trajectories.iter().any(|t| !t.is_empty()) {
+            let c = colour::agent(0);
+            entries.push((
+                Swatch::Path(c),
+                "trajectory (light at the start, dark at the end)".to_string(),
+            ));
+            entries.push((
+                Swatch::End(c),
+                "trajectory end (arrow: heading)".to_string(),
+            ));
+        }
+        if !overlay.targets.is_empty() {
+            entries.push((Swatch::Star, "target object".to_string()));
+            if overlay
+                .targets
+                .iter()
+                .any(|&t| world.target_object(t).is_some())
+            {
+                entries.push((Swatch::Ring, "goal node".to_string()));
+            }
+        }
+    }
+    entries
 }
 
 /// Renders the bird's-eye view of `world` with `overlay` as PNG bytes.
@@ -202,40 +268,7 @@ pub fn birds_eye(world: &World, overlay: &Overlay, style: &Style) -> Result<Vec<
         header_h += t.ascent_px + t.descent_px + 4.0 * k + s.ascent_px + s.descent_px + 12.0 * k;
     }
 
-    // Legend entries (categories present, grid, overlay).
-    let mut entries: Vec<(Swatch, String)> = Vec::new();
-    if style.show_legend {
-        for category in Category::ALL {
-            if file.objects.iter().any(|o| o.category == category) {
-                let label = category.name().replace('_', " ");
-                entries.push((Swatch::Box(Rgb::from_array(category.colour())), label));
-            }
-        }
-        let grid = world.grid();
-        if style.show_nodes && !grid.is_empty() {
-            entries.push((Swatch::Dot(colour::NODE), "navigable node".to_string()));
-            if grid.component_sizes().len() > 1 {
-                entries.push((
-                    Swatch::Dot(colour::NODE_ISOLATED),
-                    "node outside the largest component".to_string(),
-                ));
-            }
-        }
-        let agents = overlay.agent_starts.len().max(overlay.trajectories.len());
-        for a in 0..agents {
-            entries.push((Swatch::Arrow(colour::agent(a)), format!("agent {a}")));
-        }
-        if !overlay.targets.is_empty() {
-            entries.push((Swatch::Star, "target object".to_string()));
-            if overlay
-                .targets
-                .iter()
-                .any(|&t| world.target_object(t).is_some())
-            {
-                entries.push((Swatch::Ring, "goal node".to_string()));
-            }
-        }
-    }
+    let entries = legend_entries(world, overlay, style);
 
     let content_w = map_w.max(header_w).ceil();
     let canvas_w = (content_w + 2.0 * margin).ceil();
@@ -565,6 +598,33 @@ fn draw_map(
     if style.show_room_names {
         draw_room_names(pixmap, world, view, k, min_half_m, node_radius)?;
     }
+    if style.show_node_labels {
+        draw_node_labels(pixmap, world, view, node_radius)?;
+    }
+    Ok(())
+}
+
+/// Every node's index, small, up and right of its dot, with a white halo.
+fn draw_node_labels(
+    pixmap: &mut Pixmap,
+    world: &World,
+    view: &View,
+    node_radius: f32,
+) -> Result<(), RenderError> {
+    let grid = world.grid();
+    let size = (view.px_per_m * 0.24).clamp(8.0, 12.0);
+    let style = TextStyle::new(size, Weight::Regular, INK).with_halo(WHITE, 1.5);
+    for node in 0..grid.len() as u32 {
+        let (x, y) = view.px(grid.position_m(node));
+        text::draw(
+            pixmap,
+            &node.to_string(),
+            x + node_radius + 1.0,
+            y - node_radius - 1.0,
+            Align::Left,
+            &style,
+        )?;
+    }
     Ok(())
 }
 
@@ -688,6 +748,27 @@ fn draw_swatch(pixmap: &mut Pixmap, swatch: Swatch, center: Px, size: f32, k: f3
         Swatch::Ring => {
             if let Some(path) = paint::circle(center, size * 0.33) {
                 paint::stroke(pixmap, &path, colour::TARGET, 0.85, 1.8 * k);
+            }
+        }
+        Swatch::Path(base) => {
+            let (x0, x1) = (cx - size / 2.0, cx + size / 2.0);
+            let n = 4;
+            for i in 0..n {
+                let t = (i + 1) as f32 / n as f32;
+                let xa = x0 + (x1 - x0) * i as f32 / n as f32;
+                let xb = x0 + (x1 - x0) * t;
+                let c = base.lighten(0.6 * (1.0 - t));
+                paint::line(pixmap, (xa, cy), (xb, cy), c, 1.0, 3.0 * k);
+            }
+        }
+        Swatch::End(base) => {
+            let r = 6.0 * k;
+            if let Some(marker) = paint::circle(center, r) {
+                paint::stroke(pixmap, &marker, WHITE, 1.0, 2.0 * k);
+                paint::fill(pixmap, &marker, base, 1.0);
+            }
+            if let Some(arrow) = paint::arrow(center, 0.0, r * 1.3) {
+                paint::fill(pixmap, &arrow, WHITE, 1.0);
             }
         }
     }

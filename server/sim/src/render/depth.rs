@@ -39,6 +39,18 @@ pub fn depth_image_with_colour_bar(
     scale_px: u32,
     max_depth_m: f32,
 ) -> Result<Vec<u8>, RenderError> {
+    depth_image_titled(depth, resolution, scale_px, max_depth_m, &[])
+}
+
+/// [`depth_image_with_colour_bar`] under a title of `title` lines (the first bold), e.g. the
+/// scene, node, heading and field of view the camera looked from; the picture widens to fit.
+pub fn depth_image_titled(
+    depth: &[f32],
+    resolution: usize,
+    scale_px: u32,
+    max_depth_m: f32,
+    title: &[&str],
+) -> Result<Vec<u8>, RenderError> {
     check_depth(depth, resolution, scale_px)?;
     if !(max_depth_m.is_finite() && max_depth_m > 0.0) {
         return Err(RenderError::InvalidParameter {
@@ -64,11 +76,32 @@ pub fn depth_image_with_colour_bar(
     let caption_w = text::measure("depth (m)", &caption)?.width_px;
     let img_h = (side as f32).max(120.0);
     let bar_x = pad + side as f32 + bar_gap;
-    let width = (bar_x + (bar_w + 6.0 + label_w).max(caption_w) + pad).ceil();
-    let height = (pad + caption_h + img_h + pad).ceil();
+    let title_bold = TextStyle::new(14.0, Weight::Bold, INK);
+    let title_line_h = 18.0;
+    let mut title_w: f32 = 0.0;
+    for (i, line) in title.iter().enumerate() {
+        let st = if i == 0 { &title_bold } else { &label };
+        title_w = title_w.max(text::measure(line, st)?.width_px);
+    }
+    let title_h = title_line_h * title.len() as f32 + if title.is_empty() { 0.0 } else { 4.0 };
+    let width = (bar_x + (bar_w + 6.0 + label_w).max(caption_w) + pad)
+        .max(pad + title_w + pad)
+        .ceil();
+    let height = (pad + title_h + caption_h + img_h + pad).ceil();
     let mut pixmap = new_pixmap(width as u64, height as u64)?;
     pixmap.fill(PAPER.skia(1.0));
-    let img_y = pad + caption_h;
+    for (i, line) in title.iter().enumerate() {
+        let st = if i == 0 { &title_bold } else { &label };
+        text::draw(
+            &mut pixmap,
+            line,
+            pad,
+            pad + title_line_h * (i as f32 + 1.0) - 4.0,
+            Align::Left,
+            st,
+        )?;
+    }
+    let img_y = (pad + title_h + caption_h).round();
     paint_cells(
         &mut pixmap,
         (pad as usize, img_y as usize),
@@ -128,7 +161,7 @@ pub fn depth_image_with_colour_bar(
         &mut pixmap,
         "depth (m)",
         bar_x,
-        pad + 12.0,
+        pad + title_h + 12.0,
         Align::Left,
         &caption,
     )?;

@@ -10,10 +10,11 @@
 //!   (nodes outside the largest component in red), a legend, a 1 m / 5 m scale bar and a
 //!   title. An [`Overlay`] adds episode content: agent start poses as arrows, highlighted
 //!   target objects with their goal nodes ringed, and per-agent trajectories.
-//! - [`depth_image`] and [`depth_image_with_colour_bar`]: a depth map with a perceptual colour
-//!   map (near is bright).
+//! - [`depth_image`], [`depth_image_with_colour_bar`] and [`depth_image_titled`]: a depth map
+//!   with a perceptual colour map (near is bright), with a colour bar and a title.
 //! - [`spectrogram_image`], [`rgb_image`], [`heatmap`] and [`gray_image`]: images of other
-//!   sensor arrays.
+//!   sensor arrays; [`spectrogram_figure`]: a spectrogram with a title, named panels (ears),
+//!   frequency and time axes and a colour bar.
 //!
 //! Every function validates its input and returns a [`RenderError`] instead of panicking.
 //!
@@ -31,12 +32,14 @@ mod depth;
 mod field;
 mod labels;
 mod paint;
+mod spectrogram;
 pub mod text;
 
 pub use birds_eye::{Overlay, Style, birds_eye};
 pub use colour::{ColourMap, Rgb};
-pub use depth::{depth_image, depth_image_with_colour_bar};
+pub use depth::{depth_image, depth_image_titled, depth_image_with_colour_bar};
 pub use field::{gray_image, heatmap, rgb_image, spectrogram_image};
+pub use spectrogram::{SpectrogramAxes, SpectrogramLayout, spectrogram_figure, spectrogram_layout};
 
 /// Largest width or height of a picture, pixels.
 pub const MAX_SIDE_PX: u32 = 16_384;

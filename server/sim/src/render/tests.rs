@@ -269,3 +269,87 @@ fn rgb_image_checks_its_length() {
         })
     ));
 }
+
+#[test]
+fn the_legend_names_the_trajectory_and_its_end() {
+    let world = benchmark_world("studio").expect("studio loads");
+    let overlay = Overlay {
+        agent_starts: vec![(0, 0)],
+        trajectories: vec![vec![(0, 0), (1, 0)]],
+        ..Overlay::default()
+    };
+    let labels: Vec<String> = birds_eye::legend_entries(&world, &overlay, &Style::default())
+        .into_iter()
+        .map(|(_, l)| l)
+        .collect();
+    assert!(
+        labels.iter().any(|l| l.starts_with("trajectory (")),
+        "{labels:?}"
+    );
+    assert!(
+        labels.iter().any(|l| l.starts_with("trajectory end")),
+        "{labels:?}"
+    );
+    assert!(labels.contains(&"agent 0 start".to_string()), "{labels:?}");
+    let without: Vec<String> =
+        birds_eye::legend_entries(&world, &Overlay::default(), &Style::default())
+            .into_iter()
+            .map(|(_, l)| l)
+            .collect();
+    assert!(
+        !without.iter().any(|l| l.starts_with("trajectory")),
+        "{without:?}"
+    );
+}
+
+#[test]
+fn node_labels_write_the_indices() {
+    let world = benchmark_world("studio").expect("studio loads");
+    let plain = Style {
+        px_per_m: Some(60.0),
+        text_scale: Some(1.0),
+        show_title: false,
+        show_legend: false,
+        show_scale_bar: false,
+        show_room_names: false,
+        ..Style::default()
+    };
+    let labelled = Style {
+        show_node_labels: true,
+        ..plain.clone()
+    };
+    let a = decode(&birds_eye(&world, &Overlay::default(), &plain).expect("renders"));
+    let b = decode(&birds_eye(&world, &Overlay::default(), &labelled).expect("renders"));
+    assert_eq!((a.width(), a.height()), (b.width(), b.height()));
+    let changed = a
+        .pixels()
+        .iter()
+        .zip(b.pixels())
+        .filter(|(p, q)| p != q)
+        .count();
+    // Every node gets a few digits' worth of ink.
+    assert!(
+        changed > world.grid().len() * 10,
+        "{changed} pixels changed"
+    );
+}
+
+#[test]
+fn a_titled_depth_image_has_a_title_band() {
+    let resolution = 8;
+    let depth: Vec<f32> = (0..64).map(|i| (i / 8) as f32 / 7.0).collect();
+    let plain = decode(&depth_image_with_colour_bar(&depth, resolution, 16, 5.0).expect("bar"));
+    let title = [
+        "studio, node 3 at (1.5, 2.5) m",
+        "heading 90°, 90° field of view",
+    ];
+    let titled = decode(&depth_image_titled(&depth, resolution, 16, 5.0, &title).expect("titled"));
+    assert!(titled.height() > plain.height());
+    assert!(titled.width() >= plain.width());
+    let band = titled.height() - plain.height();
+    let ink = (0..band)
+        .flat_map(|y| (0..titled.width()).map(move |x| (x, y)))
+        .filter(|&(x, y)| luma(&titled, x, y) < 0.5)
+        .count();
+    assert!(ink > 50, "the title band holds text ({ink} dark pixels)");
+}
