@@ -7,7 +7,7 @@ use anyhow::Context;
 use clap::{Args, Subcommand};
 use crona_acoustics::{
     AcousticGeometry, AcousticScene, BinauralRenderer, Materials, PropagationParams, RenderParams,
-    Sound, SoundClip, SourceStream, mix_step, spectrogram, write_spectrogram_png, write_wav,
+    SPECTROGRAM_SHAPE, Sound, SoundClip, SourceStream, mix_step, spectrogram, write_wav,
 };
 use crona_sim::acoustic::{EAR_HEIGHT_M, acoustic_scene};
 use crona_sim::scene::benchmark::benchmark_world;
@@ -83,7 +83,10 @@ fn sounds(out: &PathBuf, seed: u64) -> anyhow::Result<()> {
         let mut both = second.to_vec();
         both.extend_from_slice(second);
         let png = out.join(format!("{}.png", sound.name()));
-        write_spectrogram_png(&png, &spectrogram(&both)?, 6)?;
+        let [_, rows, cols] = SPECTROGRAM_SHAPE;
+        let mono = &spectrogram(&both)?[..rows * cols];
+        let title = format!("{}: spectrogram of the first second (mono)", sound.name());
+        write_spectrogram_figure(&png, mono, &title, &["sound"])?;
         println!(
             "{:<15} {} s  {}  {}",
             sound.name(),
@@ -93,6 +96,29 @@ fn sounds(out: &PathBuf, seed: u64) -> anyhow::Result<()> {
         );
     }
     Ok(())
+}
+
+/// Writes one or two channels of a pooled 65 × 26 spectrogram (`crona_acoustics::spectrogram`)
+/// as a figure with a title, named panels, kHz and seconds axes and a colour bar.
+fn write_spectrogram_figure(
+    path: &std::path::Path,
+    values: &[f32],
+    title: &str,
+    channel_names: &[&str],
+) -> anyhow::Result<()> {
+    use crona_acoustics::spectrogram::{HOP, N_FFT, POOL};
+    let [_, rows, cols] = SPECTROGRAM_SHAPE;
+    let rate = crona_acoustics::SAMPLE_RATE_HZ as f32;
+    let axes = crona_sim::render::SpectrogramAxes {
+        title,
+        channel_names,
+        max_hz: (rows * POOL) as f32 * rate / N_FFT as f32,
+        seconds: (cols * POOL * HOP) as f32 / rate,
+        value_label: "log(1 + |STFT|)",
+    };
+    let png =
+        crona_sim::render::spectrogram_figure(values, channel_names.len(), rows, cols, 6, &axes)?;
+    std::fs::write(path, png).with_context(|| format!("writing {}", path.display()))
 }
 
 fn parse_floats<const N: usize>(text: &str, what: &str) -> anyhow::Result<[f32; N]> {
@@ -194,7 +220,16 @@ fn render(args: RenderArgs) -> anyhow::Result<()> {
         10.0 * (el.max(1e-20) / er.max(1e-20)).log10()
     );
     if let (Some(path), Some(wave)) = (&args.png, first) {
-        write_spectrogram_png(path, &spectrogram(&wave)?, 6)?;
+        let title = format!(
+            "{}: listener at {} (x m, y m, heading°), source at {} m, first second",
+            args.sound, args.listener, args.source
+        );
+        write_spectrogram_figure(
+            path,
+            &spectrogram(&wave)?,
+            &title,
+            &["left ear", "right ear"],
+        )?;
         println!("wrote {}", path.display());
     }
     Ok(())

@@ -55,6 +55,16 @@ pub struct RenderArgs {
     /// Pixels per metre (default: chosen from the scene size).
     #[arg(long)]
     px_per_m: Option<f32>,
+    /// Label map features: `nodes` writes every grid node's index (what `--node` takes).
+    #[arg(long, value_enum)]
+    labels: Option<MapLabels>,
+}
+
+/// What `crona scenes render --labels` writes on the map.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum MapLabels {
+    /// Every navigation grid node's index.
+    Nodes,
 }
 
 #[derive(Debug, Args)]
@@ -250,6 +260,7 @@ fn render_scene(args: RenderArgs) -> anyhow::Result<()> {
     }
     let style = Style {
         px_per_m: args.px_per_m,
+        show_node_labels: args.labels == Some(MapLabels::Nodes),
         ..Style::default()
     };
     let png = render::birds_eye(&world, &overlay, &style)?;
@@ -323,14 +334,28 @@ fn depth(args: DepthArgs) -> anyhow::Result<()> {
         theta,
         &mut image,
     );
-    let png = render::depth_image_with_colour_bar(
+    let p = grid.position_m(args.node);
+    let title = [
+        format!(
+            "{} · node {} at ({:.1}, {:.1}) m",
+            world.scene().file().name,
+            args.node,
+            p[0],
+            p[1]
+        ),
+        format!(
+            "heading {}° · {:.0}° field of view · {}×{} px",
+            args.heading, config.hfov_deg, config.resolution, config.resolution
+        ),
+    ];
+    let png = render::depth_image_titled(
         &image,
         config.resolution,
         args.scale,
         config.max_depth_m,
+        &[&title[0], &title[1]],
     )?;
     std::fs::write(&args.out, png).with_context(|| format!("writing {}", args.out.display()))?;
-    let p = grid.position_m(args.node);
     eprintln!(
         "wrote {} (node {} at ({:.1}, {:.1}) m, heading {}°)",
         args.out.display(),
