@@ -14,6 +14,7 @@ import pytest
 import crona
 import crona.backend
 import crona.errors
+import crona.gym
 from conftest import free_endpoint
 
 ROOT = Path(os.environ.get("CRONA_ROOT", Path(__file__).resolve().parents[3]))
@@ -121,3 +122,12 @@ def test_metrics_are_defined_where_users_look() -> None:
         assert " ".join(d["definition"].split()) in flat, f"crona.backend's docs lack {name}'s definition"
         assert re.search(rf"^{name} +{re.escape(d['unit'])} ", doc, re.M), f"crona.backend's table lacks {name}"
     assert "crona.METRICS" in doc
+
+
+def test_a_render_mode_is_refused_not_dropped() -> None:
+    import gymnasium
+
+    crona.gym.register_envs()
+    with pytest.raises(crona.ConfigError, match="render_mode='human'.*allowed: None"):
+        gymnasium.make("crona/Studio-v0", render_mode="human")
+    gymnasium.make("crona/Studio-v0", team="vla").close()

@@ -570,5 +570,9 @@ fn eval_remote_policy_runs_once_per_seed_with_its_variables() {
     ] {
         assert!(help.contains(var), "{var} missing from crona eval --help");
     }
+    // A device is crona-train's: a submission program picks its own, so it is refused, not
+    // ignored.
+    let err = fails(&["eval", "--remote-policy", "true", "--device", "cuda"]);
+    assert!(err.contains("cannot be used with"), "{err}");
     std::fs::remove_dir_all(&dir).unwrap();
 }

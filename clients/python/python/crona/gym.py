@@ -15,6 +15,7 @@ import numpy as np
 from gymnasium import spaces
 
 from crona.backend import Team, make_backend
+from crona.errors import ConfigError
 from crona.spaces import env_observation_space
 from crona.vector import CronaVectorEnv
 
@@ -92,15 +93,26 @@ class CronaEnv(gymnasium.Env[dict[str, np.ndarray], Any]):
         self.backend.close()
 
 
+def _no_render_mode(kwargs: dict[str, Any]) -> None:
+    """Gymnasium passes ``render_mode``; crona's envs have none (``metadata["render_modes"]`` is
+    empty), so anything but ``None`` is refused rather than dropped."""
+    mode = kwargs.pop("render_mode", None)
+    if mode is not None:
+        raise ConfigError(
+            f"render_mode={mode!r}: crona's Gymnasium envs have no render modes (allowed: None); "
+            "draw an episode with `crona scenes render SCENE --episode ID --trajectory FILE`"
+        )
+
+
 def make_env(scene: str, team: Team = "crona", **kwargs: Any) -> CronaEnv:
     """Entry point of ``gymnasium.make``."""
-    kwargs.pop("render_mode", None)
+    _no_render_mode(kwargs)
     return CronaEnv(scene, team, **kwargs)
 
 
 def make_vector_env(scene: str, num_envs: int = 1, team: Team = "crona", **kwargs: Any) -> CronaVectorEnv:
     """Entry point of ``gymnasium.make_vec`` (``vectorization_mode`` "vector_entry_point" is the default)."""
-    kwargs.pop("render_mode", None)
+    _no_render_mode(kwargs)
     return CronaVectorEnv(scene, num_envs, team, **kwargs)
 
 

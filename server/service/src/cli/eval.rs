@@ -59,8 +59,8 @@ pub struct EvalArgs {
     /// with.
     #[arg(long, conflicts_with = "checkpoint")]
     team: Option<String>,
-    /// cpu, cuda or cuda:N (for crona-train).
-    #[arg(long, default_value = "cpu")]
+    /// cpu, cuda or cuda:N (for crona-train; a --remote-policy program picks its own).
+    #[arg(long, default_value = "cpu", conflicts_with = "remote_policy")]
     device: String,
 }
 
