@@ -161,10 +161,17 @@ def main() -> None:
 
         store = (args.store or store_default_path()) if args.backend == "native" else None
         checkpoint = model_path if model_path is not None and args.iterations > 0 else args.load
+        algorithm = train_cfg([], [], args.lr, args.n_steps)["algorithm"]
+        per_update = algorithm["num_learning_epochs"] * algorithm["num_mini_batches"]
+        native = args.backend == "native"
+        policy = runner.get_inference_policy(device="cpu")
         results = evaluate(
-            rsl_rl_policy(runner.get_inference_policy(device="cpu")), [args.scene], args.team, method=args.method,
+            rsl_rl_policy(policy), [args.scene], args.team, method=args.method,
             backend=args.backend, training_seed=args.seed, config=vars(args), curve=read_curve(args.out),
             checkpoint=str(Path(checkpoint).resolve()) if checkpoint else None, store=store,
+            budget=trained_budget(args.out, per_update) if native else None,
+            model_params=sum(p.numel() for m in (runner.alg.actor, runner.alg.critic) for p in m.parameters())
+            if native else None,
         )
         for scene, r in results.items():
             m = r["means"]
@@ -180,6 +187,18 @@ def read_curve(path: str) -> list[dict[str, float]]:
         return []
     return [{"step": int(r["agent_steps"]), "succ": float(r.get("success_rate") or 0.0),
              "ret": float(r.get("return_mean") or 0.0)} for r in read_jsonl(path) if "agent_steps" in r]
+
+
+def trained_budget(path: str, optimizer_steps_per_update: int) -> dict[str, int] | None:
+    """What the run in a metrics JSONL file was trained with (its last line: env steps and
+    iterations, one PPO update each), for the leaderboard's Budget; None without a file."""
+    rows = read_jsonl(path) if Path(path).exists() else []
+    if not rows:
+        return None
+    last = rows[-1]
+    updates = int(last["iteration"])
+    return {"env_steps": int(last["step"]), "updates": updates,
+            "optimizer_steps": updates * optimizer_steps_per_update}
 
 
 if __name__ == "__main__":

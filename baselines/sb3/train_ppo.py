@@ -209,10 +209,15 @@ def main() -> None:
         policy = random_policy(args.seed) if model is None else sb3_policy(model)
         store = (args.store or store_default_path()) if args.backend == "native" else None
         checkpoint = model_path if model_path is not None and iterations > 0 else args.load
+        # Each update: n_epochs passes over the rollout in mini-batches of batch_size.
+        per_update = 0 if model is None else model.n_epochs * math.ceil(model.n_steps * model.n_envs / model.batch_size)
+        native = args.backend == "native"
         results = evaluate(
             policy, [args.scene], args.team, method=args.method or f"sb3-{args.policy}", backend=args.backend,
             training_seed=args.seed, config=vars(args), curve=read_curve(args.out),
             checkpoint=str(Path(checkpoint).resolve()) if checkpoint else None, store=store,
+            budget=trained_budget(args.out, per_update) if native else None,
+            model_params=sum(p.numel() for p in model.policy.parameters()) if native and model is not None else None,
         )
         for scene, r in results.items():
             m = r["means"]
@@ -228,6 +233,18 @@ def read_curve(path: str) -> list[dict[str, float]]:
         return []
     return [{"step": int(r["agent_steps"]), "succ": float(r.get("success_rate") or 0.0),
              "ret": float(r.get("return_mean") or 0.0)} for r in read_jsonl(path) if "agent_steps" in r]
+
+
+def trained_budget(path: str, optimizer_steps_per_update: int) -> dict[str, int] | None:
+    """What the run in a metrics JSONL file was trained with (its last line: env steps and
+    iterations, one PPO update each), for the leaderboard's Budget; None without a file."""
+    rows = read_jsonl(path) if Path(path).exists() else []
+    if not rows:
+        return None
+    last = rows[-1]
+    updates = int(last["iteration"])
+    return {"env_steps": int(last["step"]), "updates": updates,
+            "optimizer_steps": updates * optimizer_steps_per_update}
 
 
 if __name__ == "__main__":

@@ -77,10 +77,14 @@ def test_a_saved_model_is_evaluated_into_the_store_it_names(name: str, suffix: s
     assert said is not None, stdout
     assert Path(said.group(3)) == store
     with sqlite3.connect(store) as db:
-        (stored_method, checkpoint), = db.execute(
-            "SELECT m.name, r.checkpoint FROM evaluations e JOIN runs r ON e.run = r.id "
+        (stored_method, checkpoint, env_steps, updates, optimizer_steps, params), = db.execute(
+            "SELECT m.name, r.checkpoint, r.budget_env_steps, r.budget_updates, r.budget_optimizer_steps, "
+            "r.model_params FROM evaluations e JOIN runs r ON e.run = r.id "
             "JOIN methods m ON r.method = m.id WHERE e.id = ?", (int(said.group(2)),)).fetchall()
     assert stored_method == method and checkpoint == str(model.resolve())
+    # The budget the model was trained with (one iteration of 4 envs × 16 steps) and its size go
+    # to the leaderboard, so it is never ranked with other budgets unannounced.
+    assert (env_steps, updates) == (4 * 16, 1) and optimizer_steps > 0 and params > 0
 
 
 @pytest.mark.parametrize("name", SCRIPTS)

@@ -131,3 +131,15 @@ def test_a_render_mode_is_refused_not_dropped() -> None:
     with pytest.raises(crona.ConfigError, match="render_mode='human'.*allowed: None"):
         gymnasium.make("crona/Studio-v0", render_mode="human")
     gymnasium.make("crona/Studio-v0", team="vla").close()
+
+
+def test_a_training_budget_is_checked_and_only_native_evaluations_take_one() -> None:
+    from crona.eval import evaluate, random_policy
+
+    policy = random_policy(0)
+    with pytest.raises(crona.ConfigError, match="budget: .*env_steps, updates, optimizer_steps"):
+        evaluate(policy, "studio", "vla", method="m", budget={"steps": 1}, progress=False)
+    with pytest.raises(crona.ConfigError, match="budget, model_params: recorded by native"):
+        evaluate(policy, "studio", "vla", method="m", backend="remote", model_params=10, progress=False)
+    with pytest.raises(crona.ConfigError, match="model_params"):
+        evaluate(policy, "studio", "vla", method="m", model_params=-1, progress=False)

@@ -236,6 +236,10 @@ fn demo_prints_the_metrics_table_and_draws_an_episode() {
         .unwrap();
     let succ: f32 = oracle.split_whitespace().nth(2).unwrap().parse().unwrap();
     assert_eq!(succ, 1.0, "{oracle}");
+    // A footer says what each column means, in the paper's words.
+    for m in crona_sim::task::METRICS {
+        assert!(said.contains(m.definition), "{} undefined: {said}", m.name);
+    }
     assert!(out.exists() && dir.join("demo.trajectory.json").exists());
     std::fs::remove_dir_all(&dir).ok();
 }

@@ -161,13 +161,17 @@ def evaluate(
     curve: Sequence[Mapping[str, float]] | None = None,
     store: str | None = None,
     progress: bool = True,
+    budget: Mapping[str, int] | None = None,
+    model_params: int | None = None,
     **options: Any,
 ) -> dict[str, dict[str, Any]]:
     """Evaluates ``policy`` on every scene of ``scenes`` (``"all"``, a name, or a list) with a team
     and records the results (see the module doc). ``policy_mode`` says how the policy acts
     (``"deterministic"`` or ``"sampled"``); ``training_seed``, ``checkpoint`` and ``config`` describe
-    the run on the leaderboard, ``curve`` (``[{"step", "succ", "ret"}, ...]``) its training curve
-    (stored by the native backend only). Other options go to the backend (``depth_resolution``, and for
+    the run on the leaderboard, ``curve`` (``[{"step", "succ", "ret"}, ...]``) its training curve,
+    ``budget`` (``{"env_steps", "updates", "optimizer_steps"}``: what it was trained with; rows of
+    different budgets are never ranked as one) and ``model_params`` (its parameter count, the
+    leaderboard's Size) — these three are stored by the native backend only. Other options go to the backend (``depth_resolution``, and for
     ``remote`` ``connect``, ``timeout_s``, ...). Returns per scene: ``episodes``, ``means`` (every
     metric), ``evaluation_id`` (the store's id; 0 when the server keeps no store), ``replaced`` and
     ``per_episode``.
@@ -185,6 +189,12 @@ def evaluate(
         raise ConfigError(f"backend: is {backend!r}; allowed: native, remote")
     if backend == "remote" and store is not None:
         raise ConfigError("store: a remote evaluation is stored by the server (`crona serve --store PATH`), not here")
+    if backend == "remote" and (budget is not None or model_params is not None):
+        raise ConfigError("budget, model_params: recorded by native evaluations only (an evaluation "
+                          "session's request has no field for them yet); use backend='native'")
+    budget_record = _budget(budget)
+    if model_params is not None and (not isinstance(model_params, int) or model_params < 0):
+        raise ConfigError(f"model_params: is {model_params!r}; allowed: a parameter count ≥ 0")
     forbidden = {"split", "order", "seed", "state", "horizon", "evaluation"} & set(options)
     if forbidden:
         raise ConfigError(f"{', '.join(sorted(forbidden))}: fixed by the evaluation protocol; leave unset")
@@ -194,13 +204,26 @@ def evaluate(
             results[scene] = _evaluate_native(policy, scene, team, num_envs, policy_mode, store, progress, dict(
                 method=method, seed=training_seed, checkpoint=checkpoint, checkpoint_hash=None,
                 config=dict(config) if config is not None else None, source="python",
-                curve=[{"step": int(p["step"]), "succ": float(p["succ"]), "ret": float(p["ret"])} for p in curve or []]),
+                curve=[{"step": int(p["step"]), "succ": float(p["succ"]), "ret": float(p["ret"])} for p in curve or []],
+                budget=budget_record, model_params=model_params),
                 options)
         else:
             results[scene] = _evaluate_remote(policy, scene, team, num_envs, progress, dict(
                 method=method, training_seed=training_seed, policy_mode=policy_mode, checkpoint=checkpoint,
                 config=dict(config) if config is not None else None, source="python"), options)
     return results
+
+
+def _budget(budget: Mapping[str, int] | None) -> dict[str, int] | None:
+    """A training budget as the store keeps it, checked."""
+    if budget is None:
+        return None
+    keys = ("env_steps", "updates", "optimizer_steps")
+    if not isinstance(budget, Mapping) or set(budget) != set(keys):
+        raise ConfigError(f"budget: is {budget!r}; allowed: a mapping of exactly {', '.join(keys)}")
+    if not all(isinstance(budget[k], int) and budget[k] >= 0 for k in keys):
+        raise ConfigError(f"budget: is {dict(budget)!r}; every value must be an int ≥ 0")
+    return {k: int(budget[k]) for k in keys}
 
 
 def _evaluate_native(policy: Policy, scene: str, team: Team, num_envs: int, mode: str, store: str | None,
