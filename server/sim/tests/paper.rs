@@ -101,7 +101,7 @@ fn every_section_of_the_paper_file_is_checked_by_a_test() {
         sections, checked,
         "docs/paper-numbers.toml sections vs the tests that check them"
     );
-    for name in SIM_SECTIONS {
+    for name in SIM_SECTIONS.iter().chain(&TRAIN_SECTIONS) {
         assert_cited(name, section(&p, name));
     }
 }
