@@ -82,7 +82,7 @@ pub struct ModelConfig {
     /// Attention heads (the paper: 8). Head width is ⌈embed_size / heads⌉.
     pub heads: i64,
     /// Transformer feed-forward width: PyTorch's default 2048 (the appendix says d_h, which
-    /// leaves the paper's model 40 % smaller than its Table 2a says; README.md).
+    /// leaves the model up to 40 % smaller than Table 2a says; README.md).
     pub transformer_ff: i64,
     /// Previous steps the history transformer attends to (the paper: 150).
     pub cache_len: i64,
