@@ -22,7 +22,7 @@ import torch
 from rsl_rl.runners import OnPolicyRunner
 
 from crona._native import store_default_path
-from crona.metrics import EpisodeWindow, JsonlWriter, progress_line, read_jsonl
+from crona.metrics import EpisodeWindow, JsonlWriter, progress_line, read_curve, trained_budget
 from crona.rsl_rl import CronaRslRlVecEnv
 
 
@@ -178,27 +178,6 @@ def main() -> None:
             where = f"in {store} (crona leaderboard --store {store})" if store else "by the server in its store (crona serve --store)"
             print(f"evaluation on {scene}: {r['episodes']} episodes, succ {100 * m['succ']:.1f} %, "
                   f"spl {m['spl']:.3f}, stored as evaluation {r['evaluation_id']} {where}")
-
-
-def read_curve(path: str) -> list[dict[str, float]]:
-    """The training curve (agent-steps, success rate, mean return) of a metrics JSONL file (none if
-    there is no such file)."""
-    if not Path(path).exists():
-        return []
-    return [{"step": int(r["agent_steps"]), "succ": float(r.get("success_rate") or 0.0),
-             "ret": float(r.get("return_mean") or 0.0)} for r in read_jsonl(path) if "agent_steps" in r]
-
-
-def trained_budget(path: str, optimizer_steps_per_update: int) -> dict[str, int] | None:
-    """What the run in a metrics JSONL file was trained with (its last line: env steps and
-    iterations, one PPO update each), for the leaderboard's Budget; None without a file."""
-    rows = read_jsonl(path) if Path(path).exists() else []
-    if not rows:
-        return None
-    last = rows[-1]
-    updates = int(last["iteration"])
-    return {"env_steps": int(last["step"]), "updates": updates,
-            "optimizer_steps": updates * optimizer_steps_per_update}
 
 
 if __name__ == "__main__":

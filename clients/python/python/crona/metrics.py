@@ -121,6 +121,27 @@ def read_jsonl(path: str | Path) -> list[dict[str, Any]]:
     return rows
 
 
+def read_curve(path: str | Path) -> list[dict[str, float]]:
+    """The training curve (agent-steps, success rate, mean return) of a metrics file, as
+    ``crona.eval.evaluate(curve=...)`` takes it (none if there is no such file)."""
+    if not Path(path).exists():
+        return []
+    return [{"step": int(r["agent_steps"]), "succ": float(r.get("success_rate") or 0.0),
+             "ret": float(r.get("return_mean") or 0.0)} for r in read_jsonl(path) if "agent_steps" in r]
+
+
+def trained_budget(path: str | Path, optimizer_steps_per_update: int) -> dict[str, int] | None:
+    """What the run in a metrics file was trained with (its last line: env steps and iterations,
+    one PPO update each), as ``crona.eval.evaluate(budget=...)`` takes it; None without a file."""
+    rows = read_jsonl(path) if Path(path).exists() else []
+    if not rows:
+        return None
+    last = rows[-1]
+    updates = int(last["iteration"])
+    return {"env_steps": int(last["step"]), "updates": updates,
+            "optimizer_steps": updates * optimizer_steps_per_update}
+
+
 def progress_line(row: dict[str, Any], iterations: int) -> str:
     """One line of progress for a metrics row: iteration, steps, episodes, the window's success rate
     and return, speed, elapsed time and the time left at that speed."""
