@@ -5,6 +5,7 @@
 mod common;
 
 use common::{line_scene, node, target};
+use crona_sim::World;
 use crona_sim::task::runner::{MOVE_FORWARD as F, STOP as S, TURN_LEFT as L, TURN_RIGHT as R};
 use crona_sim::task::{EpisodeRunner, ResolvedEpisode, RewardConfig, Split};
 
@@ -35,6 +36,15 @@ fn play(runner: &mut EpisodeRunner, script: &[&[u8]]) -> Vec<(f32, bool, bool)> 
 
 fn close(a: f32, b: f32) -> bool {
     (a - b).abs() < 1e-5
+}
+
+/// Starts the bed-and-sink episode with agent 0 a metre east of the bed's goal node facing
+/// it and agent 1 a metre west of the sink's, facing it.
+fn start_bed_and_sink(runner: &mut EpisodeRunner, w: &World) {
+    runner.reset(
+        &episode(vec![target(w, "bed"), target(w, "sink")], vec![]),
+        &[(node(w, 2.5), WEST), (node(w, 5.5), EAST)],
+    );
 }
 
 #[test]
@@ -93,12 +103,8 @@ fn single_object_both_agents_stopping_at_the_target_both_earn_success() {
 #[test]
 fn multi_object_pays_10_then_20_with_stop_penalties() {
     let w = line_scene(&["bed", "sink"]);
-    let (bed, sink) = (target(&w, "bed"), target(&w, "sink"));
     let mut runner = EpisodeRunner::new(w.clone(), RewardConfig::MULTI_OBJECT, 500, 2);
-    runner.reset(
-        &episode(vec![bed, sink], vec![]),
-        &[(node(&w, 2.5), WEST), (node(&w, 5.5), EAST)],
-    );
+    start_bed_and_sink(&mut runner, &w);
     let steps = play(&mut runner, &[&[F, F], &[S, L], &[L, S]]);
     // Step 1: team slack −0.02, both 1 m closer to their nearest target.
     assert!(close(steps[0].0, 1.98), "{steps:?}");
@@ -206,20 +212,13 @@ fn early_stop_is_a_failure_before_the_horizon_not_a_wrong_stop() {
     // The paper's EarlyStop = 100 − Succ − Timeout: a wrong STOP on the way to a success
     // does not count.
     let w = line_scene(&["bed", "sink"]);
-    let (bed, sink) = (target(&w, "bed"), target(&w, "sink"));
     let mut runner = EpisodeRunner::new(w.clone(), RewardConfig::MULTI_OBJECT, 500, 2);
-    runner.reset(
-        &episode(vec![bed, sink], vec![]),
-        &[(node(&w, 2.5), WEST), (node(&w, 5.5), EAST)],
-    );
+    start_bed_and_sink(&mut runner, &w);
     play(&mut runner, &[&[S, L], &[F, R], &[S, F], &[L, S]]);
     let m = runner.metrics();
     assert_eq!((m.succ, m.timeout, m.early_stop), (1.0, 0.0, 0.0), "{m:?}");
     // Every agent stopping before the targets are found ends a failed episode early.
-    runner.reset(
-        &episode(vec![bed, sink], vec![]),
-        &[(node(&w, 2.5), WEST), (node(&w, 5.5), EAST)],
-    );
+    start_bed_and_sink(&mut runner, &w);
     let steps = play(&mut runner, &[&[F, L], &[S, S]]);
     assert!(steps[1].1);
     let m = runner.metrics();
@@ -236,7 +235,6 @@ fn early_stop_is_a_failure_before_the_horizon_not_a_wrong_stop() {
 #[test]
 fn succ_timeout_and_early_stop_partition_every_episode() {
     let w = line_scene(&["bed", "sink"]);
-    let (bed, sink) = (target(&w, "bed"), target(&w, "sink"));
     for script in [
         &[&[L, L][..], &[L, L], &[L, L], &[L, L]][..],
         &[&[S, S][..]],
@@ -244,10 +242,7 @@ fn succ_timeout_and_early_stop_partition_every_episode() {
         &[&[F, F][..], &[S, S]],
     ] {
         let mut runner = EpisodeRunner::new(w.clone(), RewardConfig::MULTI_OBJECT, 4, 2);
-        runner.reset(
-            &episode(vec![bed, sink], vec![]),
-            &[(node(&w, 2.5), WEST), (node(&w, 5.5), EAST)],
-        );
+        start_bed_and_sink(&mut runner, &w);
         let steps = play(&mut runner, script);
         let last = steps.last().unwrap();
         assert!(last.1 || last.2, "the script ends the episode: {steps:?}");

@@ -14,11 +14,9 @@ fn luma(pixmap: &Pixmap, x: u32, y: u32) -> f32 {
     (0.2126 * p.red() as f32 + 0.7152 * p.green() as f32 + 0.0722 * p.blue() as f32) / 255.0
 }
 
-/// Studio map at a fixed scale, without title or footer, so that pixel positions are known:
-/// the map's top-left is scene (min_x − 0.3, max_y + 0.3) with min_x − 0.1 = wall outer face.
-fn studio_plain(px_per_m: f32) -> Pixmap {
-    let world = benchmark_world("studio").expect("studio loads");
-    let style = Style {
+/// A map with nothing but the scene: no title, legend, scale bar or room names.
+fn plain_style(px_per_m: f32) -> Style {
+    Style {
         px_per_m: Some(px_per_m),
         text_scale: Some(1.0),
         show_title: false,
@@ -26,8 +24,14 @@ fn studio_plain(px_per_m: f32) -> Pixmap {
         show_scale_bar: false,
         show_room_names: false,
         ..Style::default()
-    };
-    decode(&birds_eye(&world, &Overlay::default(), &style).expect("renders"))
+    }
+}
+
+/// Studio map at a fixed scale, without title or footer, so that pixel positions are known:
+/// the map's top-left is scene (min_x − 0.3, max_y + 0.3) with min_x − 0.1 = wall outer face.
+fn studio_plain(px_per_m: f32) -> Pixmap {
+    let world = benchmark_world("studio").expect("studio loads");
+    decode(&birds_eye(&world, &Overlay::default(), &plain_style(px_per_m)).expect("renders"))
 }
 
 #[test]
@@ -305,15 +309,7 @@ fn the_legend_names_the_trajectory_and_its_end() {
 #[test]
 fn node_labels_write_the_indices() {
     let world = benchmark_world("studio").expect("studio loads");
-    let plain = Style {
-        px_per_m: Some(60.0),
-        text_scale: Some(1.0),
-        show_title: false,
-        show_legend: false,
-        show_scale_bar: false,
-        show_room_names: false,
-        ..Style::default()
-    };
+    let plain = plain_style(60.0);
     let labelled = Style {
         show_node_labels: true,
         ..plain.clone()
