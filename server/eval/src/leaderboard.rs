@@ -581,7 +581,7 @@ impl Leaderboard {
                         "{label}: its runs' models differ in size ({} MiB), so no size is shown",
                         sizes
                             .iter()
-                            .map(|p| format!("{:.2}", params_mib(*p)))
+                            .map(|&p| size_label(Some(p)))
                             .collect::<Vec<_>>()
                             .join(", ")
                     ));
@@ -1070,9 +1070,7 @@ fn footer(out: &mut String, lb: &Leaderboard) {
     }
     let _ = writeln!(out, "{NOT_COMPARABLE}.");
     let _ = writeln!(out, "Metrics, as the paper defines them:");
-    for m in crona_sim::task::METRICS {
-        let _ = writeln!(out, "  {:<11} {} ({})", m.name, m.definition, m.unit);
-    }
+    out.push_str(&crona_sim::task::metric_definitions());
 }
 
 /// One scene's full metrics with both CIs, per row of the leaderboard that has the scene.

@@ -85,9 +85,7 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
         println!("   ({} episodes)", r.episodes);
     }
     println!("\nmetrics (means over the episodes), as the paper defines them:");
-    for m in crona_sim::task::METRICS {
-        println!("  {:<11} {} ({})", m.name, m.definition, m.unit);
-    }
+    print!("{}", crona_sim::task::metric_definitions());
     let env = SimVecEnv::new(&config)?;
     let world = env.world().clone();
     let set = crona_sim::task::benchmark_episodes(&args.scene)?;

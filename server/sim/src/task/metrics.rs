@@ -121,6 +121,15 @@ succ + timeout + early_stop = 1",
     },
 ];
 
+/// Every metric's definition and unit, one indented line each: the footer of the tables that
+/// show them (`crona demo`, `crona leaderboard`).
+pub fn metric_definitions() -> String {
+    METRICS
+        .iter()
+        .map(|m| format!("  {:<11} {} ({})\n", m.name, m.definition, m.unit))
+        .collect()
+}
+
 /// The definition of metric `name`.
 pub fn metric(name: &str) -> Option<&'static MetricDef> {
     METRICS.iter().find(|m| m.name == name)

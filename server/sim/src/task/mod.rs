@@ -11,7 +11,9 @@ use std::sync::{Arc, OnceLock};
 
 pub use dataset::{DatasetSpec, Range, paper_dataset};
 pub use episode::{EpisodeError, EpisodeSet, ResolvedEpisode, Split};
-pub use metrics::{EpisodeMetrics, METRIC_NAMES, METRICS, MetricBound, MetricDef, metric};
+pub use metrics::{
+    EpisodeMetrics, METRIC_NAMES, METRICS, MetricBound, MetricDef, metric, metric_definitions,
+};
 pub use reward::{RewardConfig, RewardDesign};
 pub use runner::{AgentPose, EpisodeRunner, NUM_ACTIONS, StepResult};
 
