@@ -63,6 +63,7 @@ impl RemoteVecEnv {
         // Checked here first, so a bad batch reaches no shard (and none steps alone).
         check_actions(actions, &self.spec)?;
         let a = self.spec.num_agents;
+        let client_id = self.conn.client_id().to_string();
         self.exchange(SessionOp::Step, "step", |s| {
             let rows = &actions[s.offset * a..(s.offset + s.num_envs) * a];
             let tensor = |name: &str, shape: Vec<u32>, data: Vec<u8>| pb::Tensor {
@@ -74,6 +75,7 @@ impl RemoteVecEnv {
             pb::StepRequest {
                 schema_version: SCHEMA_VERSION,
                 token: s.token.clone(),
+                client_id: client_id.clone(),
                 actions: Some(tensor(
                     "actions",
                     vec![s.num_envs as u32, a as u32],
@@ -180,6 +182,7 @@ impl RemoteVecEnv {
                     client_id: conn.client_id().to_string(),
                     config: Some(env_config_to_pb(&shard_config)),
                     eval: eval.clone(),
+                    compact_batches: false,
                 };
                 let p = conn.send(
                     &server,
@@ -269,6 +272,7 @@ impl RemoteVecEnv {
         let request = pb::RenderRequest {
             schema_version: SCHEMA_VERSION,
             token: shard.token.clone(),
+            client_id: self.conn.client_id().to_string(),
             env: (env - shard.offset) as u32,
             pixels_per_m,
         };
@@ -298,6 +302,7 @@ impl RemoteVecEnv {
                 let request = pb::CloseRequest {
                     schema_version: SCHEMA_VERSION,
                     token: s.token.clone(),
+                    client_id: self.conn.client_id().to_string(),
                 };
                 (
                     s.server.clone(),
@@ -452,10 +457,12 @@ impl VecEnv for RemoteVecEnv {
     }
 
     fn reset(&mut self, seed: Option<u64>) -> Result<&Batch, EnvError> {
+        let client_id = self.conn.client_id().to_string();
         self.exchange(SessionOp::Reset, "reset", |s| {
             pb::ResetRequest {
                 schema_version: SCHEMA_VERSION,
                 token: s.token.clone(),
+                client_id: client_id.clone(),
                 seed,
             }
             .encode_to_vec()

@@ -443,6 +443,8 @@ pub fn step_reply_message(
                 })
                 .collect(),
             eval: eval.cloned(),
+            started: None,
+            per_episode: Vec::new(),
         })),
     }
 }

@@ -296,6 +296,7 @@ pub fn env_spec_to_pb(spec: &EnvSpec, first_env: usize, total_envs: usize) -> pb
         metrics: metrics.iter().map(spec_to_pb).collect(),
         first_env: first_env as u32,
         total_envs: total_envs as u32,
+        per_episode: Vec::new(),
     }
 }
 

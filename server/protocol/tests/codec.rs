@@ -255,6 +255,7 @@ fn batch() -> impl Strategy<Value = pb::Batch> {
                     result_id: 0,
                     store_error: String::new(),
                 }),
+                ..Default::default()
             }
         })
 }
@@ -319,12 +320,12 @@ proptest! {
         round_trips(&c);
         round_trips(&pb::StepReply { result: Some(pb::step_reply::Result::Batch(b.clone())) });
         round_trips(&pb::StepReply { result: Some(pb::step_reply::Result::Error(e.clone())) });
-        round_trips(&pb::StepRequest { schema_version: version, token: token.clone(), actions: Some(t.clone()), hold: None });
-        round_trips(&pb::StepRequest { schema_version: version, token: token.clone(), actions: Some(t.clone()), hold: Some(t.clone()) });
-        round_trips(&pb::ResetRequest { schema_version: version, token: token.clone(), seed });
-        round_trips(&pb::CloseRequest { schema_version: version, token: token.clone() });
-        round_trips(&pb::RenderRequest { schema_version: version, token: token.clone(), env: version % 7, pixels_per_m: seed.map(|s| s as u32) });
-        round_trips(&pb::MakeRequest { schema_version: version, client_id: token.clone(), config: Some(c.clone()), eval: None });
+        round_trips(&pb::StepRequest { schema_version: version, token: token.clone(), actions: Some(t.clone()), hold: None, ..Default::default() });
+        round_trips(&pb::StepRequest { schema_version: version, token: token.clone(), actions: Some(t.clone()), hold: Some(t.clone()), ..Default::default() });
+        round_trips(&pb::ResetRequest { schema_version: version, token: token.clone(), seed, ..Default::default() });
+        round_trips(&pb::CloseRequest { schema_version: version, token: token.clone(), ..Default::default() });
+        round_trips(&pb::RenderRequest { schema_version: version, token: token.clone(), env: version % 7, pixels_per_m: seed.map(|s| s as u32), ..Default::default() });
+        round_trips(&pb::MakeRequest { schema_version: version, client_id: token.clone(), config: Some(c.clone()), eval: None, ..Default::default() });
         let eval = pb::EvalRequest {
             method: token.clone(),
             training_seed: seed,
@@ -334,7 +335,7 @@ proptest! {
             config_json: String::new(),
             source: "proptest".into(),
         };
-        round_trips(&pb::MakeRequest { schema_version: version, client_id: token.clone(), config: Some(c.clone()), eval: Some(eval) });
+        round_trips(&pb::MakeRequest { schema_version: version, client_id: token.clone(), config: Some(c.clone()), eval: Some(eval), ..Default::default() });
         round_trips(&pb::MakeReply { result: Some(pb::make_reply::Result::Error(e.clone())) });
         round_trips(&pb::InfoRequest { schema_version: version });
         round_trips(&pb::CloseReply { result: Some(pb::close_reply::Result::Closed(pb::Closed { envs: version })) });

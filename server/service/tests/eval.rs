@@ -125,6 +125,7 @@ fn make_code(
         client_id: conn.client_id().to_string(),
         config: Some(config),
         eval: Some(eval),
+        ..Default::default()
     };
     let bytes = conn
         .request_raw(

@@ -139,6 +139,7 @@ impl Raw {
             client_id: client.to_string(),
             config: Some(config),
             eval: None,
+            ..Default::default()
         };
         self.send(&keys::make(&self.server), request.encode_to_vec())
     }
@@ -149,6 +150,7 @@ impl Raw {
             token: token.to_string(),
             actions: Some(actions),
             hold: None,
+            ..Default::default()
         };
         self.send(
             &keys::session(&self.server, session, SessionOp::Step),
@@ -161,6 +163,7 @@ impl Raw {
             schema_version: SCHEMA_VERSION,
             token: token.to_string(),
             seed: None,
+            ..Default::default()
         };
         self.send(
             &keys::session(&self.server, session, SessionOp::Reset),
@@ -254,6 +257,7 @@ fn every_bad_request_gets_a_typed_error_and_the_server_keeps_serving() {
         client_id: conn.client_id().into(),
         config: Some(config("studio", 2, "vla")),
         eval: None,
+        ..Default::default()
     };
     let r: pb::MakeReply = raw.send(&keys::make(&id), old.encode_to_vec());
     assert_eq!(make_code(&r), ErrorCode::UnsupportedVersion);
@@ -324,6 +328,7 @@ fn every_bad_request_gets_a_typed_error_and_the_server_keeps_serving() {
                 shape,
                 data: data.into(),
             }),
+            ..Default::default()
         };
         let r: pb::StepReply = raw.send(
             &keys::session(&id, sid, SessionOp::Step),
@@ -336,6 +341,7 @@ fn every_bad_request_gets_a_typed_error_and_the_server_keeps_serving() {
         token: token.into(),
         actions: Some(actions(4, 2, 1)),
         hold: None,
+        ..Default::default()
     };
     let mut big = big.encode_to_vec();
     big.resize(5000, 0);
@@ -353,6 +359,7 @@ fn every_bad_request_gets_a_typed_error_and_the_server_keeps_serving() {
             token: token.into(),
             env,
             pixels_per_m: Some(16),
+            ..Default::default()
         };
         raw.send(
             &keys::session(&id, sid, SessionOp::Render),
@@ -386,6 +393,7 @@ fn every_bad_request_gets_a_typed_error_and_the_server_keeps_serving() {
     let close = pb::CloseRequest {
         schema_version: SCHEMA_VERSION,
         token: token.into(),
+        ..Default::default()
     };
     let r: pb::CloseReply = raw.send(
         &keys::session(&id, sid, SessionOp::Close),

@@ -100,6 +100,7 @@ pub fn serve(args: ServeArgs) -> anyhow::Result<()> {
         max_total_envs: args.max_total_envs,
         max_payload_bytes: args.max_payload_bytes,
         ir_cache_mb: args.ir_cache_mb as usize,
+        ..Limits::default()
     };
     if let Some(w) = args.workers {
         config.workers = w;

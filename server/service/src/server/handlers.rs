@@ -168,6 +168,7 @@ fn info(payload: &[u8], sessions: &Sessions) -> Result<Vec<u8>, WireError> {
             max_envs_per_session: l.max_envs_per_session as u32,
             max_total_envs: l.max_total_envs as u32,
             max_payload_bytes: l.max_payload_bytes as u64,
+            max_reply_bytes: l.max_reply_bytes as u64,
         }),
         sessions: open as u32,
         envs: envs as u32,

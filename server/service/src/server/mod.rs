@@ -30,6 +30,8 @@ pub struct Limits {
     pub max_total_envs: usize,
     /// Largest request payload accepted, in bytes.
     pub max_payload_bytes: usize,
+    /// Largest reply sent, in bytes (below the transport's largest message).
+    pub max_reply_bytes: usize,
     /// Memory for each hearing scene's in-memory IR-spectra cache, MB (a server setting, not a
     /// client's: it is this machine's memory; see `AudioConfig::ir_cache_mb`).
     pub ir_cache_mb: usize,
@@ -42,6 +44,7 @@ impl Default for Limits {
             max_envs_per_session: 4096,
             max_total_envs: 16_384,
             max_payload_bytes: 16 << 20,
+            max_reply_bytes: 512 << 20,
             ir_cache_mb: crona_sim::sensors::audio::DEFAULT_IR_CACHE_MB,
         }
     }

@@ -94,7 +94,7 @@ class EnvConfig(_message.Message):
     def __init__(self, scene: _Optional[str] = ..., num_envs: _Optional[int] = ..., team: _Optional[str] = ..., split: _Optional[_Union[Split, str]] = ..., order: _Optional[_Union[EpisodeOrder, str]] = ..., seed: _Optional[int] = ..., first_env: _Optional[int] = ..., total_envs: _Optional[int] = ..., state: _Optional[bool] = ..., horizon: _Optional[int] = ..., reward: _Optional[_Union[RewardConfig, _Mapping]] = ..., depth: _Optional[_Union[DepthConfig, _Mapping]] = ...) -> None: ...
 
 class EnvSpec(_message.Message):
-    __slots__ = ("scene", "scene_hash", "num_envs", "num_agents", "agent_sensors", "num_actions", "horizon", "split", "episodes", "reward", "observations", "state", "action", "step", "metrics", "first_env", "total_envs")
+    __slots__ = ("scene", "scene_hash", "num_envs", "num_agents", "agent_sensors", "num_actions", "horizon", "split", "episodes", "reward", "observations", "state", "action", "step", "metrics", "first_env", "total_envs", "per_episode")
     SCENE_FIELD_NUMBER: _ClassVar[int]
     SCENE_HASH_FIELD_NUMBER: _ClassVar[int]
     NUM_ENVS_FIELD_NUMBER: _ClassVar[int]
@@ -112,6 +112,7 @@ class EnvSpec(_message.Message):
     METRICS_FIELD_NUMBER: _ClassVar[int]
     FIRST_ENV_FIELD_NUMBER: _ClassVar[int]
     TOTAL_ENVS_FIELD_NUMBER: _ClassVar[int]
+    PER_EPISODE_FIELD_NUMBER: _ClassVar[int]
     scene: str
     scene_hash: str
     num_envs: int
@@ -129,7 +130,8 @@ class EnvSpec(_message.Message):
     metrics: _containers.RepeatedCompositeFieldContainer[_tensor_pb2.TensorSpec]
     first_env: int
     total_envs: int
-    def __init__(self, scene: _Optional[str] = ..., scene_hash: _Optional[str] = ..., num_envs: _Optional[int] = ..., num_agents: _Optional[int] = ..., agent_sensors: _Optional[_Iterable[str]] = ..., num_actions: _Optional[int] = ..., horizon: _Optional[int] = ..., split: _Optional[_Union[Split, str]] = ..., episodes: _Optional[int] = ..., reward: _Optional[_Union[RewardConfig, _Mapping]] = ..., observations: _Optional[_Iterable[_Union[_tensor_pb2.TensorSpec, _Mapping]]] = ..., state: _Optional[_Iterable[_Union[_tensor_pb2.TensorSpec, _Mapping]]] = ..., action: _Optional[_Union[_tensor_pb2.TensorSpec, _Mapping]] = ..., step: _Optional[_Iterable[_Union[_tensor_pb2.TensorSpec, _Mapping]]] = ..., metrics: _Optional[_Iterable[_Union[_tensor_pb2.TensorSpec, _Mapping]]] = ..., first_env: _Optional[int] = ..., total_envs: _Optional[int] = ...) -> None: ...
+    per_episode: _containers.RepeatedScalarFieldContainer[str]
+    def __init__(self, scene: _Optional[str] = ..., scene_hash: _Optional[str] = ..., num_envs: _Optional[int] = ..., num_agents: _Optional[int] = ..., agent_sensors: _Optional[_Iterable[str]] = ..., num_actions: _Optional[int] = ..., horizon: _Optional[int] = ..., split: _Optional[_Union[Split, str]] = ..., episodes: _Optional[int] = ..., reward: _Optional[_Union[RewardConfig, _Mapping]] = ..., observations: _Optional[_Iterable[_Union[_tensor_pb2.TensorSpec, _Mapping]]] = ..., state: _Optional[_Iterable[_Union[_tensor_pb2.TensorSpec, _Mapping]]] = ..., action: _Optional[_Union[_tensor_pb2.TensorSpec, _Mapping]] = ..., step: _Optional[_Iterable[_Union[_tensor_pb2.TensorSpec, _Mapping]]] = ..., metrics: _Optional[_Iterable[_Union[_tensor_pb2.TensorSpec, _Mapping]]] = ..., first_env: _Optional[int] = ..., total_envs: _Optional[int] = ..., per_episode: _Optional[_Iterable[str]] = ...) -> None: ...
 
 class Finals(_message.Message):
     __slots__ = ("envs", "observations", "episode_id", "metrics")
@@ -154,7 +156,7 @@ class Instruction(_message.Message):
     def __init__(self, env: _Optional[int] = ..., agent: _Optional[int] = ..., text: _Optional[str] = ...) -> None: ...
 
 class Batch(_message.Message):
-    __slots__ = ("observations", "reward", "terminated", "truncated", "collided", "episode_id", "state", "finals", "instructions", "eval")
+    __slots__ = ("observations", "reward", "terminated", "truncated", "collided", "episode_id", "state", "finals", "instructions", "eval", "started", "per_episode")
     OBSERVATIONS_FIELD_NUMBER: _ClassVar[int]
     REWARD_FIELD_NUMBER: _ClassVar[int]
     TERMINATED_FIELD_NUMBER: _ClassVar[int]
@@ -165,6 +167,8 @@ class Batch(_message.Message):
     FINALS_FIELD_NUMBER: _ClassVar[int]
     INSTRUCTIONS_FIELD_NUMBER: _ClassVar[int]
     EVAL_FIELD_NUMBER: _ClassVar[int]
+    STARTED_FIELD_NUMBER: _ClassVar[int]
+    PER_EPISODE_FIELD_NUMBER: _ClassVar[int]
     observations: _containers.RepeatedCompositeFieldContainer[_tensor_pb2.Tensor]
     reward: _tensor_pb2.Tensor
     terminated: _tensor_pb2.Tensor
@@ -175,7 +179,9 @@ class Batch(_message.Message):
     finals: Finals
     instructions: _containers.RepeatedCompositeFieldContainer[Instruction]
     eval: EvalProgress
-    def __init__(self, observations: _Optional[_Iterable[_Union[_tensor_pb2.Tensor, _Mapping]]] = ..., reward: _Optional[_Union[_tensor_pb2.Tensor, _Mapping]] = ..., terminated: _Optional[_Union[_tensor_pb2.Tensor, _Mapping]] = ..., truncated: _Optional[_Union[_tensor_pb2.Tensor, _Mapping]] = ..., collided: _Optional[_Union[_tensor_pb2.Tensor, _Mapping]] = ..., episode_id: _Optional[_Union[_tensor_pb2.Tensor, _Mapping]] = ..., state: _Optional[_Iterable[_Union[_tensor_pb2.Tensor, _Mapping]]] = ..., finals: _Optional[_Union[Finals, _Mapping]] = ..., instructions: _Optional[_Iterable[_Union[Instruction, _Mapping]]] = ..., eval: _Optional[_Union[EvalProgress, _Mapping]] = ...) -> None: ...
+    started: _tensor_pb2.Tensor
+    per_episode: _containers.RepeatedCompositeFieldContainer[_tensor_pb2.Tensor]
+    def __init__(self, observations: _Optional[_Iterable[_Union[_tensor_pb2.Tensor, _Mapping]]] = ..., reward: _Optional[_Union[_tensor_pb2.Tensor, _Mapping]] = ..., terminated: _Optional[_Union[_tensor_pb2.Tensor, _Mapping]] = ..., truncated: _Optional[_Union[_tensor_pb2.Tensor, _Mapping]] = ..., collided: _Optional[_Union[_tensor_pb2.Tensor, _Mapping]] = ..., episode_id: _Optional[_Union[_tensor_pb2.Tensor, _Mapping]] = ..., state: _Optional[_Iterable[_Union[_tensor_pb2.Tensor, _Mapping]]] = ..., finals: _Optional[_Union[Finals, _Mapping]] = ..., instructions: _Optional[_Iterable[_Union[Instruction, _Mapping]]] = ..., eval: _Optional[_Union[EvalProgress, _Mapping]] = ..., started: _Optional[_Union[_tensor_pb2.Tensor, _Mapping]] = ..., per_episode: _Optional[_Iterable[_Union[_tensor_pb2.Tensor, _Mapping]]] = ...) -> None: ...
 
 class EvalProgress(_message.Message):
     __slots__ = ("episodes_done", "episodes_total", "complete", "result_id", "store_error")

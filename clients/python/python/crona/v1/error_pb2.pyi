@@ -27,6 +27,8 @@ class ErrorCode(int, metaclass=_enum_type_wrapper.EnumTypeWrapper):
     NO_LEASE: _ClassVar[ErrorCode]
     FORBIDDEN: _ClassVar[ErrorCode]
     INTERNAL: _ClassVar[ErrorCode]
+    AMBIGUOUS_KEY: _ClassVar[ErrorCode]
+    NOT_OWNER: _ClassVar[ErrorCode]
 ERROR_CODE_UNSPECIFIED: ErrorCode
 MALFORMED_REQUEST: ErrorCode
 UNSUPPORTED_VERSION: ErrorCode
@@ -45,6 +47,8 @@ NOT_RESET: ErrorCode
 NO_LEASE: ErrorCode
 FORBIDDEN: ErrorCode
 INTERNAL: ErrorCode
+AMBIGUOUS_KEY: ErrorCode
+NOT_OWNER: ErrorCode
 
 class Error(_message.Message):
     __slots__ = ("code", "message", "details")

@@ -27,53 +27,53 @@ from crona.v1 import error_pb2 as crona_dot_v1_dot_error__pb2
 from crona.v1 import tensor_pb2 as crona_dot_v1_dot_tensor__pb2
 
 
-DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x16\x63rona/v1/service.proto\x12\x08\x63rona.v1\x1a\x12\x63rona/v1/env.proto\x1a\x14\x63rona/v1/error.proto\x1a\x15\x63rona/v1/tensor.proto\"%\n\x0bInfoRequest\x12\x16\n\x0eschema_version\x18\x01 \x01(\r\"{\n\tSceneInfo\x12\x0c\n\x04name\x18\x01 \x01(\t\x12\x12\n\nscene_hash\x18\x02 \x01(\t\x12\r\n\x05nodes\x18\x03 \x01(\r\x12\x0f\n\x07horizon\x18\x04 \x01(\r\x12\x16\n\x0etrain_episodes\x18\x05 \x01(\r\x12\x14\n\x0cval_episodes\x18\x06 \x01(\r\"/\n\x08TeamInfo\x12\x0c\n\x04name\x18\x01 \x01(\t\x12\x15\n\ragent_sensors\x18\x02 \x03(\t\"o\n\x06Limits\x12\x14\n\x0cmax_sessions\x18\x01 \x01(\r\x12\x1c\n\x14max_envs_per_session\x18\x02 \x01(\r\x12\x16\n\x0emax_total_envs\x18\x03 \x01(\r\x12\x19\n\x11max_payload_bytes\x18\x04 \x01(\x04\"\xea\x01\n\nServerInfo\x12\x11\n\tserver_id\x18\x01 \x01(\t\x12\x15\n\rcrona_version\x18\x02 \x01(\t\x12\x17\n\x0fschema_versions\x18\x03 \x03(\r\x12#\n\x06scenes\x18\x04 \x03(\x0b\x32\x13.crona.v1.SceneInfo\x12!\n\x05teams\x18\x05 \x03(\x0b\x32\x12.crona.v1.TeamInfo\x12\x0f\n\x07sensors\x18\x06 \x03(\t\x12 \n\x06limits\x18\x07 \x01(\x0b\x32\x10.crona.v1.Limits\x12\x10\n\x08sessions\x18\x08 \x01(\r\x12\x0c\n\x04\x65nvs\x18\t \x01(\r\"]\n\tInfoReply\x12$\n\x04info\x18\x01 \x01(\x0b\x32\x14.crona.v1.ServerInfoH\x00\x12 \n\x05\x65rror\x18\x02 \x01(\x0b\x32\x0f.crona.v1.ErrorH\x00\x42\x08\n\x06result\"\x82\x01\n\x0bMakeRequest\x12\x16\n\x0eschema_version\x18\x01 \x01(\r\x12\x11\n\tclient_id\x18\x02 \x01(\t\x12#\n\x06\x63onfig\x18\x03 \x01(\x0b\x32\x13.crona.v1.EnvConfig\x12#\n\x04\x65val\x18\x04 \x01(\x0b\x32\x15.crona.v1.EvalRequest\"\xc8\x01\n\x0b\x45valRequest\x12\x0e\n\x06method\x18\x01 \x01(\t\x12\x1a\n\rtraining_seed\x18\x02 \x01(\x04H\x00\x88\x01\x01\x12)\n\x0bpolicy_mode\x18\x03 \x01(\x0e\x32\x14.crona.v1.PolicyMode\x12\x12\n\ncheckpoint\x18\x04 \x01(\t\x12\x17\n\x0f\x63heckpoint_hash\x18\x05 \x01(\t\x12\x13\n\x0b\x63onfig_json\x18\x06 \x01(\t\x12\x0e\n\x06source\x18\x07 \x01(\tB\x10\n\x0e_training_seed\"N\n\x08\x45valPlan\x12\x18\n\x10protocol_version\x18\x01 \x01(\r\x12\x13\n\x0b\x65pisode_set\x18\x02 \x01(\t\x12\x13\n\x0b\x65pisode_ids\x18\x03 \x03(\r\"\x82\x01\n\x07Session\x12\x11\n\tserver_id\x18\x01 \x01(\t\x12\x12\n\nsession_id\x18\x02 \x01(\t\x12\r\n\x05token\x18\x03 \x01(\t\x12\x1f\n\x04spec\x18\x04 \x01(\x0b\x32\x11.crona.v1.EnvSpec\x12 \n\x04\x65val\x18\x05 \x01(\x0b\x32\x12.crona.v1.EvalPlan\"]\n\tMakeReply\x12$\n\x07session\x18\x01 \x01(\x0b\x32\x11.crona.v1.SessionH\x00\x12 \n\x05\x65rror\x18\x02 \x01(\x0b\x32\x0f.crona.v1.ErrorH\x00\x42\x08\n\x06result\"Q\n\x0cResetRequest\x12\x16\n\x0eschema_version\x18\x01 \x01(\r\x12\r\n\x05token\x18\x02 \x01(\t\x12\x11\n\x04seed\x18\x03 \x01(\x04H\x00\x88\x01\x01\x42\x07\n\x05_seed\"w\n\x0bStepRequest\x12\x16\n\x0eschema_version\x18\x01 \x01(\r\x12\r\n\x05token\x18\x02 \x01(\t\x12!\n\x07\x61\x63tions\x18\x03 \x01(\x0b\x32\x10.crona.v1.Tensor\x12\x1e\n\x04hold\x18\x04 \x01(\x0b\x32\x10.crona.v1.Tensor\"Y\n\tStepReply\x12 \n\x05\x62\x61tch\x18\x01 \x01(\x0b\x32\x0f.crona.v1.BatchH\x00\x12 \n\x05\x65rror\x18\x02 \x01(\x0b\x32\x0f.crona.v1.ErrorH\x00\x42\x08\n\x06result\"5\n\x0c\x43loseRequest\x12\x16\n\x0eschema_version\x18\x01 \x01(\r\x12\r\n\x05token\x18\x02 \x01(\t\"\x16\n\x06\x43losed\x12\x0c\n\x04\x65nvs\x18\x01 \x01(\r\"\\\n\nCloseReply\x12\"\n\x06\x63losed\x18\x01 \x01(\x0b\x32\x10.crona.v1.ClosedH\x00\x12 \n\x05\x65rror\x18\x02 \x01(\x0b\x32\x0f.crona.v1.ErrorH\x00\x42\x08\n\x06result\"o\n\rRenderRequest\x12\x16\n\x0eschema_version\x18\x01 \x01(\r\x12\r\n\x05token\x18\x02 \x01(\t\x12\x0b\n\x03\x65nv\x18\x03 \x01(\r\x12\x19\n\x0cpixels_per_m\x18\x04 \x01(\rH\x00\x88\x01\x01\x42\x0f\n\r_pixels_per_m\"3\n\x05Image\x12\x0b\n\x03png\x18\x01 \x01(\x0c\x12\r\n\x05width\x18\x02 \x01(\r\x12\x0e\n\x06height\x18\x03 \x01(\r\"[\n\x0bRenderReply\x12 \n\x05image\x18\x01 \x01(\x0b\x32\x0f.crona.v1.ImageH\x00\x12 \n\x05\x65rror\x18\x02 \x01(\x0b\x32\x0f.crona.v1.ErrorH\x00\x42\x08\n\x06result*a\n\nPolicyMode\x12\x1b\n\x17POLICY_MODE_UNSPECIFIED\x10\x00\x12\x1d\n\x19POLICY_MODE_DETERMINISTIC\x10\x01\x12\x17\n\x13POLICY_MODE_SAMPLED\x10\x02\x62\x06proto3')
+DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x16\x63rona/v1/service.proto\x12\x08\x63rona.v1\x1a\x12\x63rona/v1/env.proto\x1a\x14\x63rona/v1/error.proto\x1a\x15\x63rona/v1/tensor.proto\"%\n\x0bInfoRequest\x12\x16\n\x0eschema_version\x18\x01 \x01(\r\"{\n\tSceneInfo\x12\x0c\n\x04name\x18\x01 \x01(\t\x12\x12\n\nscene_hash\x18\x02 \x01(\t\x12\r\n\x05nodes\x18\x03 \x01(\r\x12\x0f\n\x07horizon\x18\x04 \x01(\r\x12\x16\n\x0etrain_episodes\x18\x05 \x01(\r\x12\x14\n\x0cval_episodes\x18\x06 \x01(\r\"/\n\x08TeamInfo\x12\x0c\n\x04name\x18\x01 \x01(\t\x12\x15\n\ragent_sensors\x18\x02 \x03(\t\"\x88\x01\n\x06Limits\x12\x14\n\x0cmax_sessions\x18\x01 \x01(\r\x12\x1c\n\x14max_envs_per_session\x18\x02 \x01(\r\x12\x16\n\x0emax_total_envs\x18\x03 \x01(\r\x12\x19\n\x11max_payload_bytes\x18\x04 \x01(\x04\x12\x17\n\x0fmax_reply_bytes\x18\x05 \x01(\x04\"\xea\x01\n\nServerInfo\x12\x11\n\tserver_id\x18\x01 \x01(\t\x12\x15\n\rcrona_version\x18\x02 \x01(\t\x12\x17\n\x0fschema_versions\x18\x03 \x03(\r\x12#\n\x06scenes\x18\x04 \x03(\x0b\x32\x13.crona.v1.SceneInfo\x12!\n\x05teams\x18\x05 \x03(\x0b\x32\x12.crona.v1.TeamInfo\x12\x0f\n\x07sensors\x18\x06 \x03(\t\x12 \n\x06limits\x18\x07 \x01(\x0b\x32\x10.crona.v1.Limits\x12\x10\n\x08sessions\x18\x08 \x01(\r\x12\x0c\n\x04\x65nvs\x18\t \x01(\r\"]\n\tInfoReply\x12$\n\x04info\x18\x01 \x01(\x0b\x32\x14.crona.v1.ServerInfoH\x00\x12 \n\x05\x65rror\x18\x02 \x01(\x0b\x32\x0f.crona.v1.ErrorH\x00\x42\x08\n\x06result\"\x9b\x01\n\x0bMakeRequest\x12\x16\n\x0eschema_version\x18\x01 \x01(\r\x12\x11\n\tclient_id\x18\x02 \x01(\t\x12#\n\x06\x63onfig\x18\x03 \x01(\x0b\x32\x13.crona.v1.EnvConfig\x12#\n\x04\x65val\x18\x04 \x01(\x0b\x32\x15.crona.v1.EvalRequest\x12\x17\n\x0f\x63ompact_batches\x18\x05 \x01(\x08\"\xc8\x01\n\x0b\x45valRequest\x12\x0e\n\x06method\x18\x01 \x01(\t\x12\x1a\n\rtraining_seed\x18\x02 \x01(\x04H\x00\x88\x01\x01\x12)\n\x0bpolicy_mode\x18\x03 \x01(\x0e\x32\x14.crona.v1.PolicyMode\x12\x12\n\ncheckpoint\x18\x04 \x01(\t\x12\x17\n\x0f\x63heckpoint_hash\x18\x05 \x01(\t\x12\x13\n\x0b\x63onfig_json\x18\x06 \x01(\t\x12\x0e\n\x06source\x18\x07 \x01(\tB\x10\n\x0e_training_seed\"N\n\x08\x45valPlan\x12\x18\n\x10protocol_version\x18\x01 \x01(\r\x12\x13\n\x0b\x65pisode_set\x18\x02 \x01(\t\x12\x13\n\x0b\x65pisode_ids\x18\x03 \x03(\r\"\x82\x01\n\x07Session\x12\x11\n\tserver_id\x18\x01 \x01(\t\x12\x12\n\nsession_id\x18\x02 \x01(\t\x12\r\n\x05token\x18\x03 \x01(\t\x12\x1f\n\x04spec\x18\x04 \x01(\x0b\x32\x11.crona.v1.EnvSpec\x12 \n\x04\x65val\x18\x05 \x01(\x0b\x32\x12.crona.v1.EvalPlan\"]\n\tMakeReply\x12$\n\x07session\x18\x01 \x01(\x0b\x32\x11.crona.v1.SessionH\x00\x12 \n\x05\x65rror\x18\x02 \x01(\x0b\x32\x0f.crona.v1.ErrorH\x00\x42\x08\n\x06result\"d\n\x0cResetRequest\x12\x16\n\x0eschema_version\x18\x01 \x01(\r\x12\r\n\x05token\x18\x02 \x01(\t\x12\x11\n\tclient_id\x18\x04 \x01(\t\x12\x11\n\x04seed\x18\x03 \x01(\x04H\x00\x88\x01\x01\x42\x07\n\x05_seed\"\x8a\x01\n\x0bStepRequest\x12\x16\n\x0eschema_version\x18\x01 \x01(\r\x12\r\n\x05token\x18\x02 \x01(\t\x12\x11\n\tclient_id\x18\x05 \x01(\t\x12!\n\x07\x61\x63tions\x18\x03 \x01(\x0b\x32\x10.crona.v1.Tensor\x12\x1e\n\x04hold\x18\x04 \x01(\x0b\x32\x10.crona.v1.Tensor\"Y\n\tStepReply\x12 \n\x05\x62\x61tch\x18\x01 \x01(\x0b\x32\x0f.crona.v1.BatchH\x00\x12 \n\x05\x65rror\x18\x02 \x01(\x0b\x32\x0f.crona.v1.ErrorH\x00\x42\x08\n\x06result\"H\n\x0c\x43loseRequest\x12\x16\n\x0eschema_version\x18\x01 \x01(\r\x12\r\n\x05token\x18\x02 \x01(\t\x12\x11\n\tclient_id\x18\x03 \x01(\t\"\x16\n\x06\x43losed\x12\x0c\n\x04\x65nvs\x18\x01 \x01(\r\"\\\n\nCloseReply\x12\"\n\x06\x63losed\x18\x01 \x01(\x0b\x32\x10.crona.v1.ClosedH\x00\x12 \n\x05\x65rror\x18\x02 \x01(\x0b\x32\x0f.crona.v1.ErrorH\x00\x42\x08\n\x06result\"\x82\x01\n\rRenderRequest\x12\x16\n\x0eschema_version\x18\x01 \x01(\r\x12\r\n\x05token\x18\x02 \x01(\t\x12\x11\n\tclient_id\x18\x05 \x01(\t\x12\x0b\n\x03\x65nv\x18\x03 \x01(\r\x12\x19\n\x0cpixels_per_m\x18\x04 \x01(\rH\x00\x88\x01\x01\x42\x0f\n\r_pixels_per_m\"3\n\x05Image\x12\x0b\n\x03png\x18\x01 \x01(\x0c\x12\r\n\x05width\x18\x02 \x01(\r\x12\x0e\n\x06height\x18\x03 \x01(\r\"[\n\x0bRenderReply\x12 \n\x05image\x18\x01 \x01(\x0b\x32\x0f.crona.v1.ImageH\x00\x12 \n\x05\x65rror\x18\x02 \x01(\x0b\x32\x0f.crona.v1.ErrorH\x00\x42\x08\n\x06result*a\n\nPolicyMode\x12\x1b\n\x17POLICY_MODE_UNSPECIFIED\x10\x00\x12\x1d\n\x19POLICY_MODE_DETERMINISTIC\x10\x01\x12\x17\n\x13POLICY_MODE_SAMPLED\x10\x02\x62\x06proto3')
 
 _globals = globals()
 _builder.BuildMessageAndEnumDescriptors(DESCRIPTOR, _globals)
 _builder.BuildTopDescriptorsAndMessages(DESCRIPTOR, 'crona.v1.service_pb2', _globals)
 if not _descriptor._USE_C_DESCRIPTORS:
   DESCRIPTOR._loaded_options = None
-  _globals['_POLICYMODE']._serialized_start=2130
-  _globals['_POLICYMODE']._serialized_end=2227
+  _globals['_POLICYMODE']._serialized_start=2259
+  _globals['_POLICYMODE']._serialized_end=2356
   _globals['_INFOREQUEST']._serialized_start=101
   _globals['_INFOREQUEST']._serialized_end=138
   _globals['_SCENEINFO']._serialized_start=140
   _globals['_SCENEINFO']._serialized_end=263
   _globals['_TEAMINFO']._serialized_start=265
   _globals['_TEAMINFO']._serialized_end=312
-  _globals['_LIMITS']._serialized_start=314
-  _globals['_LIMITS']._serialized_end=425
-  _globals['_SERVERINFO']._serialized_start=428
-  _globals['_SERVERINFO']._serialized_end=662
-  _globals['_INFOREPLY']._serialized_start=664
-  _globals['_INFOREPLY']._serialized_end=757
-  _globals['_MAKEREQUEST']._serialized_start=760
-  _globals['_MAKEREQUEST']._serialized_end=890
-  _globals['_EVALREQUEST']._serialized_start=893
-  _globals['_EVALREQUEST']._serialized_end=1093
-  _globals['_EVALPLAN']._serialized_start=1095
-  _globals['_EVALPLAN']._serialized_end=1173
-  _globals['_SESSION']._serialized_start=1176
-  _globals['_SESSION']._serialized_end=1306
-  _globals['_MAKEREPLY']._serialized_start=1308
-  _globals['_MAKEREPLY']._serialized_end=1401
-  _globals['_RESETREQUEST']._serialized_start=1403
-  _globals['_RESETREQUEST']._serialized_end=1484
-  _globals['_STEPREQUEST']._serialized_start=1486
-  _globals['_STEPREQUEST']._serialized_end=1605
-  _globals['_STEPREPLY']._serialized_start=1607
-  _globals['_STEPREPLY']._serialized_end=1696
-  _globals['_CLOSEREQUEST']._serialized_start=1698
-  _globals['_CLOSEREQUEST']._serialized_end=1751
-  _globals['_CLOSED']._serialized_start=1753
-  _globals['_CLOSED']._serialized_end=1775
-  _globals['_CLOSEREPLY']._serialized_start=1777
-  _globals['_CLOSEREPLY']._serialized_end=1869
-  _globals['_RENDERREQUEST']._serialized_start=1871
-  _globals['_RENDERREQUEST']._serialized_end=1982
-  _globals['_IMAGE']._serialized_start=1984
-  _globals['_IMAGE']._serialized_end=2035
-  _globals['_RENDERREPLY']._serialized_start=2037
-  _globals['_RENDERREPLY']._serialized_end=2128
+  _globals['_LIMITS']._serialized_start=315
+  _globals['_LIMITS']._serialized_end=451
+  _globals['_SERVERINFO']._serialized_start=454
+  _globals['_SERVERINFO']._serialized_end=688
+  _globals['_INFOREPLY']._serialized_start=690
+  _globals['_INFOREPLY']._serialized_end=783
+  _globals['_MAKEREQUEST']._serialized_start=786
+  _globals['_MAKEREQUEST']._serialized_end=941
+  _globals['_EVALREQUEST']._serialized_start=944
+  _globals['_EVALREQUEST']._serialized_end=1144
+  _globals['_EVALPLAN']._serialized_start=1146
+  _globals['_EVALPLAN']._serialized_end=1224
+  _globals['_SESSION']._serialized_start=1227
+  _globals['_SESSION']._serialized_end=1357
+  _globals['_MAKEREPLY']._serialized_start=1359
+  _globals['_MAKEREPLY']._serialized_end=1452
+  _globals['_RESETREQUEST']._serialized_start=1454
+  _globals['_RESETREQUEST']._serialized_end=1554
+  _globals['_STEPREQUEST']._serialized_start=1557
+  _globals['_STEPREQUEST']._serialized_end=1695
+  _globals['_STEPREPLY']._serialized_start=1697
+  _globals['_STEPREPLY']._serialized_end=1786
+  _globals['_CLOSEREQUEST']._serialized_start=1788
+  _globals['_CLOSEREQUEST']._serialized_end=1860
+  _globals['_CLOSED']._serialized_start=1862
+  _globals['_CLOSED']._serialized_end=1884
+  _globals['_CLOSEREPLY']._serialized_start=1886
+  _globals['_CLOSEREPLY']._serialized_end=1978
+  _globals['_RENDERREQUEST']._serialized_start=1981
+  _globals['_RENDERREQUEST']._serialized_end=2111
+  _globals['_IMAGE']._serialized_start=2113
+  _globals['_IMAGE']._serialized_end=2164
+  _globals['_RENDERREPLY']._serialized_start=2166
+  _globals['_RENDERREPLY']._serialized_end=2257
 # @@protoc_insertion_point(module_scope)

@@ -50,16 +50,18 @@ class TeamInfo(_message.Message):
     def __init__(self, name: _Optional[str] = ..., agent_sensors: _Optional[_Iterable[str]] = ...) -> None: ...
 
 class Limits(_message.Message):
-    __slots__ = ("max_sessions", "max_envs_per_session", "max_total_envs", "max_payload_bytes")
+    __slots__ = ("max_sessions", "max_envs_per_session", "max_total_envs", "max_payload_bytes", "max_reply_bytes")
     MAX_SESSIONS_FIELD_NUMBER: _ClassVar[int]
     MAX_ENVS_PER_SESSION_FIELD_NUMBER: _ClassVar[int]
     MAX_TOTAL_ENVS_FIELD_NUMBER: _ClassVar[int]
     MAX_PAYLOAD_BYTES_FIELD_NUMBER: _ClassVar[int]
+    MAX_REPLY_BYTES_FIELD_NUMBER: _ClassVar[int]
     max_sessions: int
     max_envs_per_session: int
     max_total_envs: int
     max_payload_bytes: int
-    def __init__(self, max_sessions: _Optional[int] = ..., max_envs_per_session: _Optional[int] = ..., max_total_envs: _Optional[int] = ..., max_payload_bytes: _Optional[int] = ...) -> None: ...
+    max_reply_bytes: int
+    def __init__(self, max_sessions: _Optional[int] = ..., max_envs_per_session: _Optional[int] = ..., max_total_envs: _Optional[int] = ..., max_payload_bytes: _Optional[int] = ..., max_reply_bytes: _Optional[int] = ...) -> None: ...
 
 class ServerInfo(_message.Message):
     __slots__ = ("server_id", "crona_version", "schema_versions", "scenes", "teams", "sensors", "limits", "sessions", "envs")
@@ -92,16 +94,18 @@ class InfoReply(_message.Message):
     def __init__(self, info: _Optional[_Union[ServerInfo, _Mapping]] = ..., error: _Optional[_Union[_error_pb2.Error, _Mapping]] = ...) -> None: ...
 
 class MakeRequest(_message.Message):
-    __slots__ = ("schema_version", "client_id", "config", "eval")
+    __slots__ = ("schema_version", "client_id", "config", "eval", "compact_batches")
     SCHEMA_VERSION_FIELD_NUMBER: _ClassVar[int]
     CLIENT_ID_FIELD_NUMBER: _ClassVar[int]
     CONFIG_FIELD_NUMBER: _ClassVar[int]
     EVAL_FIELD_NUMBER: _ClassVar[int]
+    COMPACT_BATCHES_FIELD_NUMBER: _ClassVar[int]
     schema_version: int
     client_id: str
     config: _env_pb2.EnvConfig
     eval: EvalRequest
-    def __init__(self, schema_version: _Optional[int] = ..., client_id: _Optional[str] = ..., config: _Optional[_Union[_env_pb2.EnvConfig, _Mapping]] = ..., eval: _Optional[_Union[EvalRequest, _Mapping]] = ...) -> None: ...
+    compact_batches: bool
+    def __init__(self, schema_version: _Optional[int] = ..., client_id: _Optional[str] = ..., config: _Optional[_Union[_env_pb2.EnvConfig, _Mapping]] = ..., eval: _Optional[_Union[EvalRequest, _Mapping]] = ..., compact_batches: _Optional[bool] = ...) -> None: ...
 
 class EvalRequest(_message.Message):
     __slots__ = ("method", "training_seed", "policy_mode", "checkpoint", "checkpoint_hash", "config_json", "source")
@@ -154,26 +158,30 @@ class MakeReply(_message.Message):
     def __init__(self, session: _Optional[_Union[Session, _Mapping]] = ..., error: _Optional[_Union[_error_pb2.Error, _Mapping]] = ...) -> None: ...
 
 class ResetRequest(_message.Message):
-    __slots__ = ("schema_version", "token", "seed")
+    __slots__ = ("schema_version", "token", "client_id", "seed")
     SCHEMA_VERSION_FIELD_NUMBER: _ClassVar[int]
     TOKEN_FIELD_NUMBER: _ClassVar[int]
+    CLIENT_ID_FIELD_NUMBER: _ClassVar[int]
     SEED_FIELD_NUMBER: _ClassVar[int]
     schema_version: int
     token: str
+    client_id: str
     seed: int
-    def __init__(self, schema_version: _Optional[int] = ..., token: _Optional[str] = ..., seed: _Optional[int] = ...) -> None: ...
+    def __init__(self, schema_version: _Optional[int] = ..., token: _Optional[str] = ..., client_id: _Optional[str] = ..., seed: _Optional[int] = ...) -> None: ...
 
 class StepRequest(_message.Message):
-    __slots__ = ("schema_version", "token", "actions", "hold")
+    __slots__ = ("schema_version", "token", "client_id", "actions", "hold")
     SCHEMA_VERSION_FIELD_NUMBER: _ClassVar[int]
     TOKEN_FIELD_NUMBER: _ClassVar[int]
+    CLIENT_ID_FIELD_NUMBER: _ClassVar[int]
     ACTIONS_FIELD_NUMBER: _ClassVar[int]
     HOLD_FIELD_NUMBER: _ClassVar[int]
     schema_version: int
     token: str
+    client_id: str
     actions: _tensor_pb2.Tensor
     hold: _tensor_pb2.Tensor
-    def __init__(self, schema_version: _Optional[int] = ..., token: _Optional[str] = ..., actions: _Optional[_Union[_tensor_pb2.Tensor, _Mapping]] = ..., hold: _Optional[_Union[_tensor_pb2.Tensor, _Mapping]] = ...) -> None: ...
+    def __init__(self, schema_version: _Optional[int] = ..., token: _Optional[str] = ..., client_id: _Optional[str] = ..., actions: _Optional[_Union[_tensor_pb2.Tensor, _Mapping]] = ..., hold: _Optional[_Union[_tensor_pb2.Tensor, _Mapping]] = ...) -> None: ...
 
 class StepReply(_message.Message):
     __slots__ = ("batch", "error")
@@ -184,12 +192,14 @@ class StepReply(_message.Message):
     def __init__(self, batch: _Optional[_Union[_env_pb2.Batch, _Mapping]] = ..., error: _Optional[_Union[_error_pb2.Error, _Mapping]] = ...) -> None: ...
 
 class CloseRequest(_message.Message):
-    __slots__ = ("schema_version", "token")
+    __slots__ = ("schema_version", "token", "client_id")
     SCHEMA_VERSION_FIELD_NUMBER: _ClassVar[int]
     TOKEN_FIELD_NUMBER: _ClassVar[int]
+    CLIENT_ID_FIELD_NUMBER: _ClassVar[int]
     schema_version: int
     token: str
-    def __init__(self, schema_version: _Optional[int] = ..., token: _Optional[str] = ...) -> None: ...
+    client_id: str
+    def __init__(self, schema_version: _Optional[int] = ..., token: _Optional[str] = ..., client_id: _Optional[str] = ...) -> None: ...
 
 class Closed(_message.Message):
     __slots__ = ("envs",)
@@ -206,16 +216,18 @@ class CloseReply(_message.Message):
     def __init__(self, closed: _Optional[_Union[Closed, _Mapping]] = ..., error: _Optional[_Union[_error_pb2.Error, _Mapping]] = ...) -> None: ...
 
 class RenderRequest(_message.Message):
-    __slots__ = ("schema_version", "token", "env", "pixels_per_m")
+    __slots__ = ("schema_version", "token", "client_id", "env", "pixels_per_m")
     SCHEMA_VERSION_FIELD_NUMBER: _ClassVar[int]
     TOKEN_FIELD_NUMBER: _ClassVar[int]
+    CLIENT_ID_FIELD_NUMBER: _ClassVar[int]
     ENV_FIELD_NUMBER: _ClassVar[int]
     PIXELS_PER_M_FIELD_NUMBER: _ClassVar[int]
     schema_version: int
     token: str
+    client_id: str
     env: int
     pixels_per_m: int
-    def __init__(self, schema_version: _Optional[int] = ..., token: _Optional[str] = ..., env: _Optional[int] = ..., pixels_per_m: _Optional[int] = ...) -> None: ...
+    def __init__(self, schema_version: _Optional[int] = ..., token: _Optional[str] = ..., client_id: _Optional[str] = ..., env: _Optional[int] = ..., pixels_per_m: _Optional[int] = ...) -> None: ...
 
 class Image(_message.Message):
     __slots__ = ("png", "width", "height")
