@@ -41,13 +41,17 @@ impl WireError {
         self
     }
 
-    /// `INVALID_ARGUMENT` for `field`.
+    /// `INVALID_ARGUMENT` for `field`, with the `allowed` detail read from the problem's
+    /// "must be …" or "allowed: …" clause (every crona range error states one).
     pub fn invalid(field: &str, problem: impl Into<String>) -> WireError {
-        WireError::new(
-            ErrorCode::InvalidArgument,
-            format!("{field}: {}", problem.into()),
-        )
-        .detail("field", field)
+        let problem = problem.into();
+        let allowed = allowed_clause(&problem);
+        let e = WireError::new(ErrorCode::InvalidArgument, format!("{field}: {problem}"))
+            .detail("field", field);
+        match allowed {
+            Some(a) => e.detail("allowed", a),
+            None => e,
+        }
     }
 
     /// The wire message.
@@ -67,6 +71,29 @@ impl WireError {
             details: e.details.into_iter().collect(),
         }
     }
+}
+
+/// What a problem sentence says is allowed: the text after its last "allowed: ", else after
+/// its first "must be " / "must have ", up to the end of that clause.
+fn allowed_clause(problem: &str) -> Option<String> {
+    let rest = if let Some(at) = problem.rfind("allowed: ") {
+        &problem[at + "allowed: ".len()..]
+    } else {
+        let at = ["must be ", "must have "]
+            .iter()
+            .filter_map(|m| problem.find(m).map(|at| at + m.len()))
+            .min()?;
+        let rest = &problem[at..];
+        // The clause ends at a sentence break ("1..=64" holds dots, so only ". " and "; ").
+        let end = ["; ", ". "]
+            .iter()
+            .filter_map(|b| rest.find(b))
+            .min()
+            .unwrap_or(rest.len());
+        &rest[..end]
+    };
+    let rest = rest.trim().trim_end_matches(['.', ';']);
+    (!rest.is_empty()).then(|| rest.to_string())
 }
 
 /// The wire error of a sim error.
@@ -96,5 +123,33 @@ pub fn env_error(e: &EnvError) -> WireError {
             .detail("value", value.to_string())
             .detail("allowed", "0..=3"),
         other => WireError::new(ErrorCode::Internal, other.to_string()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn invalid_arguments_say_what_is_allowed() {
+        let allowed = |problem: &str| {
+            WireError::invalid("f", problem)
+                .details
+                .get("allowed")
+                .cloned()
+        };
+        assert_eq!(
+            allowed("is 300, must be in 1..=256 (paper: 4, 8, 16, 32)").as_deref(),
+            Some("in 1..=256 (paper: 4, 8, 16, 32)")
+        );
+        assert_eq!(
+            allowed("7 is not a split; allowed: SPLIT_TRAIN (1), SPLIT_VAL (2)").as_deref(),
+            Some("SPLIT_TRAIN (1), SPLIT_VAL (2)")
+        );
+        assert_eq!(
+            allowed("is 0, must be >= 1; ask for fewer").as_deref(),
+            Some(">= 1")
+        );
+        assert_eq!(allowed("is broken"), None);
     }
 }
