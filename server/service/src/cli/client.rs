@@ -17,6 +17,20 @@ pub enum ClientCommand {
     Info(InfoArgs),
     /// Make an env on every live server, step it with a random policy, print rates and metrics.
     Run(RunArgs),
+    /// The conformance rollout on remote envs (spread over --servers): the seeded action
+    /// stream, the spec and one digest over every batch, or `--golden FILE` compared.
+    Rollout(RolloutRemoteArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct RolloutRemoteArgs {
+    #[command(flatten)]
+    net: NetArgs,
+    /// Wait for this many servers and spread the envs over the first so many.
+    #[arg(long, default_value_t = 1)]
+    servers: usize,
+    #[command(flatten)]
+    options: super::rollout::RolloutOptions,
 }
 
 #[derive(Debug, Args)]
@@ -59,7 +73,25 @@ pub fn run(command: ClientCommand) -> anyhow::Result<()> {
     match command {
         ClientCommand::Info(a) => info(a),
         ClientCommand::Run(a) => drive(a),
+        ClientCommand::Rollout(a) => rollout(a),
     }
+}
+
+fn rollout(args: RolloutRemoteArgs) -> anyhow::Result<()> {
+    anyhow::ensure!(args.servers > 0, "--servers must be > 0");
+    let conn = Connection::open(&args.net.over(NetConfig::client()))?;
+    let servers = conn.wait_for_servers(args.servers, Duration::from_secs(10))?;
+    anyhow::ensure!(
+        servers.len() >= args.servers,
+        "found {} live servers, --servers asks for {}",
+        servers.len(),
+        args.servers
+    );
+    let servers = &servers[..args.servers];
+    let backend = format!("remote, {} server(s)", servers.len());
+    super::rollout::play(&args.options, &backend, &mut |config| {
+        Ok(Box::new(RemoteVecEnv::make_spread(&conn, servers, config)?))
+    })
 }
 
 fn info(args: InfoArgs) -> anyhow::Result<()> {

@@ -12,6 +12,7 @@ mod instructions;
 mod leaderboard;
 mod net;
 mod prepare;
+mod rollout;
 mod scenes;
 mod serve;
 mod train;
@@ -68,6 +69,10 @@ enum Command {
     /// [--scenes S,...|all] [--store PATH]`; any program through evaluation sessions:
     /// `crona eval --remote-policy CMD`).
     Eval(eval::EvalArgs),
+    /// The conformance kit: play the seeded action stream in process, print the spec and one
+    /// SHA-256 over every batch (`--golden FILE` compares a golden file, `--write-golden FILE`
+    /// rewrites one; schemas/README.md, "Conformance kit").
+    Rollout(rollout::RolloutArgs),
     /// Throughput benchmarks.
     #[command(subcommand)]
     Bench(bench::BenchCommand),
@@ -88,6 +93,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Demo(a) => demo::run(a),
         Command::Audio(c) => audio::run(c),
         Command::Bench(c) => bench::run(c),
+        Command::Rollout(a) => rollout::run(a),
         Command::Leaderboard(a) => leaderboard::run(a),
         Command::Eval(a) => eval::run(a),
         Command::Train { args } => train::hand_over("train", &args),

@@ -11,6 +11,7 @@ mod config;
 mod error;
 mod observe;
 mod parallel;
+pub mod rollout;
 mod sim;
 mod tensor;
 
