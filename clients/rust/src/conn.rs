@@ -49,12 +49,15 @@ impl Connection {
 
     /// [`Connection::open`] with other timeouts.
     pub fn open_with(net: &NetConfig, timeouts: Timeouts) -> Result<Arc<Connection>, ClientError> {
+        let endpoints = match &net.config_file {
+            Some(file) if net.connect.is_empty() => format!("the endpoints of {}", file.display()),
+            _ => format!("{:?}", net.connect),
+        };
         let session = zenoh::open(net.to_zenoh()?)
             .wait()
             .map_err(|e| ClientError::Zenoh {
                 problem: format!(
-                    "cannot open a session to {:?}: {e} (is `crona serve` running there?)",
-                    net.connect
+                    "cannot open a session to {endpoints}: {e} (is `crona serve` or `crona router` running there? A secure fabric refuses a wrong user or password, a certificate this side does not trust and plain tcp with this same error: deploy/secure/README.md)"
                 ),
             })?;
         let client_id = format!("c{:032x}", rand::random::<u128>());
@@ -67,7 +70,7 @@ impl Connection {
             session,
             client_id,
             _lease: lease,
-            endpoints: format!("{:?}", net.connect),
+            endpoints,
             timeouts,
         }))
     }
@@ -221,12 +224,15 @@ impl Pending {
                     what: self.what,
                     problem: format!(
                         "error reply: {}",
+            key: key.to_string(),
+            session: self.session.clone(),
                         String::from_utf8_lossy(&e.payload().to_bytes())
                     ),
                 }),
             },
             // The query ended without a reply: either the timeout passed, or nothing serves
-            // the key (Zenoh ends such queries at once).
+            // the key (Zenoh ends such queries at once) — because the server is gone, or
+            // because a router's access control dropped the query (it then ends it at once).
             Err(_) if self.start.elapsed() + Duration::from_millis(50) >= self.timeout => {
                 Err(ClientError::Timeout {
                     server: self.server,
@@ -244,6 +250,8 @@ impl Pending {
     /// Waits for the reply and decodes it as `R`.
     pub(crate) fn decode<R: Message + Default>(self) -> Result<R, ClientError> {
         let (server, what) = (self.server.clone(), self.what);
+    key: String,
+    session: zenoh::Session,
         R::decode(self.bytes()?).map_err(|e| ClientError::Protocol {
             server,
             what,
@@ -266,3 +274,19 @@ pub(crate) fn empty_reply(server: &str, what: &'static str) -> ClientError {
         problem: "the reply has neither a result nor an error".into(),
     }
 }
+            Err(_) if self.server_alive() => Err(ClientError::Refused {
+                server: self.server,
+                what: self.what,
+                key: self.key,
+            }),
+    /// Whether the server's liveliness token is still there (asked when a query ended with no
+    /// reply: a live server answers every query that reaches it).
+    fn server_alive(&self) -> bool {
+        self.session
+            .liveliness()
+            .get(keys::server_alive(&self.server))
+            .timeout(Duration::from_secs(2))
+            .wait()
+            .is_ok_and(|replies| replies.recv().is_ok_and(|r| r.result().is_ok()))
+    }
+

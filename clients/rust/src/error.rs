@@ -24,6 +24,17 @@ pub enum ClientError {
         "{what} on server {server}: the server is gone (no queryable answered); its sessions are lost — make a new env"
     )]
     ServerLost { server: String, what: &'static str },
+    /// The server is live, but the query ended at once with no reply: nothing on the way let
+    /// it through (a Zenoh router's access control drops what a user may not send, and ends
+    /// the query), or nothing serves that key.
+    #[error(
+        "{what} on server {server}: refused — the server is live, but the query on {key} ended without a reply: the Zenoh network's access control does not let this client's user send it (the router's `access_control`; deploy/secure/README.md), or nothing serves that key"
+    )]
+    Refused {
+        server: String,
+        what: &'static str,
+        key: String,
+    },
     /// No live crona server was found.
     #[error("no crona server is reachable via {endpoints}; start one with `crona serve`")]
     NoServer { endpoints: String },

@@ -35,6 +35,16 @@ pub struct NetArgs {
 impl NetArgs {
     /// The flags over `base` (what the command does by default).
     pub fn over(&self, mut base: NetConfig) -> NetConfig {
+        if let Some(path) = &self.zenoh_config {
+            // The file says where to listen and connect, and in which mode, where no flag
+            // does: the command's defaults (a loopback tcp endpoint, peer mode) would quietly
+            // replace a file's tls endpoints.
+            base.listen.clear();
+            base.connect.clear();
+            if let Some(mode) = file_mode(path) {
+                base.mode = mode;
+            }
+        }
         if !self.listen.is_empty() {
             base.listen = self.listen.clone();
         }
@@ -60,6 +70,19 @@ impl NetArgs {
             (None, None) => base.shared_memory_mb,
         };
         base
+    }
+}
+
+/// The `mode` a Zenoh config file sets, if it loads and sets one (a file that does not load is
+/// reported when the session is opened).
+fn file_mode(path: &std::path::Path) -> Option<Mode> {
+    let config = zenoh::Config::from_file(path).ok()?;
+    let mode: String = serde_json::from_str(&config.get_json("mode").ok()?).ok()?;
+    match mode.as_str() {
+        "client" => Some(Mode::Client),
+        "router" => Some(Mode::Router),
+        "peer" => Some(Mode::Peer),
+        _ => None,
     }
 }
 

@@ -117,10 +117,10 @@ pub fn serve(args: ServeArgs) -> anyhow::Result<()> {
     let mut server = RunningServer::start(config)
         .map_err(|e| in_use_hint(anyhow::Error::from(e), &net.listen, "serve"))
         .context("starting the server")?;
-    let endpoints = if net.listen.is_empty() {
-        "no endpoint of its own".to_string()
-    } else {
-        net.listen.join(", ")
+    let endpoints = match (net.listen.is_empty(), &net.config_file) {
+        (true, Some(file)) => format!("the endpoints of {}", file.display()),
+        (true, None) => "no endpoint of its own".to_string(),
+        (false, _) => net.listen.join(", "),
     };
     eprintln!(
         "crona serve: server {} ({} mode) listening on {endpoints}{}",
@@ -132,15 +132,19 @@ pub fn serve(args: ServeArgs) -> anyhow::Result<()> {
             format!(", connected to {}", net.connect.join(", "))
         }
     );
-    let connect = net
-        .listen
-        .first()
-        .or(net.connect.first())
-        .cloned()
-        .unwrap_or_else(|| crona_client::net::DEFAULT_ENDPOINT.to_string());
-    eprintln!(
-        "  connect: `crona client info --connect {connect}`, Rust `crona_client::NetConfig::connect_to(&[\"{connect}\"])`, Python `crona.make_vec(..., backend=\"remote\", connect=\"{connect}\")`"
-    );
+    let connect = net.listen.first().or(net.connect.first()).cloned();
+    match (connect, &net.config_file) {
+        (None, Some(_)) => eprintln!(
+            "  connect: with a client config for the same network, `crona client info --zenoh-config FILE`, Rust `NetConfig {{ config_file: Some(FILE), .. }}`, Python `crona.make_vec(..., backend=\"remote\", zenoh_config=FILE)`"
+        ),
+        (connect, _) => {
+            let connect =
+                connect.unwrap_or_else(|| crona_client::net::DEFAULT_ENDPOINT.to_string());
+            eprintln!(
+                "  connect: `crona client info --connect {connect}`, Rust `crona_client::NetConfig::connect_to(&[\"{connect}\"])`, Python `crona.make_vec(..., backend=\"remote\", connect=\"{connect}\")`"
+            );
+        }
+    }
     eprintln!(
         "  limits: {} sessions, {} envs per session, {} envs in all, {} payload bytes; Ctrl-C stops",
         args.max_sessions, args.max_envs_per_session, args.max_total_envs, args.max_payload_bytes
@@ -184,11 +188,17 @@ pub fn router(args: RouterArgs) -> anyhow::Result<()> {
         .wait()
         .map_err(|e| anyhow::anyhow!("cannot start the router on {:?}: {e}", net.listen))
         .map_err(|e| in_use_hint(e, &net.listen, "router"))?;
-    eprintln!(
-        "crona router: routing on {}; start servers with `crona serve --connect {}` and point clients at it",
-        net.listen.join(", "),
-        net.listen.first().map(String::as_str).unwrap_or("ENDPOINT")
-    );
+    match (net.listen.first(), &net.config_file) {
+        (None, Some(file)) => eprintln!(
+            "crona router: routing on the endpoints of {}; start servers and clients with configs that connect there",
+            file.display()
+        ),
+        (first, _) => eprintln!(
+            "crona router: routing on {}; start servers with `crona serve --connect {}` and point clients at it",
+            net.listen.join(", "),
+            first.map(String::as_str).unwrap_or("ENDPOINT")
+        ),
+    }
     wait_for_signal()?;
     let _ = session.close().wait();
     Ok(())
