@@ -7,7 +7,7 @@ use crona_sim::task::{METRICS, RewardConfig, RewardDesign, Split};
 
 use crate::error::WireError;
 use crate::pb::{self, ErrorCode};
-use crate::tensor::{spec_from_pb, spec_to_pb};
+use crate::tensor::{check_layout, spec_from_pb, spec_to_pb};
 
 /// The wire split of a sim split.
 pub fn split_to_pb(s: Split) -> pb::Split {
@@ -332,7 +332,7 @@ pub fn env_spec_from_pb(s: &pb::EnvSpec) -> Result<EnvSpec, WireError> {
         .as_ref()
         .ok_or_else(|| WireError::invalid("spec.reward", "missing"))
         .and_then(reward_from_pb)?;
-    Ok(EnvSpec {
+    let spec = EnvSpec {
         scene: s.scene.clone(),
         scene_hash: s.scene_hash.clone(),
         num_envs: s.num_envs as usize,
@@ -351,5 +351,8 @@ pub fn env_spec_from_pb(s: &pb::EnvSpec) -> Result<EnvSpec, WireError> {
             .map(spec_from_pb)
             .collect::<Result<_, _>>()?,
         state: s.state.iter().map(spec_from_pb).collect::<Result<_, _>>()?,
-    })
+    };
+    // A client allocates its batch from the spec: refuse one it could not hold first.
+    check_layout(&spec)?;
+    Ok(spec)
 }

@@ -1,6 +1,7 @@
 //! The tensor codec: dtypes, specs, and tensor data as little-endian row-major bytes.
 
-use crona_sim::env::{DType, Tensor, TensorData, TensorSpec};
+use crona_sim::env::{DType, EnvSpec, MAX_ENVS, Tensor, TensorData, TensorSpec};
+use crona_sim::task::runner::MAX_AGENTS;
 
 use crate::error::WireError;
 use crate::pb::{self, ErrorCode};
@@ -130,4 +131,80 @@ pub fn copy_le<T>(src: &[u8], dst: &mut [T], f: fn([u8; 4]) -> T) {
     for (d, s) in dst.iter_mut().zip(src.chunks_exact(4)) {
         *d = f([s[0], s[1], s[2], s[3]]);
     }
+}
+
+/// The most bytes one batch may hold (observations, state and the per-step tensors of every
+/// env): a protobuf message is less than 2 GiB, so no reply could carry a larger batch.
+pub const MAX_BATCH_BYTES: u64 = i32::MAX as u64;
+
+/// Checks that a spec from the wire describes a batch a client can hold, before anything is
+/// allocated for it: 1..=[`MAX_ENVS`] envs, 1..=[`MAX_AGENTS`] agents with one sensor set
+/// each, every observation and state tensor `[num_envs, ...]` (per-agent ones
+/// `[num_envs, agents.len(), ...]` over ascending agents of the team), and at most
+/// [`MAX_BATCH_BYTES`] in all, every size computed without overflow.
+pub fn check_layout(spec: &EnvSpec) -> Result<(), WireError> {
+    let (n, a) = (spec.num_envs, spec.num_agents);
+    if !(1..=MAX_ENVS).contains(&n) {
+        return Err(WireError::invalid(
+            "spec.num_envs",
+            format!("is {n}, must be in 1..={MAX_ENVS}"),
+        ));
+    }
+    if !(1..=MAX_AGENTS).contains(&a) || spec.agent_sensors.len() != a {
+        return Err(WireError::invalid(
+            "spec.num_agents",
+            format!(
+                "is {a} with {} agent_sensors, must be in 1..={MAX_AGENTS} with one sensor set per agent",
+                spec.agent_sensors.len()
+            ),
+        ));
+    }
+    let too_big = |what: &str| {
+        WireError::invalid(
+            what,
+            format!("the batch would hold over {MAX_BATCH_BYTES} bytes, must be at most that (the largest protobuf message)"),
+        )
+    };
+    // reward f32, terminated u8, truncated u8, collided u8 per agent, episode_id u32.
+    let mut bytes = (n as u64) * (10 + a as u64);
+    for (group, specs) in [("observations", &spec.observations), ("state", &spec.state)] {
+        for (i, t) in specs.iter().enumerate() {
+            let field = format!("spec.{group}[{i}].shape");
+            if t.shape.first() != Some(&n) {
+                return Err(WireError::invalid(
+                    &field,
+                    format!("is {:?}, must be [num_envs ({n}), ...]", t.shape),
+                ));
+            }
+            if let Some(agents) = &t.agents {
+                let ascending = agents.windows(2).all(|w| w[0] < w[1]);
+                if t.shape.get(1) != Some(&agents.len())
+                    || agents.is_empty()
+                    || !ascending
+                    || agents.iter().any(|&g| g >= a)
+                {
+                    return Err(WireError::invalid(
+                        &field,
+                        format!(
+                            "is {:?} over agents {agents:?}, must be [num_envs, agents.len(), ...] over ascending agents below {a}",
+                            t.shape
+                        ),
+                    ));
+                }
+            }
+            let size = t
+                .shape
+                .iter()
+                .try_fold(t.dtype.size() as u64, |acc, &d| acc.checked_mul(d as u64))
+                .ok_or_else(|| too_big(&field))?;
+            bytes = bytes.checked_add(size).ok_or_else(|| too_big(&field))?;
+            if bytes > MAX_BATCH_BYTES {
+                return Err(too_big(&field));
+            }
+        }
+    }
+    if bytes > MAX_BATCH_BYTES {
+        return Err(too_big("spec.num_envs"));
+    }
+    Ok(())
 }

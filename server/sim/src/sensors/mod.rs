@@ -190,7 +190,18 @@ pub fn parse_team(text: &str) -> Result<Vec<SensorSet>, String> {
             presets.join(", ")
         ));
     }
-    text.split(',').map(SensorSet::parse).collect()
+    let agents = text
+        .split(',')
+        .map(SensorSet::parse)
+        .collect::<Result<Vec<_>, _>>()?;
+    // An agent without sensors ("+", "depth,") has no wire form of its own: a lone one would
+    // be written as the empty team, which means CRONA's.
+    if let Some(i) = agents.iter().position(|a| a.iter().next().is_none()) {
+        return Err(format!(
+            "agent {i} of team `{text}` has no sensors; give every agent at least one, like depth+pose,audio+pose"
+        ));
+    }
+    Ok(agents)
 }
 
 #[cfg(test)]
