@@ -85,12 +85,11 @@ fn main() {
         opts.kinds.iter().map(|k| k.name()).collect::<Vec<_>>(),
         opts.hang
     );
-    let reports = fuzzing::run(&opts);
     let mut failed = 0;
-    for r in &reports {
+    let reports = fuzzing::run_with(&opts, &mut |r| {
         println!("{r}");
         failed += r.failed();
-    }
+    });
     let total: u64 = reports.iter().map(|r| r.inputs).sum();
     println!(
         "total: {total} inputs, {failed} failures, {:.1} s, process peak RSS {} KiB",

@@ -129,9 +129,21 @@ fn mutated_requests_each_get_one_reply_of_their_type_and_the_server_keeps_servin
             other => panic!("make: {other:?}"),
         }
     };
-    // One session for reset, step and render; another for close (a valid close ends it).
+    // One session for reset, step and render; others for close: a valid close ends one, and
+    // the next inputs go to a new one (their seed carrying its token).
     let (session, token) = new_session();
-    let (closing, closing_token) = new_session();
+    let close_seed = |(closing, token): (String, String)| {
+        (
+            keys::session(&id, &closing, SessionOp::Close),
+            pb::CloseRequest {
+                schema_version: SCHEMA_VERSION,
+                token,
+                client_id: client.clone(),
+            }
+            .encode_to_vec(),
+        )
+    };
+    let (close_key, close_request) = close_seed(new_session());
     let step = pb::StepRequest {
         schema_version: SCHEMA_VERSION,
         token: token.clone(),
@@ -154,11 +166,6 @@ fn mutated_requests_each_get_one_reply_of_their_type_and_the_server_keeps_servin
             }
             .encode_to_vec(),
         ),
-        ("make", keys::make(&id), None, {
-            let mut m = make.clone();
-            m.config.as_mut().unwrap().num_envs = 1;
-            m.encode_to_vec()
-        }),
         (
             "reset",
             keys::session(&id, &session, SessionOp::Reset),
@@ -190,20 +197,16 @@ fn mutated_requests_each_get_one_reply_of_their_type_and_the_server_keeps_servin
             }
             .encode_to_vec(),
         ),
-        (
-            "close",
-            keys::session(&id, &closing, SessionOp::Close),
-            Some(SessionOp::Close),
-            pb::CloseRequest {
-                schema_version: SCHEMA_VERSION,
-                token: closing_token,
-                client_id: client.clone(),
-            }
-            .encode_to_vec(),
-        ),
+        ("close", close_key, Some(SessionOp::Close), close_request),
+        // Last: the sessions that mutated makes open stay open until the lease ends.
+        ("make", keys::make(&id), None, {
+            let mut m = make.clone();
+            m.config.as_mut().unwrap().num_envs = 1;
+            m.encode_to_vec()
+        }),
     ];
     // Reset first, so that steps find a reset session.
-    let reset = kinds[2].clone();
+    let reset = kinds[1].clone();
     let bytes = conn
         .request_raw(
             &id,
@@ -220,16 +223,18 @@ fn mutated_requests_each_get_one_reply_of_their_type_and_the_server_keeps_servin
     // Up to this many queries in flight at once (the server's workers take them in parallel).
     const WINDOW: u64 = 16;
     for (stream, (name, key, op, valid)) in kinds.iter().enumerate() {
+        let (mut key, mut valid) = (key.clone(), valid.clone());
         let is_make = *name == "make";
         let mut outcomes: BTreeMap<String, u64> = BTreeMap::new();
         let kind_start = Instant::now();
         let mut next = 0;
+        let mut closed = false;
         while next < inputs {
             let batch: Vec<(u64, Vec<u8>)> = (next..(next + WINDOW).min(inputs))
                 .map(|index| {
                     let mut rng = Rng::new(input_seed(seed, stream as u64 + 100, index));
                     let mut donor = |rng: &mut Rng| rng.pick(&seeds).clone();
-                    let m = mutate(&mut rng, valid, &mut Donor::new(&mut donor), 64 << 10);
+                    let m = mutate(&mut rng, &valid, &mut Donor::new(&mut donor), 64 << 10);
                     (index, m.bytes)
                 })
                 .collect();
@@ -268,7 +273,12 @@ fn mutated_requests_each_get_one_reply_of_their_type_and_the_server_keeps_servin
                 let payload_back = sample.payload().to_bytes();
                 let outcome = reply_outcome(*op, is_make, &payload_back)
                     .unwrap_or_else(|e| panic!("{e}: {}", what()));
+                closed |= *op == Some(SessionOp::Close) && outcome == "ok";
                 *outcomes.entry(outcome).or_default() += 1;
+            }
+            if closed {
+                (key, valid) = close_seed(new_session());
+                closed = false;
             }
         }
         let elapsed = kind_start.elapsed();
@@ -292,7 +302,7 @@ fn mutated_requests_each_get_one_reply_of_their_type_and_the_server_keeps_servin
             "{name}: {outcomes:?}"
         );
     }
-    for name in ["info", "reset", "step", "render"] {
+    for name in ["info", "reset", "step", "render", "close", "make"] {
         let (_, outcomes) = report.iter().find(|(n, _)| n == name).unwrap();
         assert!(
             outcomes.get("ok").copied().unwrap_or(0) > 0,

@@ -1403,6 +1403,11 @@ static LAST_PANIC: Mutex<String> = Mutex::new(String::new());
 
 /// Runs the fuzzer; one report per kind.
 pub fn run(opts: &Options) -> Vec<KindReport> {
+    run_with(opts, &mut |_| {})
+}
+
+/// [`run`], handing each kind's report to `done` as soon as the kind is through.
+pub fn run_with(opts: &Options, done: &mut dyn FnMut(&KindReport)) -> Vec<KindReport> {
     let mut fx = Fixture::new();
     let epoch = Instant::now();
     let watching = std::sync::Arc::new(AtomicBool::new(true));
@@ -1431,7 +1436,9 @@ pub fn run(opts: &Options) -> Vec<KindReport> {
     }));
     let mut reports = Vec::new();
     for &kind in &opts.kinds {
-        reports.push(run_kind(kind, opts, &mut fx, epoch));
+        let report = run_kind(kind, opts, &mut fx, epoch);
+        done(&report);
+        reports.push(report);
     }
     std::panic::set_hook(previous_hook);
     watching.store(false, Ordering::Relaxed);
