@@ -1,5 +1,6 @@
 //! The real server under fuzzed requests: a few thousand mutated payloads on each key kind
-//! (info, make, and a session's reset, step, close and render), made from valid requests that
+//! (info, make — ordinary and evaluation — and a session's reset, step, close and render),
+//! made from valid requests that
 //! carry the session's real token and its owner's client id, by crona-protocol's seeded
 //! structure-aware mutator (`server/protocol/tests/fuzzing/mutate.rs`). Every query must get
 //! exactly one reply, and that reply must decode as the key's reply type with a result; the
@@ -21,8 +22,9 @@ use crona_protocol::keys::{self, SessionOp};
 use crona_protocol::pb::{self, ErrorCode};
 use crona_protocol::{SCHEMA_VERSION, env_config_to_pb};
 use crona_server::server::Limits;
-use crona_sim::env::EnvConfig;
+use crona_sim::env::{EnvConfig, EpisodeOrder};
 use crona_sim::sensors::TeamPreset;
+use crona_sim::task::Split;
 use mutate::{Donor, Rng, hex, input_seed, mutate};
 use prost::Message;
 use zenoh::Wait;
@@ -198,10 +200,28 @@ fn mutated_requests_each_get_one_reply_of_their_type_and_the_server_keeps_servin
             .encode_to_vec(),
         ),
         ("close", close_key, Some(SessionOp::Close), close_request),
-        // Last: the sessions that mutated makes open stay open until the lease ends.
+        // Sessions that mutated makes open are closed at once (below).
         ("make", keys::make(&id), None, {
             let mut m = make.clone();
             m.config.as_mut().unwrap().num_envs = 1;
+            m.encode_to_vec()
+        }),
+        // An evaluation session (the service checks its EvalRequest and its config).
+        ("make_eval", keys::make(&id), None, {
+            let mut c = EnvConfig::new("studio", 1, TeamPreset::Vla.agents());
+            c.split = Split::Val;
+            c.order = EpisodeOrder::Sequential;
+            let mut m = make.clone();
+            m.config = Some(env_config_to_pb(&c));
+            m.eval = Some(pb::EvalRequest {
+                method: "fuzz-1.0".into(),
+                training_seed: Some(1),
+                policy_mode: pb::PolicyMode::Sampled as i32,
+                checkpoint: "runs/fuzz.pt".into(),
+                checkpoint_hash: "ab12".into(),
+                config_json: "{\"lr\": 0.001}".into(),
+                source: "fuzz_server".into(),
+            });
             m.encode_to_vec()
         }),
     ];
@@ -224,7 +244,7 @@ fn mutated_requests_each_get_one_reply_of_their_type_and_the_server_keeps_servin
     const WINDOW: u64 = 16;
     for (stream, (name, key, op, valid)) in kinds.iter().enumerate() {
         let (mut key, mut valid) = (key.clone(), valid.clone());
-        let is_make = *name == "make";
+        let is_make = name.starts_with("make");
         let mut outcomes: BTreeMap<String, u64> = BTreeMap::new();
         let kind_start = Instant::now();
         let mut next = 0;
@@ -274,6 +294,33 @@ fn mutated_requests_each_get_one_reply_of_their_type_and_the_server_keeps_servin
                 let outcome = reply_outcome(*op, is_make, &payload_back)
                     .unwrap_or_else(|e| panic!("{e}: {}", what()));
                 closed |= *op == Some(SessionOp::Close) && outcome == "ok";
+                if is_make
+                    && let Ok(pb::MakeReply {
+                        result: Some(pb::make_reply::Result::Session(s)),
+                    }) = pb::MakeReply::decode(&payload_back[..])
+                {
+                    // Keep room for the next makes: close what a mutated make opened.
+                    let close = pb::CloseRequest {
+                        schema_version: SCHEMA_VERSION,
+                        token: s.token,
+                        client_id: client.clone(),
+                    };
+                    let bytes = conn
+                        .request_raw(
+                            &id,
+                            &keys::session(&id, &s.session_id, SessionOp::Close),
+                            close.encode_to_vec(),
+                            "close",
+                            Duration::from_secs(30),
+                        )
+                        .unwrap();
+                    assert_eq!(
+                        reply_outcome(Some(SessionOp::Close), false, &bytes).as_deref(),
+                        Ok("ok"),
+                        "closing what {} made",
+                        what()
+                    );
+                }
                 *outcomes.entry(outcome).or_default() += 1;
             }
             if closed {
@@ -302,7 +349,15 @@ fn mutated_requests_each_get_one_reply_of_their_type_and_the_server_keeps_servin
             "{name}: {outcomes:?}"
         );
     }
-    for name in ["info", "reset", "step", "render", "close", "make"] {
+    for name in [
+        "info",
+        "reset",
+        "step",
+        "render",
+        "close",
+        "make",
+        "make_eval",
+    ] {
         let (_, outcomes) = report.iter().find(|(n, _)| n == name).unwrap();
         assert!(
             outcomes.get("ok").copied().unwrap_or(0) > 0,
