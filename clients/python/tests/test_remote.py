@@ -92,7 +92,7 @@ def test_replies_through_shared_memory_match_native() -> None:
         assert lockstep(remote, native, 30) >= 0
         shard = remote._shards[0]  # type: ignore[attr-defined]
         request = crona.remote.service_pb2.StepRequest(
-            schema_version=1, token=shard.token,
+            schema_version=1, token=shard.token, client_id=remote._client_id,  # type: ignore[attr-defined]
             actions=crona.remote.tensor_pb2.Tensor(name="actions", dtype=crona.remote.tensor_pb2.DTYPE_U8, shape=[6, 2], data=bytes(12)),
         )
         replies = [r for r in shard.queriers["step"].get(payload=request.SerializeToString()) if r.ok is not None]
@@ -151,3 +151,68 @@ def test_remote_backend_pickles_and_connects_lazily(two_servers: list[str]) -> N
     assert lockstep(copy, native, 20) >= 0
     b.close()
     copy.close()
+
+
+def _infos(z: object) -> dict[str, object]:
+    """Every server's info from one query on ``crona/v1/server/*/info`` with Zenoh's default
+    consolidation, by the key each reply came on."""
+    request = crona.remote.service_pb2.InfoRequest(schema_version=1).SerializeToString()
+    out = {}
+    for r in z.get("crona/v1/server/*/info", payload=request, timeout=10.0):  # type: ignore[attr-defined]
+        assert r.ok is not None
+        out[str(r.ok.key_expr)] = crona.remote.service_pb2.InfoReply.FromString(r.ok.payload.to_bytes()).info
+    return out
+
+
+def test_wildcards_reach_every_server_but_make_nothing(two_servers: list[str]) -> None:
+    """Info on a wildcard gets one reply per server (each on its own key, so the default
+    consolidation keeps both); a make on a wildcard is AMBIGUOUS_KEY, a ConfigError, and makes
+    no session anywhere."""
+    import json
+
+    import zenoh
+
+    config = zenoh.Config()
+    config.insert_json5("mode", '"peer"')
+    config.insert_json5("connect/endpoints", json.dumps(two_servers))
+    config.insert_json5("scouting/multicast/enabled", "false")
+    z = zenoh.open(config)
+    try:
+        before = _infos(z)
+        assert sorted(before) == ["crona/v1/server/py-0/info", "crona/v1/server/py-1/info"]
+        with pytest.raises(crona.ConfigError, match="AMBIGUOUS_KEY") as e:
+            crona.make_backend("studio", 2, "vla", backend="remote", connect=two_servers, servers=["*"])
+        assert "names one server" in str(e.value)
+        after = _infos(z)
+        for key, info in after.items():
+            assert (info.sessions, info.envs) == (before[key].sessions, before[key].envs), key  # type: ignore[attr-defined]
+    finally:
+        z.close()
+
+
+def test_a_stolen_token_is_not_enough(two_servers: list[str]) -> None:
+    """Every session request carries the client id of the lease that made the session: another
+    client's request with the token and its own id is NOT_OWNER (a ForbiddenError); the token
+    with the owner's id is a bearer capability, from any connection."""
+    owner = crona.make_backend("studio", 2, "vla", backend="remote", connect=two_servers[0])
+    thief = crona.make_backend("studio", 1, "vla", backend="remote", connect=two_servers[0])
+    owner.reset()
+    s = owner._shards[0]  # type: ignore[attr-defined]
+    actions = crona.remote.tensor_pb2.Tensor(name="actions", dtype=crona.remote.tensor_pb2.DTYPE_U8, shape=[2, 2], data=bytes([1] * 4))
+
+    def step_as(client_id: str) -> object:
+        request = crona.remote.service_pb2.StepRequest(schema_version=1, token=s.token, client_id=client_id, actions=actions)
+        return thief._request(s.server, f"{s.base}/step", request, crona.remote.service_pb2.StepReply, 10.0, "step")  # type: ignore[attr-defined]
+
+    for client_id in (thief._client_id, ""):  # type: ignore[attr-defined]
+        reply = step_as(client_id)
+        assert reply.WhichOneof("result") == "error"  # type: ignore[attr-defined]
+        error = crona.remote._error(s.server, reply.error)  # type: ignore[attr-defined]
+        assert isinstance(error, crona.ForbiddenError) and "NOT_OWNER" in str(error), error
+        assert owner._client_id not in str(error)  # type: ignore[attr-defined]
+    assert step_as(owner._client_id).WhichOneof("result") == "batch"  # type: ignore[attr-defined]
+    owner.step(np.ones((2, 2), np.int64))  # the owner's own requests carry its id
+    png = owner.render(0, pixels_per_m=16)
+    assert png.startswith(b"\x89PNG")
+    owner.close()
+    thief.close()

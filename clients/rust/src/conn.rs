@@ -153,6 +153,42 @@ impl Connection {
         }
     }
 
+    /// The info of every server on the fabric, sorted by server id: one query on
+    /// `crona/v1/server/*/info` with Zenoh's default consolidation (each server replies on its
+    /// own key, `crona/v1/server/{id}/info`, so no reply is merged away). Waits up to the
+    /// request timeout for the slowest server.
+    pub fn infos(&self) -> Result<Vec<pb::ServerInfo>, ClientError> {
+        let request = pb::InfoRequest {
+            schema_version: SCHEMA_VERSION,
+        };
+        let replies = self
+            .session
+            .get(keys::ALL_INFO)
+            .payload(request.encode_to_vec())
+            .timeout(self.timeouts.request)
+            .wait()
+            .map_err(zenoh_error)?;
+        let mut infos = Vec::new();
+        while let Ok(reply) = replies.recv() {
+            let Ok(sample) = reply.result() else { continue };
+            let server =
+                keys::last_chunk(sample.key_expr().as_str().trim_end_matches("/info")).to_string();
+            let bytes = sample.payload().to_bytes();
+            let reply = pb::InfoReply::decode(&*bytes).map_err(|e| ClientError::Protocol {
+                server: server.clone(),
+                what: "info",
+                problem: e.to_string(),
+            })?;
+            match reply.result {
+                Some(pb::info_reply::Result::Info(info)) => infos.push(info),
+                Some(pb::info_reply::Result::Error(e)) => return Err(server_error(&server, e)),
+                None => return Err(empty_reply(&server, "info")),
+            }
+        }
+        infos.sort_by(|a, b| a.server_id.cmp(&b.server_id));
+        Ok(infos)
+    }
+
     /// Sends raw bytes to `key` and returns the first reply's payload.
     pub fn request_raw(
         &self,
@@ -188,6 +224,8 @@ impl Connection {
             timeout,
             server: server.to_string(),
             what,
+            key: key.to_string(),
+            session: self.session.clone(),
         })
     }
 
@@ -211,6 +249,8 @@ pub(crate) struct Pending {
     timeout: Duration,
     server: String,
     what: &'static str,
+    key: String,
+    session: zenoh::Session,
 }
 
 impl Pending {
@@ -224,8 +264,6 @@ impl Pending {
                     what: self.what,
                     problem: format!(
                         "error reply: {}",
-            key: key.to_string(),
-            session: self.session.clone(),
                         String::from_utf8_lossy(&e.payload().to_bytes())
                     ),
                 }),
@@ -240,6 +278,11 @@ impl Pending {
                     after: self.timeout,
                 })
             }
+            Err(_) if self.server_alive() => Err(ClientError::Refused {
+                server: self.server,
+                what: self.what,
+                key: self.key,
+            }),
             Err(_) => Err(ClientError::ServerLost {
                 server: self.server,
                 what: self.what,
@@ -247,11 +290,20 @@ impl Pending {
         }
     }
 
+    /// Whether the server's liveliness token is still there (asked when a query ended with no
+    /// reply: a live server answers every query that reaches it).
+    fn server_alive(&self) -> bool {
+        self.session
+            .liveliness()
+            .get(keys::server_alive(&self.server))
+            .timeout(Duration::from_secs(2))
+            .wait()
+            .is_ok_and(|replies| replies.recv().is_ok_and(|r| r.result().is_ok()))
+    }
+
     /// Waits for the reply and decodes it as `R`.
     pub(crate) fn decode<R: Message + Default>(self) -> Result<R, ClientError> {
         let (server, what) = (self.server.clone(), self.what);
-    key: String,
-    session: zenoh::Session,
         R::decode(self.bytes()?).map_err(|e| ClientError::Protocol {
             server,
             what,
@@ -274,19 +326,3 @@ pub(crate) fn empty_reply(server: &str, what: &'static str) -> ClientError {
         problem: "the reply has neither a result nor an error".into(),
     }
 }
-            Err(_) if self.server_alive() => Err(ClientError::Refused {
-                server: self.server,
-                what: self.what,
-                key: self.key,
-            }),
-    /// Whether the server's liveliness token is still there (asked when a query ended with no
-    /// reply: a live server answers every query that reaches it).
-    fn server_alive(&self) -> bool {
-        self.session
-            .liveliness()
-            .get(keys::server_alive(&self.server))
-            .timeout(Duration::from_secs(2))
-            .wait()
-            .is_ok_and(|replies| replies.recv().is_ok_and(|r| r.result().is_ok()))
-    }
-

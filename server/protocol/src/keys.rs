@@ -13,7 +13,8 @@
 
 /// Every key starts with this.
 pub const PREFIX: &str = "crona/v1";
-/// Info of every server on the fabric (one reply per server).
+/// Info of every server on the fabric: one reply per server with Zenoh's default
+/// consolidation, since each server replies on its own [`info`] key.
 pub const ALL_INFO: &str = "crona/v1/server/*/info";
 /// Liveliness tokens of every live server.
 pub const ALL_SERVERS_ALIVE: &str = "crona/v1/alive/server/*";
@@ -97,6 +98,13 @@ pub fn parse_session(key: &str) -> Option<(&str, SessionOp)> {
     Some((session, op))
 }
 
+/// Whether `key` names one concrete key: no wildcard chunk (`*`, `**`) and no `$*` in a
+/// chunk. A server answers `make` and session operations only on such keys (else
+/// `AMBIGUOUS_KEY`): a wildcard would reach several servers or sessions at once.
+pub fn is_concrete(key: &str) -> bool {
+    !key.contains('*')
+}
+
 /// Whether `id` can be a server, session or client id: 1–64 of `[a-z0-9_-]`.
 pub fn valid_id(id: &str) -> bool {
     (1..=64).contains(&id.len())
@@ -119,5 +127,15 @@ mod tests {
         assert_eq!(parse_session("crona/v1/server/s1/session/abc/jump"), None);
         assert!(valid_id("host-1_a") && !valid_id("A") && !valid_id("a/b") && !valid_id(""));
         assert_eq!(last_chunk(&client_alive("c7")), "c7");
+        assert!(is_concrete(&make("s1")) && is_concrete(&session("s1", "abc", SessionOp::Step)));
+        for wild in [
+            ALL_INFO,
+            "crona/v1/server/*/make",
+            "crona/v1/**",
+            "crona/v1/server/s$*/make",
+            "crona/v1/server/s1/session/*/step",
+        ] {
+            assert!(!is_concrete(wild), "{wild}");
+        }
     }
 }

@@ -14,6 +14,7 @@ mod batch;
 mod config;
 mod error;
 pub mod keys;
+mod reply_size;
 mod tensor;
 
 /// The generated protobuf types of package `crona.v1`.
@@ -28,6 +29,9 @@ pub use config::{
     split_to_pb,
 };
 pub use error::{WireError, env_error};
+pub use reply_size::{
+    MAX_STORE_ERROR_BYTES, clip_store_error, envs_within, max_step_reply_bytes,
+};
 pub use tensor::{dtype_from_pb, dtype_to_pb, spec_from_pb, spec_to_pb, tensor_to_pb};
 
 /// The schema version this crate speaks (package `crona.v1`).

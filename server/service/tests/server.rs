@@ -11,7 +11,7 @@ use common::{assert_same_batch, connect, eventually, server};
 use crona_client::{ClientError, RemoteVecEnv};
 use crona_protocol::keys::{self, SessionOp};
 use crona_protocol::pb::{self, ErrorCode};
-use crona_protocol::{SCHEMA_VERSION, env_config_to_pb};
+use crona_protocol::{SCHEMA_VERSION, env_config_to_pb, envs_within, max_step_reply_bytes};
 use crona_server::server::Limits;
 use crona_sim::env::{EnvConfig, EnvError, SimVecEnv, VecEnv};
 use crona_sim::policy::RandomPolicy;
@@ -145,12 +145,23 @@ impl Raw {
     }
 
     fn step(&self, session: &str, token: &str, actions: pb::Tensor) -> pb::StepReply {
+        self.step_as(self.conn.client_id(), session, token, actions)
+    }
+
+    /// A step from this connection that says it comes from client `client`.
+    fn step_as(
+        &self,
+        client: &str,
+        session: &str,
+        token: &str,
+        actions: pb::Tensor,
+    ) -> pb::StepReply {
         let request = pb::StepRequest {
             schema_version: SCHEMA_VERSION,
             token: token.to_string(),
+            client_id: client.to_string(),
             actions: Some(actions),
             hold: None,
-            ..Default::default()
         };
         self.send(
             &keys::session(&self.server, session, SessionOp::Step),
@@ -162,8 +173,8 @@ impl Raw {
         let request = pb::ResetRequest {
             schema_version: SCHEMA_VERSION,
             token: token.to_string(),
+            client_id: self.conn.client_id().to_string(),
             seed: None,
-            ..Default::default()
         };
         self.send(
             &keys::session(&self.server, session, SessionOp::Reset),
@@ -321,6 +332,7 @@ fn every_bad_request_gets_a_typed_error_and_the_server_keeps_serving() {
         let request = pb::StepRequest {
             schema_version: SCHEMA_VERSION,
             token: token.into(),
+            client_id: conn.client_id().into(),
             actions: Some(actions(4, 2, 1)),
             hold: Some(pb::Tensor {
                 name: "hold".into(),
@@ -328,7 +340,6 @@ fn every_bad_request_gets_a_typed_error_and_the_server_keeps_serving() {
                 shape,
                 data: data.into(),
             }),
-            ..Default::default()
         };
         let r: pb::StepReply = raw.send(
             &keys::session(&id, sid, SessionOp::Step),
@@ -339,9 +350,9 @@ fn every_bad_request_gets_a_typed_error_and_the_server_keeps_serving() {
     let big = pb::StepRequest {
         schema_version: SCHEMA_VERSION,
         token: token.into(),
+        client_id: conn.client_id().into(),
         actions: Some(actions(4, 2, 1)),
         hold: None,
-        ..Default::default()
     };
     let mut big = big.encode_to_vec();
     big.resize(5000, 0);
@@ -357,9 +368,9 @@ fn every_bad_request_gets_a_typed_error_and_the_server_keeps_serving() {
         let r = pb::RenderRequest {
             schema_version: SCHEMA_VERSION,
             token: token.into(),
+            client_id: conn.client_id().into(),
             env,
             pixels_per_m: Some(16),
-            ..Default::default()
         };
         raw.send(
             &keys::session(&id, sid, SessionOp::Render),
@@ -393,7 +404,7 @@ fn every_bad_request_gets_a_typed_error_and_the_server_keeps_serving() {
     let close = pb::CloseRequest {
         schema_version: SCHEMA_VERSION,
         token: token.into(),
-        ..Default::default()
+        client_id: conn.client_id().into(),
     };
     let r: pb::CloseReply = raw.send(
         &keys::session(&id, sid, SessionOp::Close),
@@ -494,4 +505,494 @@ fn a_stopped_server_is_a_typed_error_within_the_timeout() {
         ),
         "{inner}"
     );
+}
+
+/// Every reply to one query on `key` (Zenoh's default consolidation), with the key each came on.
+fn replies(conn: &crona_client::Connection, key: &str, payload: Vec<u8>) -> Vec<(String, Vec<u8>)> {
+    use zenoh::Wait;
+    let replies = conn
+        .session()
+        .get(key)
+        .payload(payload)
+        .timeout(Duration::from_secs(30))
+        .wait()
+        .unwrap();
+    let mut out = Vec::new();
+    while let Ok(reply) = replies.recv() {
+        let sample = reply.result().unwrap();
+        out.push((
+            sample.key_expr().as_str().to_string(),
+            sample.payload().to_bytes().into_owned(),
+        ));
+    }
+    out.sort();
+    out
+}
+
+fn wire_error<R: Message + Default>(
+    bytes: &[u8],
+    error: impl Fn(R) -> Option<pb::Error>,
+) -> pb::Error {
+    error(R::decode(bytes).unwrap()).expect("an error reply")
+}
+
+#[test]
+fn wildcard_queries_in_a_fabric_of_two_servers_behind_a_router() {
+    let router = common::free_endpoint();
+    let _router = common::crona_router(&router);
+    let a = common::server_behind("fab-a", &router, Limits::default());
+    let b = common::server_behind("fab-b", &router, Limits::default());
+    let conn = common::connect_when_up(&router, Duration::from_secs(30));
+    assert_eq!(
+        conn.wait_for_servers(2, Duration::from_secs(30)).unwrap(),
+        ["fab-a", "fab-b"]
+    );
+
+    // info on every server: one reply each, on its own key, with the default consolidation.
+    let info = pb::InfoRequest {
+        schema_version: SCHEMA_VERSION,
+    }
+    .encode_to_vec();
+    let got = replies(&conn, keys::ALL_INFO, info);
+    let on: Vec<&str> = got.iter().map(|(k, _)| k.as_str()).collect();
+    assert_eq!(on, [keys::info("fab-a"), keys::info("fab-b")]);
+    let ids: Vec<String> = conn
+        .infos()
+        .unwrap()
+        .into_iter()
+        .map(|i| i.server_id)
+        .collect();
+    assert_eq!(ids, ["fab-a", "fab-b"]);
+
+    // make on a wildcard: refused by each server, on its own key, and nothing is made.
+    let make = pb::MakeRequest {
+        schema_version: SCHEMA_VERSION,
+        client_id: conn.client_id().into(),
+        config: Some(env_config_to_pb(&EnvConfig::new(
+            "studio",
+            2,
+            TeamPreset::Vla.agents(),
+        ))),
+        eval: None,
+        compact_batches: false,
+    }
+    .encode_to_vec();
+    let make_error = |bytes: &[u8]| {
+        wire_error(bytes, |r: pb::MakeReply| match r.result {
+            Some(pb::make_reply::Result::Error(e)) => Some(e),
+            _ => None,
+        })
+    };
+    let step_error = |bytes: &[u8]| {
+        wire_error(bytes, |r: pb::StepReply| match r.result {
+            Some(pb::step_reply::Result::Error(e)) => Some(e),
+            _ => None,
+        })
+    };
+    for key in ["crona/v1/server/*/make", "crona/v1/server/fab-$*/make"] {
+        let got = replies(&conn, key, make.clone());
+        let on: Vec<&str> = got.iter().map(|(k, _)| k.as_str()).collect();
+        assert_eq!(on, [keys::make("fab-a"), keys::make("fab-b")], "{key}");
+        for (_, bytes) in &got {
+            let e = make_error(bytes);
+            assert_eq!(e.code, ErrorCode::AmbiguousKey as i32, "{key}: {e:?}");
+            assert_eq!(e.details.get("key").map(String::as_str), Some(key));
+            assert!(e.message.contains("names one server"), "{}", e.message);
+        }
+    }
+    // `**` also spans `session/{id}`: each server's session queryable refuses it as well, on
+    // its own session keys.
+    let key = "crona/v1/server/**/make";
+    let got = replies(&conn, key, make.clone());
+    let on: Vec<&str> = got.iter().map(|(k, _)| k.as_str()).collect();
+    assert_eq!(
+        on,
+        [
+            keys::make("fab-a"),
+            keys::sessions_of("fab-a"),
+            keys::make("fab-b"),
+            keys::sessions_of("fab-b")
+        ]
+    );
+    for (k, bytes) in &got {
+        let e = if k.ends_with("/make") {
+            make_error(bytes)
+        } else {
+            step_error(bytes)
+        };
+        assert_eq!(e.code, ErrorCode::AmbiguousKey as i32, "{k}: {e:?}");
+        assert_eq!(e.details.get("key").map(String::as_str), Some(key));
+    }
+    // Everything under crona/v1 reaches info, make and the session keys of both servers: info
+    // answers (the payload decodes as an InfoRequest), the rest refuse.
+    let got = replies(&conn, "crona/v1/**", make.clone());
+    assert_eq!(
+        got.len(),
+        6,
+        "{:?}",
+        got.iter().map(|g| &g.0).collect::<Vec<_>>()
+    );
+    assert_eq!(
+        (a.load(), b.load()),
+        ((0, 0), (0, 0)),
+        "no session anywhere"
+    );
+    for i in conn.infos().unwrap() {
+        assert_eq!((i.sessions, i.envs), (0, 0), "{}", i.server_id);
+    }
+
+    // Session operations on a wildcard are refused too, and touch no session.
+    let raw = Raw {
+        conn: conn.clone(),
+        server: "fab-a".into(),
+    };
+    let Some(pb::make_reply::Result::Session(s)) = raw
+        .make(env_config_to_pb(&EnvConfig::new(
+            "studio",
+            2,
+            TeamPreset::Vla.agents(),
+        )))
+        .result
+    else {
+        panic!("make on fab-a")
+    };
+    assert_eq!((a.load(), b.load()), ((1, 2), (0, 0)));
+    let step = pb::StepRequest {
+        schema_version: SCHEMA_VERSION,
+        token: s.token.clone(),
+        client_id: conn.client_id().into(),
+        actions: Some(actions(2, 2, 1)),
+        hold: None,
+    }
+    .encode_to_vec();
+    let wild = format!("crona/v1/server/*/session/{}/step", s.session_id);
+    let got = replies(&conn, &wild, step.clone());
+    assert_eq!(got.len(), 2, "one refusal per server");
+    for (_, bytes) in &got {
+        assert_eq!(step_error(bytes).code, ErrorCode::AmbiguousKey as i32);
+    }
+    let close = pb::CloseRequest {
+        schema_version: SCHEMA_VERSION,
+        token: s.token.clone(),
+        client_id: conn.client_id().into(),
+    }
+    .encode_to_vec();
+    let got = replies(&conn, "crona/v1/server/fab-a/session/*/close", close);
+    assert_eq!(got.len(), 1);
+    let e = wire_error(&got[0].1, |r: pb::CloseReply| match r.result {
+        Some(pb::close_reply::Result::Error(e)) => Some(e),
+        _ => None,
+    });
+    assert_eq!(e.code, ErrorCode::AmbiguousKey as i32, "{e:?}");
+    assert_eq!(a.load(), (1, 2), "the session is still open");
+    // The concrete key still works: the session was never stepped (NOT_RESET, not a batch).
+    assert_eq!(
+        step_code(&raw.step(&s.session_id, &s.token, actions(2, 2, 1))),
+        ErrorCode::NotReset
+    );
+}
+
+#[test]
+fn a_session_whose_replies_would_not_fit_is_refused_at_make() {
+    let limit = 1usize << 20;
+    let limits = Limits {
+        max_reply_bytes: limit,
+        ..Limits::default()
+    };
+    let (server, endpoint) = server("reply-cap", limits);
+    let conn = connect(&[&endpoint], Duration::from_secs(60));
+    let id = conn
+        .wait_for_servers(1, Duration::from_secs(10))
+        .unwrap()
+        .remove(0);
+    let info = conn.info(&id).unwrap();
+    assert_eq!(info.limits.unwrap().max_reply_bytes, limit as u64);
+    let raw = Raw {
+        conn: conn.clone(),
+        server: id,
+    };
+    // CRONA's team hears: ~14 KB of spectrogram per env, twice (current and final rows).
+    let mut config = EnvConfig::new("studio", 64, TeamPreset::Crona.agents());
+    config.horizon = Some(1);
+    let needed = max_step_reply_bytes(&config, false);
+    assert!(needed > limit as u64);
+    let r = raw.make(env_config_to_pb(&config));
+    let Some(pb::make_reply::Result::Error(e)) = &r.result else {
+        panic!("expected LIMIT_EXCEEDED, got {r:?}")
+    };
+    assert_eq!(e.code, ErrorCode::LimitExceeded as i32, "{e:?}");
+    let detail = |k: &str| e.details.get(k).cloned().unwrap_or_default();
+    assert_eq!(detail("limit"), "max_reply_bytes");
+    assert_eq!(detail("allowed"), limit.to_string());
+    assert_eq!(detail("requested"), needed.to_string());
+    let fit = envs_within(&config, false, limit as u64);
+    assert!((1..64).contains(&fit), "{fit}");
+    assert!(
+        e.message.contains(&format!("at most {fit} envs")),
+        "{}",
+        e.message
+    );
+    assert_eq!(server.load(), (0, 0), "nothing was made");
+
+    // As many envs as fit: every reply is answered, and the largest (every env finishing, as
+    // horizon 1 makes each step) comes within one env's rows of the limit.
+    config.num_envs = fit;
+    let Some(pb::make_reply::Result::Session(s)) = raw.make(env_config_to_pb(&config)).result
+    else {
+        panic!("make of {fit} envs")
+    };
+    let reset = raw.reset(&s.session_id, &s.token);
+    assert!(matches!(
+        reset.result,
+        Some(pb::step_reply::Result::Batch(_))
+    ));
+    assert!(reset.encoded_len() <= limit);
+    let a = config.agents.len() as u32;
+    let step = raw.step(&s.session_id, &s.token, actions(fit as u32, a, 1));
+    let Some(pb::step_reply::Result::Batch(b)) = &step.result else {
+        panic!("{step:?}")
+    };
+    assert_eq!(
+        b.finals.as_ref().unwrap().envs.as_ref().unwrap().shape,
+        [fit as u32]
+    );
+    let len = step.encoded_len() as u64;
+    let mut more = config.clone();
+    more.num_envs = fit + 1;
+    let per_env = max_step_reply_bytes(&more, false) - max_step_reply_bytes(&config, false);
+    assert!(
+        len <= limit as u64 && len + per_env > limit as u64,
+        "{len} of {limit}"
+    );
+
+    // The issue's case, within every other default limit: Studio, two depth agents at 256 px,
+    // 2048 envs (2 GiB a step) is refused under the default max_reply_bytes, and nothing is
+    // built (refused in well under the time building it would take).
+    let (server, endpoint) = common::server("reply-default", Limits::default());
+    let conn = connect(&[&endpoint], Duration::from_secs(60));
+    let raw = Raw {
+        conn: conn.clone(),
+        server: conn
+            .wait_for_servers(1, Duration::from_secs(10))
+            .unwrap()
+            .remove(0),
+    };
+    let mut big = EnvConfig::new(
+        "studio",
+        2048,
+        crona_sim::sensors::parse_team("depth,depth").unwrap(),
+    );
+    big.depth.resolution = 256;
+    let needed = max_step_reply_bytes(&big, false);
+    assert!(needed > 1 << 30, "over Zenoh's 1 GiB");
+    let start = std::time::Instant::now();
+    let r = raw.make(env_config_to_pb(&big));
+    let Some(pb::make_reply::Result::Error(e)) = &r.result else {
+        panic!("expected LIMIT_EXCEEDED, got {r:?}")
+    };
+    assert_eq!(e.code, ErrorCode::LimitExceeded as i32, "{e:?}");
+    assert_eq!(e.details["requested"], needed.to_string());
+    assert_eq!(
+        e.details["allowed"],
+        Limits::default().max_reply_bytes.to_string()
+    );
+    assert!(
+        start.elapsed() < Duration::from_secs(5),
+        "{:?}",
+        start.elapsed()
+    );
+    assert_eq!(server.load(), (0, 0));
+}
+
+#[test]
+fn max_reply_bytes_must_fit_the_transport() {
+    use crona_server::server::{RunningServer, ServerError};
+    let start = |reply: usize, config_file: Option<std::path::PathBuf>| {
+        let (mut config, _) = common::server_config("reply-limits", Limits::default());
+        config.limits.max_reply_bytes = reply;
+        config.net.config_file = config_file;
+        RunningServer::start(config)
+    };
+    // Zenoh's receivers drop messages over 1 GiB: a limit at it leaves no room for framing.
+    let err = start(1 << 30, None).err().unwrap();
+    assert!(matches!(err, ServerError::ReplyLimit { .. }), "{err}");
+    assert!(
+        err.to_string().contains("max_message_size (1073741824"),
+        "{err}"
+    );
+    let err = start(1000, None).err().unwrap();
+    assert!(matches!(err, ServerError::ReplyLimit { .. }), "{err}");
+    // A transport that allows 2 GiB messages allows a 1.5 GiB limit.
+    let dir = std::env::temp_dir().join(format!("crona-reply-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("zenoh.json5");
+    std::fs::write(
+        &file,
+        "{transport: {link: {rx: {max_message_size: 2147483648}}}}",
+    )
+    .unwrap();
+    let server = start(3 << 29, Some(file.clone())).unwrap();
+    drop(server);
+    let err = start(2 << 30, Some(file)).err().unwrap();
+    assert!(err.to_string().contains("2147483648"), "{err}");
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+#[test]
+fn session_operations_come_only_from_the_lease_that_made_the_session() {
+    let (server, endpoint) = server("owners", Limits::default());
+    let victim = connect(&[&endpoint], Duration::from_secs(30));
+    let attacker = connect(&[&endpoint], Duration::from_secs(30));
+    let id = victim
+        .wait_for_servers(1, Duration::from_secs(10))
+        .unwrap()
+        .remove(0);
+    let mine = Raw {
+        conn: victim.clone(),
+        server: id.clone(),
+    };
+    let theirs = Raw {
+        conn: attacker.clone(),
+        server: id.clone(),
+    };
+    let Some(pb::make_reply::Result::Session(s)) = mine
+        .make(env_config_to_pb(&EnvConfig::new(
+            "studio",
+            2,
+            TeamPreset::Vla.agents(),
+        )))
+        .result
+    else {
+        panic!("make")
+    };
+    let (sid, token) = (s.session_id.as_str(), s.token.as_str());
+    assert!(matches!(
+        mine.reset(sid, token).result,
+        Some(pb::step_reply::Result::Batch(_))
+    ));
+    let not_owner = |r: &pb::StepReply, client: &str| {
+        let Some(pb::step_reply::Result::Error(e)) = &r.result else {
+            panic!("expected NOT_OWNER, got a batch")
+        };
+        assert_eq!(e.code, ErrorCode::NotOwner as i32, "{e:?}");
+        assert_eq!(e.details["client_id"], client);
+        assert!(e.message.contains("client_id"), "{}", e.message);
+        assert!(
+            !e.message.contains(victim.client_id()),
+            "the owner's id is not given away: {}",
+            e.message
+        );
+    };
+    // A stolen token with the thief's own id, or with none, does not work.
+    let me = attacker.client_id();
+    not_owner(&theirs.step(sid, token, actions(2, 2, 1)), me);
+    not_owner(&theirs.step_as("", sid, token, actions(2, 2, 1)), "");
+    not_owner(&theirs.reset(sid, token), me);
+    let render = pb::RenderRequest {
+        schema_version: SCHEMA_VERSION,
+        token: token.into(),
+        client_id: me.into(),
+        env: 0,
+        pixels_per_m: Some(16),
+    };
+    let r: pb::RenderReply = theirs.send(
+        &keys::session(&id, sid, SessionOp::Render),
+        render.encode_to_vec(),
+    );
+    assert!(
+        matches!(r.result, Some(pb::render_reply::Result::Error(ref e)) if e.code == ErrorCode::NotOwner as i32),
+        "{r:?}"
+    );
+    let close = pb::CloseRequest {
+        schema_version: SCHEMA_VERSION,
+        token: token.into(),
+        client_id: me.into(),
+    };
+    let r: pb::CloseReply = theirs.send(
+        &keys::session(&id, sid, SessionOp::Close),
+        close.encode_to_vec(),
+    );
+    assert!(
+        matches!(r.result, Some(pb::close_reply::Result::Error(ref e)) if e.code == ErrorCode::NotOwner as i32),
+        "{r:?}"
+    );
+    assert_eq!(server.load(), (1, 2), "the session survives");
+    // Unknown session and wrong token come first, whoever asks.
+    assert_eq!(
+        step_code(&theirs.step("s-nope", token, actions(2, 2, 1))),
+        ErrorCode::UnknownSession
+    );
+    assert_eq!(
+        step_code(&theirs.step(sid, "wrong", actions(2, 2, 1))),
+        ErrorCode::WrongToken
+    );
+    // The owner goes on.
+    assert!(matches!(
+        mine.step(sid, token, actions(2, 2, 1)).result,
+        Some(pb::step_reply::Result::Batch(_))
+    ));
+    // The residual: token and owner id together are a bearer capability, from any connection.
+    assert!(matches!(
+        theirs
+            .step_as(victim.client_id(), sid, token, actions(2, 2, 1))
+            .result,
+        Some(pb::step_reply::Result::Batch(_))
+    ));
+}
+
+#[test]
+fn crona_serve_takes_max_reply_bytes_and_reports_it() {
+    use std::io::Read;
+    let endpoint = common::free_endpoint();
+    let _serve = common::crona_process(&[
+        "serve",
+        "--no-store",
+        "--listen",
+        &endpoint,
+        "--id",
+        "reply-flag",
+        "--max-reply-bytes",
+        "1048576",
+    ]);
+    let conn = common::connect_when_up(&endpoint, Duration::from_secs(30));
+    let id = conn
+        .wait_for_servers(1, Duration::from_secs(30))
+        .unwrap()
+        .remove(0);
+    assert_eq!(
+        conn.info(&id).unwrap().limits.unwrap().max_reply_bytes,
+        1 << 20
+    );
+    let err = RemoteVecEnv::make(
+        &conn,
+        &id,
+        &EnvConfig::new("studio", 64, TeamPreset::Crona.agents()),
+    )
+    .err()
+    .unwrap();
+    assert_eq!(
+        err.wire().map(|w| w.code),
+        Some(ErrorCode::LimitExceeded),
+        "{err}"
+    );
+    assert!(err.to_string().contains("max_reply_bytes 1048576"), "{err}");
+    // Over what the transport carries: the server does not start, and says what to change.
+    let mut over = common::crona_process(&[
+        "serve",
+        "--no-store",
+        "--listen",
+        &common::free_endpoint(),
+        "--max-reply-bytes",
+        "1073741824",
+    ]);
+    let status = over.0.wait().unwrap();
+    assert!(!status.success());
+    let mut text = String::new();
+    over.0
+        .stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut text)
+        .unwrap();
+    assert!(text.contains("max_message_size"), "{text}");
 }

@@ -63,6 +63,8 @@ _CONFIG_CODES = {
     error_pb2.UNKNOWN_TEAM,
     error_pb2.UNKNOWN_SENSOR,
     error_pb2.LIMIT_EXCEEDED,
+    # make (or a session operation) on a key with a wildcard: a server id like "*" in `servers`.
+    error_pb2.AMBIGUOUS_KEY,
 }
 
 
@@ -75,6 +77,9 @@ def _error(server: str, e: error_pb2.Error) -> Exception:
     if e.code == error_pb2.NOT_RESET:
         return StateError(text)
     if e.code == error_pb2.FORBIDDEN:
+        return ForbiddenError(text)
+    if e.code == error_pb2.NOT_OWNER:
+        # A session request without the client_id of the lease that made the session.
         return ForbiddenError(text)
     if e.code in _CONFIG_CODES:
         return ConfigError(text)
@@ -477,7 +482,7 @@ class RemoteBackend:
             raise ConfigError(f"seed: is {seed!r}, must be an int in 0..2**64 or None")
 
         def request(s: _Shard) -> Any:
-            r = service_pb2.ResetRequest(schema_version=SCHEMA_VERSION, token=s.token)
+            r = service_pb2.ResetRequest(schema_version=SCHEMA_VERSION, token=s.token, client_id=self._client_id)
             if seed is not None:
                 r.seed = int(seed)
             return r
@@ -493,7 +498,7 @@ class RemoteBackend:
         def request(s: _Shard) -> Any:
             rows = acts[s.offset : s.offset + s.num_envs]
             tensor = tensor_pb2.Tensor(name="actions", dtype=tensor_pb2.DTYPE_U8, shape=[s.num_envs, a], data=rows.tobytes())
-            r = service_pb2.StepRequest(schema_version=SCHEMA_VERSION, token=s.token, actions=tensor)
+            r = service_pb2.StepRequest(schema_version=SCHEMA_VERSION, token=s.token, client_id=self._client_id, actions=tensor)
             if flags is not None:
                 mine = flags[s.offset : s.offset + s.num_envs]
                 r.hold.CopyFrom(tensor_pb2.Tensor(name="hold", dtype=tensor_pb2.DTYPE_U8, shape=[s.num_envs], data=mine.tobytes()))
@@ -511,7 +516,7 @@ class RemoteBackend:
             try:
                 self._request(
                     s.server, f"{s.base}/close",
-                    service_pb2.CloseRequest(schema_version=SCHEMA_VERSION, token=s.token),
+                    service_pb2.CloseRequest(schema_version=SCHEMA_VERSION, token=s.token, client_id=self._client_id),
                     service_pb2.CloseReply, 5.0, "close",
                 )
             except RemoteError:
@@ -535,7 +540,9 @@ class RemoteBackend:
         self._ready()
         for s in self._shards:
             if s.offset <= env < s.offset + s.num_envs:
-                r = service_pb2.RenderRequest(schema_version=SCHEMA_VERSION, token=s.token, env=env - s.offset)
+                r = service_pb2.RenderRequest(
+                    schema_version=SCHEMA_VERSION, token=s.token, client_id=self._client_id, env=env - s.offset
+                )
                 if pixels_per_m is not None:
                     r.pixels_per_m = pixels_per_m
                 reply = self._request(s.server, f"{s.base}/render", r, service_pb2.RenderReply, float(self._args.get("timeout_s", 30.0)), "render")

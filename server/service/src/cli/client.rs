@@ -111,12 +111,13 @@ fn info(args: InfoArgs) -> anyhow::Result<()> {
             rows.push(serde_json::json!({"server": i.server_id, "version": i.crona_version,
                 "schema_versions": i.schema_versions, "sessions": i.sessions, "envs": i.envs,
                 "limits": {"max_sessions": l.max_sessions, "max_envs_per_session": l.max_envs_per_session,
-                    "max_total_envs": l.max_total_envs, "max_payload_bytes": l.max_payload_bytes},
+                    "max_total_envs": l.max_total_envs, "max_payload_bytes": l.max_payload_bytes,
+                    "max_reply_bytes": l.max_reply_bytes},
                 "scenes": scenes}));
         } else {
             let l = i.limits.unwrap_or_default();
             println!(
-                "{}  crona {}  schema v{:?}  {} sessions, {} envs  (limits: {} sessions, {}/session, {} total)",
+                "{}  crona {}  schema v{:?}  {} sessions, {} envs  (limits: {} sessions, {}/session, {} total, {} reply bytes)",
                 i.server_id,
                 i.crona_version,
                 i.schema_versions,
@@ -124,7 +125,8 @@ fn info(args: InfoArgs) -> anyhow::Result<()> {
                 i.envs,
                 l.max_sessions,
                 l.max_envs_per_session,
-                l.max_total_envs
+                l.max_total_envs,
+                l.max_reply_bytes
             );
             let names: Vec<String> = i
                 .scenes

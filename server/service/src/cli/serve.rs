@@ -29,6 +29,13 @@ pub struct ServeArgs {
     /// Largest request payload accepted, bytes.
     #[arg(long, default_value_t = Limits::default().max_payload_bytes)]
     max_payload_bytes: usize,
+    /// Largest reply sent, bytes: make refuses a session whose largest batch could be larger
+    /// (LIMIT_EXCEEDED, saying how many envs fit). At least 64 KiB, and 1 MiB below the
+    /// transport's max_message_size (Zenoh's default 1 GiB; a receiver drops larger messages
+    /// unanswered): to go higher, raise transport/link/rx/max_message_size in the
+    /// --zenoh-config of this server, its routers and its clients.
+    #[arg(long, default_value_t = Limits::default().max_reply_bytes)]
+    max_reply_bytes: usize,
     /// Memory for each hearing scene's in-memory IR-spectra cache, MB (more: fewer IRs
     /// rendered again; `crona bench env --ir-cache-mb` shows the hit rate).
     #[arg(long, default_value_t = Limits::default().ir_cache_mb as u32,
@@ -99,8 +106,8 @@ pub fn serve(args: ServeArgs) -> anyhow::Result<()> {
         max_envs_per_session: args.max_envs_per_session,
         max_total_envs: args.max_total_envs,
         max_payload_bytes: args.max_payload_bytes,
+        max_reply_bytes: args.max_reply_bytes,
         ir_cache_mb: args.ir_cache_mb as usize,
-        ..Limits::default()
     };
     if let Some(w) = args.workers {
         config.workers = w;
@@ -146,8 +153,12 @@ pub fn serve(args: ServeArgs) -> anyhow::Result<()> {
         }
     }
     eprintln!(
-        "  limits: {} sessions, {} envs per session, {} envs in all, {} payload bytes; Ctrl-C stops",
-        args.max_sessions, args.max_envs_per_session, args.max_total_envs, args.max_payload_bytes
+        "  limits: {} sessions, {} envs per session, {} envs in all, {} payload bytes, {} reply bytes; Ctrl-C stops",
+        args.max_sessions,
+        args.max_envs_per_session,
+        args.max_total_envs,
+        args.max_payload_bytes,
+        args.max_reply_bytes
     );
     if let Some(mb) = net.shared_memory_mb.filter(|&mb| mb > 0) {
         eprintln!(

@@ -7,7 +7,7 @@ use std::sync::Arc;
 use crona_eval::protocol::{self, EvalError};
 use crona_eval::{EvalPlan, EvalRecord, EvalTracker, PROTOCOL_VERSION, PolicyMode, Submission};
 use crona_protocol::pb::{self, ErrorCode};
-use crona_protocol::{WireError, env_error};
+use crona_protocol::{WireError, clip_store_error, env_error};
 use crona_sim::EnvConfig;
 use crona_sim::env::SimVecEnv;
 use crona_sim::{Batch, VecEnv};
@@ -169,7 +169,8 @@ impl EvalState {
         let p = self.tracker.progress();
         let (result_id, store_error) = match &self.outcome {
             Some(Ok(id)) => (*id, String::new()),
-            Some(Err(e)) => (0, e.clone()),
+            // Bounded, as the reply size computed at make assumes (the log has it whole).
+            Some(Err(e)) => (0, clip_store_error(e).to_string()),
             None => (0, String::new()),
         };
         pb::EvalProgress {

@@ -8,9 +8,9 @@ use crona_protocol::keys::{self, SessionOp};
 use crona_protocol::pb::{self, ErrorCode};
 use crona_protocol::{
     SCHEMA_VERSION, WireError, check_version, decode_request, encode_step_reply,
-    env_config_from_pb, env_error, env_spec_to_pb,
+    env_config_from_pb, env_error, env_spec_to_pb, envs_within, max_step_reply_bytes,
 };
-use crona_sim::env::{SimVecEnv, VecEnv};
+use crona_sim::env::{EnvConfig, SimVecEnv, VecEnv};
 use crona_sim::render::{self, Overlay, Style};
 use crona_sim::scene::benchmark::{BENCHMARK_SCENES, benchmark_world};
 use crona_sim::sensors::{Sensor, TeamPreset};
@@ -58,6 +58,9 @@ fn answer(query: &Query, sessions: &Sessions, kind: Kind) {
         .unwrap_or_default();
     let op = keys::parse_session(&key).map(|(_, op)| op);
     let reply = catch_unwind(AssertUnwindSafe(|| {
+        if !matches!(kind, Kind::Info) && !keys::is_concrete(&key) {
+            return Err(ambiguous(&key, kind, &sessions.server_id));
+        }
         if payload.len() > sessions.limits.max_payload_bytes {
             return Err(WireError::new(
                 ErrorCode::PayloadTooLarge,
@@ -87,12 +90,107 @@ fn answer(query: &Query, sessions: &Sessions, kind: Kind) {
             format!("internal error: {what}"),
         ))
     });
+    let max = sessions.limits.max_reply_bytes;
     let bytes = match reply {
+        Ok(bytes) if bytes.len() > max => {
+            error_reply(kind, op, &oversized(&key, kind, op, bytes.len(), max))
+        }
         Ok(bytes) => bytes,
         Err(e) => error_reply(kind, op, &e),
     };
-    // A client that gave up is not an error of the server.
-    let _ = query.reply(query.key_expr().clone(), bytes).wait();
+    send(
+        query,
+        &reply_key(&key, &sessions.server_id, kind),
+        bytes,
+        kind,
+        op,
+    );
+}
+
+/// The key a reply goes out on: this server's own concrete key, never the query's wildcard.
+/// Zenoh's default consolidation keeps one reply per key expression, so the replies of several
+/// servers to `crona/v1/server/*/info` on that one wildcard key would be merged into one.
+fn reply_key(key: &str, server: &str, kind: Kind) -> String {
+    match kind {
+        Kind::Info => keys::info(server),
+        Kind::Make => keys::make(server),
+        Kind::Session if keys::is_concrete(key) => key.to_string(),
+        // AMBIGUOUS_KEY: this server's session keys (a query routed here intersects them).
+        Kind::Session => keys::sessions_of(server),
+    }
+}
+
+/// Sends a reply. One that cannot be sent is logged and answered with INTERNAL instead (a
+/// client that gave up gets no error here: Zenoh drops the reply quietly).
+fn send(query: &Query, key: &str, bytes: Vec<u8>, kind: Kind, op: Option<SessionOp>) {
+    let len = bytes.len();
+    let Err(e) = query.reply(key, bytes).wait() else {
+        return;
+    };
+    eprintln!(
+        "crona serve: the {len}-byte reply to {} could not be sent on {key}: {e}; answering INTERNAL",
+        query.key_expr()
+    );
+    let error = WireError::new(
+        ErrorCode::Internal,
+        format!("the server could not send its {len}-byte reply: {e}; the request may be retried"),
+    );
+    if let Err(e) = query
+        .reply(query.key_expr().clone(), error_reply(kind, op, &error))
+        .wait()
+    {
+        eprintln!(
+            "crona serve: the INTERNAL reply to {} could not be sent either: {e}",
+            query.key_expr()
+        );
+    }
+}
+
+/// AMBIGUOUS_KEY: a make or session operation on a key with a wildcard, which could reach
+/// several servers (or sessions) at once.
+fn ambiguous(key: &str, kind: Kind, server: &str) -> WireError {
+    let one = match kind {
+        Kind::Make => format!("make names one server, e.g. {}", keys::make(server)),
+        _ => format!(
+            "a session operation names one server and one session, e.g. crona/v1/server/{server}/session/{{session_id}}/step"
+        ),
+    };
+    WireError::new(
+        ErrorCode::AmbiguousKey,
+        format!(
+            "the key {key} holds a wildcard, so it may reach several servers or sessions: {one}; \
+             only info may be asked of many servers at once ({})",
+            keys::ALL_INFO
+        ),
+    )
+    .detail("key", key)
+}
+
+/// A reply over `max_reply_bytes`, replaced by an error: a render's map is the client's choice
+/// (LIMIT_EXCEEDED); any other reply was sized at make, so it is the server's fault (INTERNAL,
+/// logged).
+fn oversized(key: &str, kind: Kind, op: Option<SessionOp>, len: usize, max: usize) -> WireError {
+    if matches!((kind, op), (Kind::Session, Some(SessionOp::Render))) {
+        return WireError::new(
+            ErrorCode::LimitExceeded,
+            format!(
+                "the map is {len} bytes, over this server's max_reply_bytes {max}; ask for fewer pixels_per_m"
+            ),
+        )
+        .detail("limit", "max_reply_bytes")
+        .detail("allowed", max.to_string())
+        .detail("requested", len.to_string());
+    }
+    eprintln!(
+        "crona serve: the reply to {key} is {len} bytes, over max_reply_bytes {max} that make \
+         allowed for (a bug in the reply bound); answering INTERNAL"
+    );
+    WireError::new(
+        ErrorCode::Internal,
+        format!(
+            "the reply is {len} bytes, over this server's max_reply_bytes {max}, which make should have refused; please report it"
+        ),
+    )
 }
 
 /// The reply message of `kind`/`op` holding `e`.
@@ -215,6 +313,11 @@ fn make(payload: &[u8], sessions: &Sessions) -> Result<Vec<u8>, WireError> {
         .as_ref()
         .map(|r| eval::check_request(r, &config))
         .transpose()?;
+    check_reply_size(
+        &config,
+        eval_request.is_some(),
+        sessions.limits.max_reply_bytes,
+    )?;
     let reservation = sessions.reserve(config.num_envs)?;
     let built = SimVecEnv::new(&config)
         .map_err(|e| env_error(&e))
@@ -255,6 +358,38 @@ fn make(payload: &[u8], sessions: &Sessions) -> Result<Vec<u8>, WireError> {
     .encode_to_vec())
 }
 
+/// Refuses a session whose largest reply could exceed `max_reply_bytes` (before anything is
+/// built): the transport would drop it, and the request would go unanswered.
+fn check_reply_size(
+    config: &EnvConfig,
+    eval: bool,
+    max_reply_bytes: usize,
+) -> Result<(), WireError> {
+    let needed = max_step_reply_bytes(config, eval);
+    let allowed = max_reply_bytes as u64;
+    if needed <= allowed {
+        return Ok(());
+    }
+    let fit = envs_within(config, eval, allowed);
+    let advice = if fit > 0 {
+        format!(
+            "at most {fit} envs of this team and config fit in one session; spread the rest over more sessions or servers, or use smaller observations"
+        )
+    } else {
+        "not even one env of this team and config fits; use smaller observations (a lower depth resolution, fewer sensors) or a server with a larger --max-reply-bytes".to_string()
+    };
+    Err(WireError::new(
+        ErrorCode::LimitExceeded,
+        format!(
+            "a reply of this session ({} envs) could take {needed} bytes, over this server's max_reply_bytes {allowed}: {advice}",
+            config.num_envs
+        ),
+    )
+    .detail("limit", "max_reply_bytes")
+    .detail("allowed", allowed.to_string())
+    .detail("requested", needed.to_string()))
+}
+
 fn session(key: &str, payload: &[u8], sessions: &Sessions) -> Result<Vec<u8>, WireError> {
     let Some((id, op)) = keys::parse_session(key) else {
         return Err(WireError::invalid(
@@ -266,7 +401,7 @@ fn session(key: &str, payload: &[u8], sessions: &Sessions) -> Result<Vec<u8>, Wi
         SessionOp::Reset => {
             let r: pb::ResetRequest = decode_request("ResetRequest", payload)?;
             check_version(r.schema_version)?;
-            let entry = sessions.get(id, &r.token)?;
+            let entry = sessions.get_owned(id, &r.token, &r.client_id)?;
             let mut env = entry.lock()?;
             let SessionEnv { sim, eval } = &mut *env;
             if let Some(eval) = eval.as_ref() {
@@ -284,7 +419,7 @@ fn session(key: &str, payload: &[u8], sessions: &Sessions) -> Result<Vec<u8>, Wi
         SessionOp::Step => {
             let r: pb::StepRequest = decode_request("StepRequest", payload)?;
             check_version(r.schema_version)?;
-            let entry = sessions.get(id, &r.token)?;
+            let entry = sessions.get_owned(id, &r.token, &r.client_id)?;
             let actions = r.actions.ok_or_else(|| {
                 WireError::new(
                     ErrorCode::ActionShape,
@@ -317,7 +452,7 @@ fn session(key: &str, payload: &[u8], sessions: &Sessions) -> Result<Vec<u8>, Wi
         SessionOp::Close => {
             let r: pb::CloseRequest = decode_request("CloseRequest", payload)?;
             check_version(r.schema_version)?;
-            let envs = sessions.close(id, &r.token)?;
+            let envs = sessions.close(id, &r.token, &r.client_id)?;
             Ok(pb::CloseReply {
                 result: Some(pb::close_reply::Result::Closed(pb::Closed {
                     envs: envs as u32,
@@ -328,7 +463,7 @@ fn session(key: &str, payload: &[u8], sessions: &Sessions) -> Result<Vec<u8>, Wi
         SessionOp::Render => {
             let r: pb::RenderRequest = decode_request("RenderRequest", payload)?;
             check_version(r.schema_version)?;
-            let entry = sessions.get(id, &r.token)?;
+            let entry = sessions.get_owned(id, &r.token, &r.client_id)?;
             render_env(&entry, &r)
         }
     }

@@ -30,7 +30,10 @@ pub struct Limits {
     pub max_total_envs: usize,
     /// Largest request payload accepted, in bytes.
     pub max_payload_bytes: usize,
-    /// Largest reply sent, in bytes (below the transport's largest message).
+    /// Largest reply sent, in bytes: `make` refuses a session whose largest batch could be
+    /// larger (`LIMIT_EXCEEDED`, limit `max_reply_bytes`). At least [`MIN_REPLY_BYTES`], and
+    /// [`TRANSPORT_HEADROOM_BYTES`] below the transport's `max_message_size`: a Zenoh receiver
+    /// (client or router) silently drops a message larger than its own.
     pub max_reply_bytes: usize,
     /// Memory for each hearing scene's in-memory IR-spectra cache, MB (a server setting, not a
     /// client's: it is this machine's memory; see `AudioConfig::ir_cache_mb`).
@@ -49,6 +52,17 @@ impl Default for Limits {
         }
     }
 }
+
+/// The smallest `max_reply_bytes` a server accepts: room for its info, make and error replies.
+pub const MIN_REPLY_BYTES: usize = 64 << 10;
+
+/// What Zenoh adds to a reply's payload on the wire (key expression, encoding, ids, message
+/// headers: well under a kilobyte), with a wide margin: `max_reply_bytes` must stay this far
+/// below the transport's `max_message_size`.
+pub const TRANSPORT_HEADROOM_BYTES: usize = 1 << 20;
+
+/// Zenoh's `transport/link/rx/max_message_size` where a config does not set it (1 GiB).
+pub const ZENOH_DEFAULT_MAX_MESSAGE_BYTES: usize = 1 << 30;
 
 /// How a server runs.
 #[derive(Clone)]
@@ -111,6 +125,15 @@ pub fn default_id() -> String {
     )
 }
 
+/// The largest message the transport of `config` receives (`transport/link/rx/max_message_size`).
+pub fn max_message_size(config: &zenoh::Config) -> usize {
+    config
+        .get_json("transport/link/rx/max_message_size")
+        .ok()
+        .and_then(|v| v.trim().parse().ok())
+        .unwrap_or(ZENOH_DEFAULT_MAX_MESSAGE_BYTES)
+}
+
 /// Why a server could not start.
 #[derive(Debug, thiserror::Error)]
 pub enum ServerError {
@@ -118,6 +141,18 @@ pub enum ServerError {
     BadId(String),
     #[error("workers: must be >= 1")]
     NoWorkers,
+    #[error(
+        "max_reply_bytes {max_reply_bytes}: must be at least {MIN_REPLY_BYTES} and at most \
+         {TRANSPORT_HEADROOM_BYTES} below the transport's max_message_size ({max_message_size}, \
+         so at most {}); a Zenoh receiver drops a larger message unanswered: raise \
+         transport/link/rx/max_message_size in the --zenoh-config of this server, its routers and \
+         its clients alike, or ask for fewer reply bytes",
+        max_message_size.saturating_sub(TRANSPORT_HEADROOM_BYTES)
+    )]
+    ReplyLimit {
+        max_reply_bytes: usize,
+        max_message_size: usize,
+    },
     #[error(transparent)]
     Net(#[from] crona_client::ClientError),
     #[error("zenoh: {0}")]
@@ -162,7 +197,18 @@ impl RunningServer {
         if config.workers == 0 {
             return Err(ServerError::NoWorkers);
         }
-        let session = zenoh::open(config.net.to_zenoh()?).wait().map_err(|e| {
+        let zenoh_config = config.net.to_zenoh()?;
+        let max_message_size = max_message_size(&zenoh_config);
+        let reply = config.limits.max_reply_bytes;
+        if reply < MIN_REPLY_BYTES
+            || reply > max_message_size.saturating_sub(TRANSPORT_HEADROOM_BYTES)
+        {
+            return Err(ServerError::ReplyLimit {
+                max_reply_bytes: reply,
+                max_message_size,
+            });
+        }
+        let session = zenoh::open(zenoh_config).wait().map_err(|e| {
             ServerError::Zenoh(format!(
                 "cannot open a session on {:?}: {e}",
                 config.net.listen
@@ -234,6 +280,12 @@ impl RunningServer {
     /// The server's id.
     pub fn id(&self) -> &str {
         &self.id
+    }
+
+    /// The server's Zenoh session (for benchmarks that query something beside the server
+    /// through the same session, e.g. `crona bench remote`'s bare transport baseline).
+    pub fn zenoh(&self) -> &zenoh::Session {
+        &self.session
     }
 
     /// Open sessions and the envs they hold.

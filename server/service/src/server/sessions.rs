@@ -260,9 +260,47 @@ impl Sessions {
         }
     }
 
-    /// Closes session `id` (owned by `token`); returns the envs released.
-    pub fn close(&self, id: &str, token: &str) -> Result<usize, WireError> {
+    /// The session `id` if `token` is its token and `client` its owner with a live lease:
+    /// unknown or closed sessions and wrong tokens first (as [`Sessions::get`]), then
+    /// `NOT_OWNER`. A token alone is not enough: it must come with the id of the lease that
+    /// made the session.
+    pub fn get_owned(&self, id: &str, token: &str, client: &str) -> Result<Arc<Entry>, WireError> {
         let entry = self.get(id, token)?;
+        if client != entry.client {
+            let got = if client.is_empty() {
+                "no client_id".to_string()
+            } else {
+                format!("client_id {client:?}")
+            };
+            return Err(WireError::new(
+                ErrorCode::NotOwner,
+                format!(
+                    "session {id} belongs to the client that made it, and the request carries {got}: \
+                     send every session request with the client_id of the make request (the last \
+                     chunk of that client's lease key {})",
+                    keys::client_alive("{client_id}")
+                ),
+            )
+            .detail("client_id", client));
+        }
+        if !self.lease_alive(client) {
+            let lease = keys::client_alive(client);
+            return Err(WireError::new(
+                ErrorCode::NotOwner,
+                format!(
+                    "session {id}: its client {client} has no live lease (the liveliness token \
+                     {lease} is gone); a session lives only as long as the lease that made it"
+                ),
+            )
+            .detail("client_id", client)
+            .detail("lease_key", lease));
+        }
+        Ok(entry)
+    }
+
+    /// Closes session `id` (its `token`, from its owner `client`); returns the envs released.
+    pub fn close(&self, id: &str, token: &str, client: &str) -> Result<usize, WireError> {
+        let entry = self.get_owned(id, token, client)?;
         let mut t = self.table();
         if t.open.remove(id).is_some() {
             t.forget(id, &entry, "closed by its client");

@@ -95,3 +95,54 @@ pub fn assert_same_batch(a: &Batch, b: &Batch, what: &str) {
     );
     assert!(a.state == b.state, "{what}: state differs");
 }
+
+/// A child process killed when dropped.
+pub struct Proc(pub std::process::Child);
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+/// A `crona` process (the binary of this build) with `args`, its stderr captured.
+pub fn crona_process(args: &[&str]) -> Proc {
+    Proc(
+        std::process::Command::new(env!("CARGO_BIN_EXE_crona"))
+            .args(args)
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap(),
+    )
+}
+
+/// A real `crona router` process listening on `endpoint`.
+pub fn crona_router(endpoint: &str) -> Proc {
+    Proc(
+        std::process::Command::new(env!("CARGO_BIN_EXE_crona"))
+            .args(["router", "--listen", endpoint])
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::inherit())
+            .spawn()
+            .unwrap(),
+    )
+}
+
+/// A server (in this process) that listens nowhere and joins the fabric through the router at
+/// `router`, as `crona serve --connect ROUTER` does.
+pub fn server_behind(id: &str, router: &str, limits: Limits) -> RunningServer {
+    let (mut config, _) = server_config(id, limits);
+    config.net.listen.clear();
+    config.net.connect = vec![router.to_string()];
+    let start = Instant::now();
+    loop {
+        // The router process may still be starting.
+        match RunningServer::start(config.clone()) {
+            Ok(s) => return s,
+            Err(e) if start.elapsed() > Duration::from_secs(30) => panic!("{e}"),
+            Err(_) => std::thread::sleep(Duration::from_millis(100)),
+        }
+    }
+}

@@ -19,6 +19,9 @@ use std::sync::Arc;
 
 pub use config::{EnvConfig, EpisodeOrder, MAX_ENVS};
 pub use error::EnvError;
+/// The tensor layout a config gives, without building the env (what [`SimVecEnv::new`] puts in
+/// its spec): a server sizes a session's replies from it before making anything.
+pub use observe::{observation_specs, state_specs};
 pub use sim::{SimVecEnv, check_actions, check_hold};
 pub use tensor::{DType, ObservationsMut, Tensor, TensorData, TensorMut, TensorSpec};
 
