@@ -153,6 +153,70 @@ def test_remote_backend_pickles_and_connects_lazily(two_servers: list[str]) -> N
     copy.close()
 
 
+@pytest.mark.parametrize("copy", [True, False])
+def test_compact_batches_refresh_every_started_envs_instruction(two_servers: list[str], copy: bool) -> None:
+    """Compact batches (the default) send the instruction embedding only for envs that started an
+    episode: with episodes of at most 3 steps, every env restarts again and again, on steps of its
+    own, and each batch must still equal the native one (a row left stale fails)."""
+    opts = dict(seed=6, horizon=3)
+    remote = crona.make_backend("apartment", 7, "vla", backend="remote", connect=two_servers, servers=2, copy=copy, **opts)
+    native = crona.make_backend("apartment", 7, "vla", backend="native", **opts)
+    assert all(s.spec.per_episode == ["instruction"] for s in remote._shards)  # type: ignore[attr-defined]
+    same(remote.reset(3), native.reset(3))
+    full = remote.reply_bytes
+    rng = np.random.default_rng(1)
+    ended, smaller, changed = 0, 0, 0
+    for _ in range(40):
+        actions = rng.integers(0, 4, size=(7, 2))
+        n, r = native.step(actions), remote.step(actions)
+        done = n["terminated"] | n["truncated"]
+        if copy:
+            same(r, n)
+        else:  # the backend's own arrays: final rows of envs that did not end keep earlier ones
+            for k, v in n["observations"].items():
+                assert r["observations"][k].tobytes() == v.tobytes(), k
+                assert r["final_observations"][k][done].tobytes() == n["final_observations"][k][done].tobytes(), k
+            assert r["episode_id"].tobytes() == n["episode_id"].tobytes()
+            assert r["instruction"] == n["instruction"]
+        ended += int(done.sum())
+        changed += int(done.any())
+        smaller += remote.reply_bytes < full
+    assert ended >= 7 * 10 and changed > 0
+    assert smaller > 0, "steps where not every env restarted sent fewer bytes than the reset"
+    remote.close()
+
+
+def test_full_batches_on_request_and_for_clients_that_do_not_ask(two_servers: list[str]) -> None:
+    """``compact=False`` (and any client that leaves MakeRequest.compact_batches unset) gets every
+    observation in full in every reply: the same batches, more bytes."""
+    opts = dict(seed=2, horizon=4)
+    steps = [np.random.default_rng(3).integers(0, 4, size=(6, 2)) for _ in range(12)]
+    sizes = {}
+    for compact in (False, True):
+        remote = crona.make_backend("studio", 6, "crona", backend="remote", connect=two_servers[0], compact=compact, **opts)
+        native = crona.make_backend("studio", 6, "crona", backend="native", **opts)
+        same(remote.reset(3), native.reset(3))
+        sizes[compact] = []
+        for a in steps:
+            same(remote.step(a), native.step(a))
+            sizes[compact].append(remote.reply_bytes)
+        if not compact:
+            # Raw: a step reply of a session made without compact_batches carries the instruction.
+            shard = remote._shards[0]  # type: ignore[attr-defined]
+            request = crona.remote.service_pb2.StepRequest(
+                schema_version=1, token=shard.token, client_id=remote._client_id,  # type: ignore[attr-defined]
+                actions=crona.remote.tensor_pb2.Tensor(name="actions", dtype=crona.remote.tensor_pb2.DTYPE_U8, shape=[6, 2], data=bytes(12)),
+            )
+            (reply,) = [r for r in shard.queriers["step"].get(payload=request.SerializeToString()) if r.ok is not None]
+            batch = crona.remote.service_pb2.StepReply.FromString(reply.ok.payload.to_bytes()).batch
+            assert [t.name for t in batch.observations] == [t.name for t in remote.spec.observations]
+            assert not batch.HasField("started") and not batch.per_episode
+        remote.close()
+    assert sum(sizes[True]) < sum(sizes[False])
+    with pytest.raises(crona.ConfigError, match="compact"):
+        crona.make_backend("studio", 1, "crona", backend="remote", connect=two_servers[0], compact="yes")
+
+
 def _infos(z: object) -> dict[str, object]:
     """Every server's info from one query on ``crona/v1/server/*/info`` with Zenoh's default
     consolidation, by the key each reply came on."""

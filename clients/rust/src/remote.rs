@@ -104,6 +104,18 @@ impl RemoteVecEnv {
         RemoteVecEnv::make_spread(conn, &[server.to_string()], config)
     }
 
+    /// [`RemoteVecEnv::make`] without compact batches: every reply carries every observation
+    /// in full, the instruction embedding of every env included (what a client that does not
+    /// set `MakeRequest.compact_batches` gets). The batches are the same; only the bytes on the
+    /// wire differ. For benchmarks and tests.
+    pub fn make_full(
+        conn: &Arc<Connection>,
+        server: &str,
+        config: &EnvConfig,
+    ) -> Result<RemoteVecEnv, ClientError> {
+        RemoteVecEnv::make_shards(conn, &[server.to_string()], config, None, false)
+    }
+
     /// Makes the env on every live server, spread as evenly as possible.
     pub fn make_on_all(
         conn: &Arc<Connection>,
@@ -126,7 +138,7 @@ impl RemoteVecEnv {
         let mut config = config.clone();
         config.split = crona_sim::task::Split::Val;
         config.order = crona_sim::env::EpisodeOrder::Sequential;
-        RemoteVecEnv::make_shards(conn, &[server.to_string()], &config, Some(eval))
+        RemoteVecEnv::make_shards(conn, &[server.to_string()], &config, Some(eval), true)
     }
 
     /// Makes the env spread over `servers` in order: server k gets a contiguous run of envs
@@ -136,7 +148,7 @@ impl RemoteVecEnv {
         servers: &[String],
         config: &EnvConfig,
     ) -> Result<RemoteVecEnv, ClientError> {
-        RemoteVecEnv::make_shards(conn, servers, config, None)
+        RemoteVecEnv::make_shards(conn, servers, config, None, true)
     }
 
     /// The plan of an evaluation session (`None` for an ordinary one).
@@ -149,11 +161,14 @@ impl RemoteVecEnv {
         self.eval_progress.as_ref()
     }
 
+    /// Makes one session per server; `compact`: ask for compact batches (per-episode
+    /// observations only for the envs that started an episode; the receivers fill the rest).
     fn make_shards(
         conn: &Arc<Connection>,
         servers: &[String],
         config: &EnvConfig,
         eval: Option<pb::EvalRequest>,
+        compact: bool,
     ) -> Result<RemoteVecEnv, ClientError> {
         if servers.is_empty() {
             return Err(ClientError::Config {
@@ -182,7 +197,7 @@ impl RemoteVecEnv {
                     client_id: conn.client_id().to_string(),
                     config: Some(env_config_to_pb(&shard_config)),
                     eval: eval.clone(),
-                    compact_batches: false,
+                    compact_batches: compact,
                 };
                 let p = conn.send(
                     &server,
@@ -202,16 +217,22 @@ impl RemoteVecEnv {
                 .decode::<pb::MakeReply>()
                 .and_then(|reply| match reply.result {
                     Some(pb::make_reply::Result::Session(s)) => {
-                        let spec = s
+                        let wire = s
                             .spec
                             .as_ref()
-                            .ok_or_else(|| empty_reply(&server, "make"))
-                            .and_then(|spec| {
-                                env_spec_from_pb(spec).map_err(|error| ClientError::Server {
-                                    server: server.clone(),
-                                    error,
-                                })
-                            })?;
+                            .ok_or_else(|| empty_reply(&server, "make"))?;
+                        let in_error = |error| ClientError::Server {
+                            server: server.clone(),
+                            error,
+                        };
+                        let spec = env_spec_from_pb(wire).map_err(in_error)?;
+                        // The server says which observations are per-episode; a server that
+                        // predates compact batches lists none and sends every one in full.
+                        let rx = if compact {
+                            BatchReceiver::compact(spec, &wire.per_episode).map_err(in_error)?
+                        } else {
+                            BatchReceiver::new(spec)
+                        };
                         eval_plan = eval_plan.take().or(s.eval);
                         Ok(Shard {
                             server: server.clone(),
@@ -219,7 +240,7 @@ impl RemoteVecEnv {
                             token: s.token,
                             offset,
                             num_envs: size,
-                            rx: BatchReceiver::new(spec),
+                            rx,
                             closed: false,
                         })
                     }

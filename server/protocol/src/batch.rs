@@ -9,6 +9,7 @@ use crona_sim::task::{EpisodeMetrics, METRIC_NAMES};
 use prost::Message;
 use prost::encoding::{WireType, encode_key, encode_varint, encoded_len_varint, key_len};
 
+use crate::config::is_per_episode;
 use crate::error::WireError;
 use crate::pb::{self, ErrorCode};
 use crate::tensor::{check, copy_bytes_at, copy_le, dtype_to_pb};
@@ -192,6 +193,37 @@ fn finished(batch: &Batch, reset: bool) -> Vec<u32> {
         .collect()
 }
 
+/// Envs that started an episode in this reply: every env after a reset, else the finished
+/// envs (each restarted on the step it finished; held envs finish nothing), ascending.
+fn started(batch: &Batch, reset: bool, done: &[u32]) -> Vec<u32> {
+    if reset {
+        (0..batch.reward.len() as u32).collect()
+    } else {
+        done.to_vec()
+    }
+}
+
+/// Rows `envs` of `t` as a `[K, ...]` wire tensor (the whole buffer when `envs` is every env).
+fn rows_of<'a>(t: &'a Tensor, envs: &'a [u32]) -> Out<'a> {
+    let mut shape: Vec<u32> = t.spec.shape.iter().map(|&d| d as u32).collect();
+    let data = if envs.len() == t.spec.shape[0] {
+        Data::Whole(t.as_bytes())
+    } else {
+        Data::Rows {
+            bytes: t.as_bytes(),
+            row: t.spec.per_env() * t.spec.dtype.size(),
+            envs,
+        }
+    };
+    shape[0] = envs.len() as u32;
+    Out {
+        name: &t.spec.name,
+        dtype: t.spec.dtype,
+        shape,
+        data,
+    }
+}
+
 /// The instructions to send: every env's after a reset, else the restarted envs'.
 fn instructions<'a>(batch: &'a Batch, reset: bool, done: &'a [u32]) -> Vec<(u32, u32, &'a str)> {
     let (n, a) = dims(batch);
@@ -215,14 +247,29 @@ fn instructions<'a>(batch: &'a Batch, reset: bool, done: &'a [u32]) -> Vec<(u32,
 /// Encodes a `StepReply` holding `batch` (the output of a reset when `reset`, else of a step)
 /// into a new buffer: every tensor's bytes are written straight from the sim's buffers, the
 /// final rows of finished envs gathered in place; `eval` is an evaluation session's progress.
+/// `compact` (a session made with `compact_batches`): the per-episode observations
+/// ([`is_per_episode`]) go only for the envs that started an episode (`Batch.started`,
+/// `Batch.per_episode`) and are left out of `observations`; final observations stay whole.
 /// Decodes to exactly [`step_reply_message`].
-pub fn encode_step_reply(batch: &Batch, reset: bool, eval: Option<&pb::EvalProgress>) -> Vec<u8> {
+pub fn encode_step_reply(
+    batch: &Batch,
+    reset: bool,
+    eval: Option<&pb::EvalProgress>,
+    compact: bool,
+) -> Vec<u8> {
     let done = finished(batch, reset);
     let (n, a) = dims(batch);
     let (n, a) = (n as u32, a as u32);
+    let begun = if compact {
+        started(batch, reset, &done)
+    } else {
+        Vec::new()
+    };
     let mut tensors: Vec<(u32, Out<'_>)> = Vec::new();
     for t in &batch.observations {
-        tensors.push((1, Out::whole(t)));
+        if !(compact && is_per_episode(&t.spec.name)) {
+            tensors.push((1, Out::whole(t)));
+        }
     }
     let fixed = |name, dtype, shape: Vec<u32>, bytes| Out {
         name,
@@ -305,6 +352,18 @@ pub fn encode_step_reply(batch: &Batch, reset: bool, eval: Option<&pb::EvalProgr
     if let Some(p) = eval {
         batch_body += len_field(10, p.encoded_len());
     }
+    // Compact: the started envs (absent when none), then their per-episode rows.
+    let mut fresh: Vec<(u32, Out<'_>)> = Vec::new();
+    if !begun.is_empty() {
+        let k = begun.len() as u32;
+        fresh.push((11, fixed("started", DType::U32, vec![k], bytes_of(&begun))));
+        for t in &batch.observations {
+            if is_per_episode(&t.spec.name) {
+                fresh.push((12, rows_of(t, &begun)));
+            }
+        }
+    }
+    batch_body += fresh.iter().map(|(tag, t)| t.len(*tag)).sum::<usize>();
     let total = len_field(1, batch_body);
     let mut buf = Vec::with_capacity(total);
     encode_key(1, WireType::LengthDelimited, &mut buf);
@@ -328,6 +387,9 @@ pub fn encode_step_reply(batch: &Batch, reset: bool, eval: Option<&pb::EvalProgr
         // Writing into a Vec cannot run out of room.
         let _ = p.encode(&mut buf);
     }
+    for (tag, t) in &fresh {
+        t.write(*tag, &mut buf);
+    }
     debug_assert_eq!(buf.len(), total);
     buf
 }
@@ -347,8 +409,14 @@ pub fn step_reply_message(
     batch: &Batch,
     reset: bool,
     eval: Option<&pb::EvalProgress>,
+    compact: bool,
 ) -> pb::StepReply {
     let done = finished(batch, reset);
+    let begun = if compact {
+        started(batch, reset, &done)
+    } else {
+        Vec::new()
+    };
     let (n, a) = dims(batch);
     let (n, a) = (n as u32, a as u32);
     let k = done.len() as u32;
@@ -399,9 +467,27 @@ pub fn step_reply_message(
             t.as_bytes().to_vec(),
         )
     };
+    let per_episode = |t: &&Tensor| is_per_episode(&t.spec.name);
+    let begun_rows = |t: &Tensor| {
+        let mut shape: Vec<u32> = t.spec.shape.iter().map(|&d| d as u32).collect();
+        shape[0] = begun.len() as u32;
+        let mut out = Vec::new();
+        Data::Rows {
+            bytes: t.as_bytes(),
+            row: t.spec.per_env() * t.spec.dtype.size(),
+            envs: &begun,
+        }
+        .put(&mut out);
+        pb_tensor(&t.spec.name, t.spec.dtype, shape, out)
+    };
     pb::StepReply {
         result: Some(pb::step_reply::Result::Batch(pb::Batch {
-            observations: batch.observations.iter().map(whole).collect(),
+            observations: batch
+                .observations
+                .iter()
+                .filter(|t| !(compact && per_episode(t)))
+                .map(whole)
+                .collect(),
             reward: Some(pb_tensor(
                 "reward",
                 DType::F32,
@@ -443,18 +529,38 @@ pub fn step_reply_message(
                 })
                 .collect(),
             eval: eval.cloned(),
-            started: None,
-            per_episode: Vec::new(),
+            started: (!begun.is_empty()).then(|| {
+                pb_tensor(
+                    "started",
+                    DType::U32,
+                    vec![begun.len() as u32],
+                    bytes_of(&begun).to_vec(),
+                )
+            }),
+            per_episode: if begun.is_empty() {
+                Vec::new()
+            } else {
+                batch
+                    .observations
+                    .iter()
+                    .filter(per_episode)
+                    .map(begun_rows)
+                    .collect()
+            },
         })),
     }
 }
 
 /// A client's batch, kept up to date from decoded replies: it holds exactly what the
 /// in-process env's batch would (final rows and metrics of envs that did not finish keep
-/// their earlier values, as in-process).
+/// their earlier values, as in-process; so do the per-episode rows of envs that did not start
+/// an episode, in a compact session).
 pub struct BatchReceiver {
     spec: EnvSpec,
     batch: Batch,
+    /// `per_episode[i]`: observation `i` travels only for the envs that started an episode
+    /// (a compact session; all false otherwise).
+    per_episode: Vec<bool>,
 }
 
 fn reply_error(problem: String) -> WireError {
@@ -516,7 +622,32 @@ impl BatchReceiver {
             instruction_text: vec![empty; n * a],
             state: spec.state.iter().cloned().map(Tensor::zeros).collect(),
         };
-        BatchReceiver { spec, batch }
+        let per_episode = vec![false; spec.observations.len()];
+        BatchReceiver {
+            spec,
+            batch,
+            per_episode,
+        }
+    }
+
+    /// A receiver of a compact session's replies (`MakeRequest.compact_batches`): the
+    /// observations named in `per_episode` (the session spec's `EnvSpec.per_episode`) come in
+    /// `Batch.per_episode`, for the envs in `Batch.started` only; the other envs keep their
+    /// rows. A name that is not one of the spec's observations is an error.
+    pub fn compact(spec: EnvSpec, per_episode: &[String]) -> Result<BatchReceiver, WireError> {
+        if let Some(bad) = per_episode
+            .iter()
+            .find(|p| !spec.observations.iter().any(|t| &t.name == *p))
+        {
+            return Err(reply_error(format!(
+                "spec.per_episode names {bad:?}, which is not an observation of the spec"
+            )));
+        }
+        let mut rx = BatchReceiver::new(spec);
+        for (flag, t) in rx.per_episode.iter_mut().zip(&rx.spec.observations) {
+            *flag = per_episode.contains(&t.name);
+        }
+        Ok(rx)
     }
 
     /// The spec the batch follows.
@@ -533,7 +664,11 @@ impl BatchReceiver {
     pub fn apply(&mut self, b: &pb::Batch) -> Result<&Batch, WireError> {
         let code = ErrorCode::Internal;
         let (n, a) = (self.spec.num_envs, self.spec.num_agents);
-        copy_group(&b.observations, &mut self.batch.observations, "observation")?;
+        if self.per_episode.contains(&true) {
+            self.apply_compact_observations(b)?;
+        } else {
+            copy_group(&b.observations, &mut self.batch.observations, "observation")?;
+        }
         let reward = want(&b.reward, "reward")?;
         check(reward, "reward", DType::F32, &[n], code)?;
         copy_le(&reward.data, &mut self.batch.reward, f32::from_le_bytes);
@@ -565,6 +700,68 @@ impl BatchReceiver {
             self.batch.instruction_text[e * a + ag] = Arc::from(i.text.as_str());
         }
         Ok(&self.batch)
+    }
+
+    /// A compact reply's observations: the others whole, the per-episode ones as rows of the
+    /// started envs.
+    fn apply_compact_observations(&mut self, b: &pb::Batch) -> Result<(), WireError> {
+        let code = ErrorCode::Internal;
+        let n = self.spec.num_envs;
+        let every = self.batch.observations.len();
+        let fresh = self.per_episode.iter().filter(|&&p| p).count();
+        if b.observations.len() != every - fresh {
+            return Err(reply_error(format!(
+                "{} observation tensors, a compact batch of this spec has {}",
+                b.observations.len(),
+                every - fresh
+            )));
+        }
+        let (whole, rows): (Vec<_>, Vec<_>) = self
+            .batch
+            .observations
+            .iter_mut()
+            .zip(&self.per_episode)
+            .partition(|(_, p)| !**p);
+        for (src, (dst, _)) in b.observations.iter().zip(whole) {
+            check(src, &dst.spec.name, dst.spec.dtype, &dst.spec.shape, code)?;
+            copy_bytes_at(&src.data, &mut dst.data, 0);
+        }
+        let envs = match &b.started {
+            None => Vec::new(),
+            Some(t) => {
+                let k = t.data.len() / 4;
+                check(t, "started", DType::U32, &[k], code)?;
+                let mut envs = vec![0u32; k];
+                copy_le(&t.data, &mut envs, u32::from_le_bytes);
+                if envs.iter().any(|&e| e as usize >= n) || envs.windows(2).any(|w| w[0] >= w[1]) {
+                    return Err(reply_error("started must be ascending env indices".into()));
+                }
+                envs
+            }
+        };
+        let expected = if envs.is_empty() { 0 } else { fresh };
+        if b.per_episode.len() != expected {
+            return Err(reply_error(format!(
+                "{} per-episode tensors for {} started envs, expected {expected}",
+                b.per_episode.len(),
+                envs.len()
+            )));
+        }
+        for (src, (dst, _)) in b.per_episode.iter().zip(rows) {
+            let mut shape = dst.spec.shape.clone();
+            shape[0] = envs.len();
+            check(src, &dst.spec.name, dst.spec.dtype, &shape, code)?;
+            let per = dst.spec.per_env();
+            let row = per * dst.spec.dtype.size();
+            for (j, &e) in envs.iter().enumerate() {
+                copy_bytes_at(
+                    &src.data[j * row..(j + 1) * row],
+                    &mut dst.data,
+                    e as usize * per,
+                );
+            }
+        }
+        Ok(())
     }
 
     fn apply_finals(&mut self, f: &pb::Finals) -> Result<(), WireError> {

@@ -275,6 +275,15 @@ pub fn step_specs(spec: &EnvSpec) -> (TensorSpec, Vec<TensorSpec>, Vec<TensorSpe
     (action, step, metrics)
 }
 
+/// Whether the observation named `name` changes only when an episode starts (its sensor's
+/// [`Sensor::per_episode`]): listed in `EnvSpec.per_episode`, and in a compact session sent
+/// only for the envs that started an episode.
+pub fn is_per_episode(name: &str) -> bool {
+    Sensor::ALL
+        .iter()
+        .any(|s| s.per_episode() && s.name() == name)
+}
+
 /// The wire spec of a sim spec (the server sends it with the session).
 pub fn env_spec_to_pb(spec: &EnvSpec, first_env: usize, total_envs: usize) -> pb::EnvSpec {
     let (action, step, metrics) = step_specs(spec);
@@ -296,7 +305,12 @@ pub fn env_spec_to_pb(spec: &EnvSpec, first_env: usize, total_envs: usize) -> pb
         metrics: metrics.iter().map(spec_to_pb).collect(),
         first_env: first_env as u32,
         total_envs: total_envs as u32,
-        per_episode: Vec::new(),
+        per_episode: spec
+            .observations
+            .iter()
+            .filter(|t| is_per_episode(&t.name))
+            .map(|t| t.name.clone())
+            .collect(),
     }
 }
 

@@ -8,7 +8,9 @@
 //! outgoing buffer ([`encode_step_reply`]): tensor bytes are copied once, into the wire buffer,
 //! and the finished episodes' final rows are gathered there directly. A client decodes the
 //! reply (tensor data stays a view of the received buffer) and applies it onto its own
-//! `Batch` ([`BatchReceiver`]), one copy into aligned buffers.
+//! `Batch` ([`BatchReceiver`]), one copy into aligned buffers. In a compact session the
+//! per-episode observations (the instruction embedding, [`is_per_episode`]) travel only for the
+//! envs that started an episode, and the receiver keeps the other envs' rows.
 
 mod batch;
 mod config;
@@ -25,8 +27,8 @@ pub mod pb {
 
 pub use batch::{BatchReceiver, encode_step_reply, step_reply_message};
 pub use config::{
-    env_config_from_pb, env_config_to_pb, env_spec_from_pb, env_spec_to_pb, split_from_pb,
-    split_to_pb,
+    env_config_from_pb, env_config_to_pb, env_spec_from_pb, env_spec_to_pb, is_per_episode,
+    split_from_pb, split_to_pb,
 };
 pub use error::{WireError, env_error};
 pub use reply_size::{

@@ -38,8 +38,9 @@ fn assert_same_batch(a: &Batch, b: &Batch, what: &str) {
     assert_eq!(a.state, b.state, "{what}: state");
 }
 
-/// Steps an in-process env and a receiver fed by encoded replies side by side.
-fn mirror(config: &EnvConfig, steps: usize) -> usize {
+/// Steps an in-process env and a receiver fed by encoded replies side by side (compact
+/// replies when `compact`); returns the finished episodes.
+fn mirror(config: &EnvConfig, steps: usize, compact: bool) -> usize {
     let mut env = SimVecEnv::new(config).unwrap();
     let spec = env.spec().clone();
     let wire_spec = env_spec_to_pb(&spec, 0, spec.num_envs);
@@ -48,7 +49,20 @@ fn mirror(config: &EnvConfig, steps: usize) -> usize {
         spec,
         "spec round-trips"
     );
-    let mut rx = BatchReceiver::new(spec.clone());
+    let mut rx = if compact {
+        BatchReceiver::compact(spec.clone(), &wire_spec.per_episode).unwrap()
+    } else {
+        BatchReceiver::new(spec.clone())
+    };
+    let has_instruction = spec.observations.iter().any(|t| t.name == "instruction");
+    assert_eq!(
+        wire_spec.per_episode,
+        if has_instruction {
+            vec!["instruction".to_string()]
+        } else {
+            Vec::new()
+        }
+    );
     let mut policy = RandomPolicy::new(3);
     let mut actions = vec![0u8; spec.num_envs * spec.num_agents];
     let mut finished = 0;
@@ -75,12 +89,23 @@ fn mirror(config: &EnvConfig, steps: usize) -> usize {
                 String::new()
             },
         });
-        let bytes = encode_step_reply(batch, reset, eval.as_ref());
-        let reference = step_reply_message(batch, reset, eval.as_ref());
+        let bytes = encode_step_reply(batch, reset, eval.as_ref(), compact);
+        let reference = step_reply_message(batch, reset, eval.as_ref(), compact);
         assert!(
             bytes == reference.encode_to_vec(),
             "step {t}: in-place encoding differs from the reference message"
         );
+        let full = encode_step_reply(batch, reset, eval.as_ref(), false).len();
+        let started = if reset {
+            spec.num_envs
+        } else {
+            (0..spec.num_envs).filter(|&i| batch.done(i)).count()
+        };
+        if compact && has_instruction && started < spec.num_envs {
+            assert!(bytes.len() < full, "step {t}: a compact reply is smaller");
+        } else if !compact {
+            assert_eq!(bytes.len(), full);
+        }
         let decoded = pb::StepReply::decode(bytes::Bytes::from(bytes)).unwrap();
         assert_eq!(decoded, reference);
         let Some(pb::step_reply::Result::Batch(b)) = decoded.result else {
@@ -97,11 +122,72 @@ fn replies_rebuild_the_in_process_batch_exactly() {
     let mut config = EnvConfig::new("studio", 6, TeamPreset::Vla.agents());
     config.seed = 17;
     config.state = true;
-    assert!(mirror(&config, 90) > 6, "episodes ended and were reset");
+    for compact in [false, true] {
+        assert!(
+            mirror(&config, 90, compact) > 6,
+            "episodes ended and were reset"
+        );
+    }
+    // Many short episodes: a compact receiver must refresh every restarted env's instruction.
+    let mut config = EnvConfig::new("apartment", 7, TeamPreset::Crona.agents());
+    config.seed = 4;
+    config.horizon = Some(5);
+    assert!(mirror(&config, 60, true) >= 7 * 10);
     let mut config = EnvConfig::new("ranch", 5, parse_team("rgb+pose,depth").unwrap());
     config.order = EpisodeOrder::Sequential;
     config.split = Split::Val;
-    assert!(mirror(&config, 40) > 0);
+    assert!(mirror(&config, 40, false) > 0);
+    assert!(mirror(&config, 40, true) > 0);
+}
+
+#[test]
+fn a_compact_receiver_refuses_replies_that_do_not_fit() {
+    let config = EnvConfig::new("studio", 3, TeamPreset::Vla.agents());
+    let mut env = SimVecEnv::new(&config).unwrap();
+    let spec = env.spec().clone();
+    let per_episode = vec!["instruction".to_string()];
+    assert!(BatchReceiver::compact(spec.clone(), &["depth_map".to_string()]).is_err());
+    let decode = |bytes: Vec<u8>| match pb::StepReply::decode(bytes.as_slice()).unwrap().result {
+        Some(pb::step_reply::Result::Batch(b)) => b,
+        _ => panic!("a batch"),
+    };
+    let reset = decode(encode_step_reply(
+        env.reset(None).unwrap(),
+        true,
+        None,
+        true,
+    ));
+    let mut rx = BatchReceiver::compact(spec.clone(), &per_episode).unwrap();
+    assert!(rx.apply(&reset).is_ok());
+    // A full reply is not a compact one, and a compact one is not a full one.
+    let full = decode(encode_step_reply(
+        env.reset(None).unwrap(),
+        true,
+        None,
+        false,
+    ));
+    assert!(rx.apply(&full).is_err());
+    assert!(BatchReceiver::new(spec.clone()).apply(&reset).is_err());
+    // Started envs out of order, or rows missing.
+    let mut bad = reset.clone();
+    bad.started.as_mut().unwrap().data = [2u32, 1, 0]
+        .iter()
+        .flat_map(|e| e.to_le_bytes())
+        .collect::<Vec<u8>>()
+        .into();
+    assert!(rx.apply(&bad).is_err());
+    let mut bad = reset.clone();
+    bad.per_episode.clear();
+    assert!(rx.apply(&bad).is_err());
+    // No env started: no per-episode rows at all.
+    let step = decode(encode_step_reply(
+        env.step(&[2; 6]).unwrap(),
+        false,
+        None,
+        true,
+    ));
+    assert!(step.started.is_none() && step.per_episode.is_empty());
+    assert!(rx.apply(&step).is_ok());
 }
 
 #[test]

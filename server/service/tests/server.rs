@@ -115,6 +115,105 @@ fn envs_spread_over_two_servers_equal_one_in_process_env() {
         && b.load() == (0, 0)));
 }
 
+#[test]
+fn compact_batches_refresh_every_started_envs_instruction() {
+    // Episodes of at most 3 steps: envs restart over and over, each on steps of its own, and
+    // a compact reply carries the instruction rows of exactly those envs. A row the client
+    // failed to refresh (or refreshed in the wrong env) differs from the in-process batch.
+    let (_server, endpoint) = server("compact", Limits::default());
+    let conn = connect(&[&endpoint], Duration::from_secs(60));
+    let id = conn
+        .wait_for_servers(1, Duration::from_secs(10))
+        .unwrap()
+        .remove(0);
+    let mut config = EnvConfig::new("apartment", 9, TeamPreset::Vla.agents());
+    config.seed = 11;
+    config.horizon = Some(3);
+    let mut remote = RemoteVecEnv::make(&conn, &id, &config).unwrap();
+    let mut local = SimVecEnv::new(&config).unwrap();
+    let finished = lockstep(&mut remote, &mut local, 60);
+    assert!(finished >= 9 * 15, "{finished} episodes finished");
+    // Held envs start nothing, whatever they did the step before.
+    let mut policy = RandomPolicy::new(8);
+    let mut actions = vec![0u8; 18];
+    for t in 0..30 {
+        policy.act(&mut actions);
+        let hold: Vec<bool> = (0..9).map(|i| (i + t) % 4 == 0).collect();
+        let r = remote.step_holding(&actions, &hold).unwrap().clone();
+        let l = local.step_holding(&actions, &hold, None).unwrap();
+        assert_same_batch(&r, l, &format!("held step {t}"));
+    }
+    // Full batches (a client that does not ask for compact ones): the same batches.
+    let mut full = RemoteVecEnv::make_full(&conn, &id, &config).unwrap();
+    let mut local = SimVecEnv::new(&config).unwrap();
+    assert!(lockstep(&mut full, &mut local, 20) > 0);
+}
+
+#[test]
+fn only_a_compact_session_leaves_per_episode_rows_out() {
+    let (_server, endpoint) = server("raw-compact", Limits::default());
+    let conn = connect(&[&endpoint], Duration::from_secs(30));
+    let id = conn
+        .wait_for_servers(1, Duration::from_secs(10))
+        .unwrap()
+        .remove(0);
+    let raw = Raw {
+        conn: conn.clone(),
+        server: id.clone(),
+    };
+    let config = env_config_to_pb(&EnvConfig::new("studio", 3, TeamPreset::Vla.agents()));
+    let session = |reply: pb::MakeReply| match reply.result {
+        Some(pb::make_reply::Result::Session(s)) => s,
+        other => panic!("expected a session, got {other:?}"),
+    };
+    let batch = |reply: pb::StepReply| match reply.result {
+        Some(pb::step_reply::Result::Batch(b)) => b,
+        other => panic!("expected a batch, got {other:?}"),
+    };
+    let names =
+        |b: &pb::Batch| -> Vec<String> { b.observations.iter().map(|t| t.name.clone()).collect() };
+    // A make without compact_batches (every client before it existed): full batches.
+    let old = session(raw.make(config.clone()));
+    let spec = old.spec.as_ref().unwrap();
+    assert_eq!(spec.per_episode, ["instruction"]);
+    let all: Vec<String> = spec.observations.iter().map(|t| t.name.clone()).collect();
+    for reply in [
+        raw.reset(&old.session_id, &old.token),
+        raw.step(&old.session_id, &old.token, actions(3, 2, 2)),
+    ] {
+        let b = batch(reply);
+        assert_eq!(names(&b), all);
+        assert!(b.started.is_none() && b.per_episode.is_empty());
+    }
+    // A compact session: every env's row after reset, none on a step where no env restarted.
+    let request = pb::MakeRequest {
+        schema_version: SCHEMA_VERSION,
+        client_id: conn.client_id().to_string(),
+        config: Some(config),
+        compact_batches: true,
+        ..Default::default()
+    };
+    let new = session(raw.send(&keys::make(&id), request.encode_to_vec()));
+    let others: Vec<String> = all
+        .iter()
+        .filter(|n| *n != "instruction")
+        .cloned()
+        .collect();
+    let b = batch(raw.reset(&new.session_id, &new.token));
+    assert_eq!(names(&b), others);
+    let started = b.started.as_ref().unwrap();
+    assert_eq!(started.shape, [3]);
+    assert_eq!(&started.data[..], [0, 0, 0, 0, 1, 0, 0, 0, 2, 0, 0, 0]);
+    assert_eq!(b.per_episode.len(), 1);
+    assert_eq!(
+        (b.per_episode[0].name.as_str(), &b.per_episode[0].shape[..]),
+        ("instruction", &[3, 2, 384][..])
+    );
+    let b = batch(raw.step(&new.session_id, &new.token, actions(3, 2, 2)));
+    assert_eq!(names(&b), others);
+    assert!(b.started.is_none() && b.per_episode.is_empty());
+}
+
 struct Raw {
     conn: std::sync::Arc<crona_client::Connection>,
     server: String,

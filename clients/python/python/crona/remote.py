@@ -212,6 +212,9 @@ class _Shard:
         self.base = f"crona/v1/server/{server}/session/{session.session_id}"
         self.texts = [["" for _ in range(self.num_agents)] for _ in range(self.num_envs)]
         self.queriers: dict[str, Any] = {}
+        #: A compact session's per-episode observations (``spec.per_episode``): this shard's
+        #: rows, kept between replies (only the envs that started an episode get new rows).
+        self.per_episode: dict[str, npt.NDArray[Any]] = {}
 
 
 class RemoteBackend:
@@ -225,11 +228,16 @@ class RemoteBackend:
     ``shared_memory`` (default ``None``: when this process may lock the memory it needs)
     receives replies of a server started with ``crona serve --shm-mb N`` on this machine
     through shared memory instead of a socket; a process that may not lock the server's pool
-    (``ulimit -l``) would lose those replies, so it only takes them when allowed."""
+    (``ulimit -l``) would lose those replies, so it only takes them when allowed.
+    ``compact`` (default ``True``) asks for compact batches: observations that change only when
+    an episode starts (the instruction embedding) travel only for the envs that started one,
+    and the backend keeps the other rows; ``False`` has every reply carry every observation.
+    The batches are the same either way."""
 
     _OPTIONS = {
         "split", "horizon", "state", "order", "depth_resolution", "connect", "servers",
         "timeout_s", "make_timeout_s", "zenoh_config", "evaluation", "copy", "shared_memory",
+        "compact",
     }
 
     #: Keys of the ``evaluation`` option (an ``EvalRequest``: the session is an evaluation).
@@ -269,7 +277,7 @@ class RemoteBackend:
                 )
             if options.get("servers", 1) != 1:
                 raise ConfigError("evaluation: an evaluation session lives on one server (servers=1)")
-        for flag in ("copy", "shared_memory"):
+        for flag in ("copy", "shared_memory", "compact"):
             if flag in options and options[flag] is not None and not isinstance(options[flag], bool):
                 raise ConfigError(f"{flag}: is {options[flag]!r}, must be True or False")
         self._args: dict[str, Any] = dict(scene=scene, num_envs=num_envs, team=team, seed=seed, **options)
@@ -282,6 +290,9 @@ class RemoteBackend:
         #: With ``copy=False``: the batch every reply is decoded into.
         self._own: Batch | None = None
         self._closed = False
+        #: Payload bytes of the replies to the last reset or step (every shard's).
+        self.reply_bytes = 0
+        self._reply_len = 0
         self._connect()
 
     # -- pickling: options only; the copy connects lazily ------------------------------------
@@ -295,6 +306,8 @@ class RemoteBackend:
         self._shards = []
         self._own = None
         self._closed = False
+        self.reply_bytes = 0
+        self._reply_len = 0
         self.eval_plan = None
         self.eval_progress = None
 
@@ -352,6 +365,25 @@ class RemoteBackend:
             s.queriers = {op: self._zenoh.declare_querier(f"{s.base}/{op}", timeout=timeout) for op in ("reset", "step")}
         if a.get("copy") is False:
             self._own = self._empty_batch()
+        self._keep_per_episode()
+
+    def _keep_per_episode(self) -> None:
+        """Each shard's store of its per-episode rows (compact sessions): with ``copy=False`` its
+        rows of the backend's own arrays, else arrays of its own, copied into every batch."""
+        if self._args.get("compact") is False:
+            return
+        assert self._spec is not None
+        for s in self._shards:
+            unknown = set(s.spec.per_episode) - {t.name for t in self._spec.observations}
+            if unknown:
+                raise RemoteError(f"server {s.server}: spec.per_episode names {sorted(unknown)}, not observations")
+            for t in self._spec.observations:
+                if t.name in s.spec.per_episode:
+                    rows = slice(s.offset, s.offset + s.num_envs)
+                    s.per_episode[t.name] = (
+                        self._own["observations"][t.name][rows] if self._own is not None
+                        else np.zeros((s.num_envs, *t.shape[1:]), t.dtype)
+                    )
 
     def _live_servers(self) -> list[str]:
         replies = self._zenoh.liveliness().get("crona/v1/alive/server/*", timeout=2.0)
@@ -382,8 +414,10 @@ class RemoteBackend:
             if r.ok is None:
                 raise RemoteError(f"server {server}: error reply to {what}: {r.err.payload.to_bytes()!r}")
             reply = reply_type()
+            data = r.ok.payload.to_bytes()
+            self._reply_len = len(data)
             try:
-                reply.ParseFromString(r.ok.payload.to_bytes())
+                reply.ParseFromString(data)
             except Exception as e:  # protobuf's DecodeError
                 raise RemoteError(f"server {server}: unreadable reply to {what}: {e}") from None
             for _ in replies:  # drain
@@ -421,7 +455,10 @@ class RemoteBackend:
             )
             if a.get("horizon") is not None:
                 config.horizon = int(a["horizon"])
-            request = service_pb2.MakeRequest(schema_version=SCHEMA_VERSION, client_id=self._client_id, config=config)
+            request = service_pb2.MakeRequest(
+                schema_version=SCHEMA_VERSION, client_id=self._client_id, config=config,
+                compact_batches=a.get("compact") is not False,
+            )
             if a.get("evaluation") is not None:
                 request.eval.CopyFrom(_eval_request(a["evaluation"]))
                 # Unset split and order mean val and sequential in an evaluation.
@@ -575,8 +612,10 @@ class RemoteBackend:
         pending = [(s, (time.monotonic(), s.queriers[what].get(payload=request(s).SerializeToString())))
                    for s in self._shards]
         out = self._own if self._own is not None else self._empty_batch()
+        self.reply_bytes = 0
         for s, p in pending:
             reply = self._finish(p, s.server, service_pb2.StepReply, timeout, what)
+            self.reply_bytes += self._reply_len
             if reply.WhichOneof("result") == "error":
                 raise _error(s.server, reply.error)
             self._fill(out, s, reply.batch)
@@ -610,7 +649,24 @@ class RemoteBackend:
     def _fill(self, out: Batch, s: _Shard, b: env_pb2.Batch) -> None:
         """Writes shard ``s``'s reply into its rows of ``out``."""
         rows = slice(s.offset, s.offset + s.num_envs)
-        _put_all(out["observations"], b.observations, rows, "observation", s.server)
+        kept = s.per_episode
+        if kept:
+            # Compact: per-episode observations come as rows of the envs that started an
+            # episode (after a reset, every env); the shard keeps the other envs' rows.
+            _put_all(out["observations"], [t for t in b.observations if t.name not in kept], rows, "observation", s.server)
+            _put_all(kept, [t for t in b.observations if t.name in kept], slice(None), "observation", s.server)
+            if b.HasField("started"):
+                started = np.frombuffer(b.started.data, "<u4").astype(np.intp)
+                if started.size and (started[-1] >= s.num_envs or (np.diff(started) <= 0).any()):
+                    raise RemoteError(f"server {s.server}: started must be ascending envs of the shard's {s.num_envs}")
+                _put_all(kept, b.per_episode, started, "per-episode observation", s.server)
+            elif len(b.per_episode):
+                raise RemoteError(f"server {s.server}: per-episode rows without started envs")
+            if out is not self._own:
+                for name, arr in kept.items():
+                    out["observations"][name][rows] = arr
+        else:
+            _put_all(out["observations"], b.observations, rows, "observation", s.server)
         _put_all(out["state"], b.state, rows, "state", s.server)
         for key in ("reward", "terminated", "truncated", "collided", "episode_id"):
             _put(out[key][rows], getattr(b, key), s.server)  # type: ignore[literal-required]

@@ -14,8 +14,11 @@ pub enum BenchCommand {
     Env(EnvArgs),
     /// Cost of one audio observation: cold, with the IR cached, and a cache hit.
     Audio(AudioArgs),
-    /// Remote stepping through a local server against in-process, with latencies.
+    /// Remote stepping through a local server against in-process and the bare transport.
     Remote(super::bench_remote::RemoteArgs),
+    /// A local server that also answers bare transport queries (for clients/python/bench.py).
+    #[command(hide = true)]
+    Serve(super::bench_remote::ServeArgs),
 }
 
 #[derive(Debug, Args)]
@@ -68,6 +71,7 @@ pub fn run(command: BenchCommand) -> anyhow::Result<()> {
         BenchCommand::Env(a) => env(a),
         BenchCommand::Audio(a) => audio(a),
         BenchCommand::Remote(a) => super::bench_remote::remote(a),
+        BenchCommand::Serve(a) => super::bench_remote::serve(a),
     }
 }
 

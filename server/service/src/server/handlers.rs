@@ -343,6 +343,7 @@ fn make(payload: &[u8], sessions: &Sessions) -> Result<Vec<u8>, WireError> {
         num_envs: config.num_envs,
         first_env: config.first_env,
         total_envs: total,
+        compact: request.compact_batches,
         env: std::sync::Mutex::new(env),
     };
     let (session_id, token) = sessions.insert(reservation, entry)?;
@@ -414,7 +415,12 @@ fn session(key: &str, payload: &[u8], sessions: &Sessions) -> Result<Vec<u8>, Wi
                 eval.tracker.on_reset();
                 eval.progress()
             });
-            Ok(encode_step_reply(batch, true, progress.as_ref()))
+            Ok(encode_step_reply(
+                batch,
+                true,
+                progress.as_ref(),
+                entry.compact,
+            ))
         }
         SessionOp::Step => {
             let r: pb::StepRequest = decode_request("StepRequest", payload)?;
@@ -447,7 +453,12 @@ fn session(key: &str, payload: &[u8], sessions: &Sessions) -> Result<Vec<u8>, Wi
                 }
                 None => None,
             };
-            Ok(encode_step_reply(batch, false, progress.as_ref()))
+            Ok(encode_step_reply(
+                batch,
+                false,
+                progress.as_ref(),
+                entry.compact,
+            ))
         }
         SessionOp::Close => {
             let r: pb::CloseRequest = decode_request("CloseRequest", payload)?;

@@ -22,6 +22,9 @@ pub(crate) struct Entry {
     pub num_envs: usize,
     pub first_env: usize,
     pub total_envs: usize,
+    /// Made with `compact_batches`: per-episode observations travel only for the envs that
+    /// started an episode (see `encode_step_reply`).
+    pub compact: bool,
     pub env: Mutex<SessionEnv>,
 }
 

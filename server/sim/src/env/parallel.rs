@@ -3,6 +3,8 @@
 //! writes all their rows. No allocation, one fork-join tree per step.
 
 use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Instant;
 
 use crate::sensors::Sensor;
 use crate::sensors::audio::AudioWorld;
@@ -218,7 +220,9 @@ pub enum Pass<'a> {
     Reset(Option<u64>),
 }
 
-/// Runs a pass over `slots` (env indices starting at `first`), splitting down to `leaf` envs.
+/// Runs a pass over `slots` (env indices starting at `first`), splitting down to `leaf` envs;
+/// adds to `spent` the nanoseconds the runs of envs took (the work, without the hand-offs).
+#[allow(clippy::too_many_arguments)]
 pub fn run(
     pass: Pass<'_>,
     slots: &mut [Slot],
@@ -227,21 +231,24 @@ pub fn run(
     layout: &Layout,
     ctx: &ResetContext<'_>,
     leaf: usize,
+    spent: &AtomicU64,
 ) {
     if slots.len() > leaf {
         let mid = slots.len() / 2;
         let (left, right) = out.split_at(mid, layout);
         let (sl, sr) = slots.split_at_mut(mid);
         rayon::join(
-            || run(pass, sl, first, left, layout, ctx, leaf),
-            || run(pass, sr, first + mid, right, layout, ctx, leaf),
+            || run(pass, sl, first, left, layout, ctx, leaf, spent),
+            || run(pass, sr, first + mid, right, layout, ctx, leaf, spent),
         );
         return;
     }
+    let start = Instant::now();
     let mut out = out;
     for (k, slot) in slots.iter_mut().enumerate() {
         process(pass, slot, first + k, k, &mut out, layout, ctx);
     }
+    spent.fetch_add(start.elapsed().as_nanos() as u64, Ordering::Relaxed);
 }
 
 fn process(

@@ -73,10 +73,17 @@ pub struct SimVecEnv {
     tensors_elsewhere: bool,
     /// Smoothed CPU time of one env's part of a pass, nanoseconds (see `pass`).
     ns_per_env: Option<f64>,
+    /// Smoothed wall time of a whole pass, nanoseconds: run on the calling thread (`[0]`) and
+    /// split over the pool (`[1]`); a pass splits only while that is measured faster.
+    pass_ns: [Option<f64>; 2],
+    /// Passes run (every RETRY_SPLIT-th tries the way not taken).
+    passes: u64,
 }
 
 /// Envs per parallel task before a pass has been timed (see `pass`).
 const MIN_ENVS_PER_TASK: usize = 128;
+/// A pass tries the other way (split or not) every this many passes (see `pass`).
+const RETRY_SPLIT: u64 = 64;
 /// Work one parallel task should hold, nanoseconds (see `pass`).
 const TASK_NS: f64 = 20_000.0;
 
@@ -314,6 +321,8 @@ impl SimVecEnv {
             started: false,
             tensors_elsewhere: false,
             ns_per_env: None,
+            pass_ns: [None, None],
+            passes: 0,
         })
     }
 
@@ -463,10 +472,32 @@ impl SimVecEnv {
             Some(ns) => (TASK_NS / ns.max(1.0)).ceil() as usize,
             None => MIN_ENVS_PER_TASK,
         };
-        let leaf = match threads {
+        let mut leaf = match threads {
             1 => n.max(1),
             _ => by_cost.max(n.div_ceil(threads * 2)).max(1),
         };
+        // Handing work out also costs waking the pool's threads, which on a busy machine, or
+        // from a thread outside the pool (a server's request workers), can cost more than the
+        // split saves, and the woken threads then compete with whatever runs next (a server's
+        // reply). So a pass splits only while split passes are measured faster than whole
+        // ones (each way measured once first; then every RETRY_SPLIT passes one tries the
+        // other way, and its time replaces that way's: costs change, e.g. hearing agents'
+        // once their caches fill).
+        let mut probe = false;
+        if leaf < n {
+            let split = match self.pass_ns {
+                [None, _] => false,
+                [Some(_), None] => true,
+                [Some(whole), Some(split)] => {
+                    probe = self.passes % RETRY_SPLIT == RETRY_SPLIT - 1;
+                    (split < whole) != probe
+                }
+            };
+            if !split {
+                leaf = n;
+            }
+        }
+        self.passes += 1;
         // Instruction rows change only at reset, so the batch's own are written only then;
         // other buffers get them on every step, and so does the batch on its first pass
         // after passes that wrote elsewhere.
@@ -474,12 +505,33 @@ impl SimVecEnv {
         let every_step = elsewhere || self.tensors_elsewhere;
         self.tensors_elsewhere = elsewhere;
         let out = Out::new(&mut self.batch, buffers, &self.spec, every_step);
+        let spent = std::sync::atomic::AtomicU64::new(0);
         let start = std::time::Instant::now();
-        parallel::run(pass, &mut self.slots, 0, out, &self.layout, &ctx, leaf);
-        // CPU time per env: the wall time times the tasks that ran side by side. Only the
-        // split depends on it; what the envs compute does not.
-        let parallel = n.div_ceil(leaf).min(threads) as f64;
-        let ns = start.elapsed().as_nanos() as f64 * parallel / n.max(1) as f64;
+        parallel::run(
+            pass,
+            &mut self.slots,
+            0,
+            out,
+            &self.layout,
+            &ctx,
+            leaf,
+            &spent,
+        );
+        let wall = start.elapsed().as_nanos() as f64;
+        if threads > 1 && n > 1 {
+            // A pass the OS preempted for milliseconds moves the mean by at most 60 %.
+            let way = &mut self.pass_ns[usize::from(leaf < n)];
+            *way = Some(match *way {
+                Some(old) if !probe => 0.8 * old + 0.2 * wall.min(4.0 * old),
+                _ => wall,
+            });
+        }
+        // Time per env: what the runs of envs took, summed over the tasks, without handing
+        // them out (the wall time times the tasks side by side would count waking the pool's
+        // threads as work: a pass split for no gain looked dear, so the next one split again,
+        // for good, on a busy machine or when called from outside the pool, as a server's
+        // workers do). Only the split depends on it; what the envs compute does not.
+        let ns = spent.into_inner() as f64 / n.max(1) as f64;
         self.ns_per_env = Some(match self.ns_per_env {
             Some(old) => 0.8 * old + 0.2 * ns,
             None => ns,

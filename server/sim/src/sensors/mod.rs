@@ -47,6 +47,14 @@ impl Sensor {
         }
     }
 
+    /// Whether the sensor's observation changes only when an episode starts: the instruction
+    /// embedding (the sim writes its rows only at an env's reset). A compact wire batch
+    /// (`MakeRequest.compact_batches`) carries such observations only for the envs that started
+    /// an episode, and a client keeps the other envs' rows.
+    pub fn per_episode(self) -> bool {
+        matches!(self, Sensor::Instruction)
+    }
+
     /// Parses a sensor name (any case, as `--scene` is).
     pub fn from_name(name: &str) -> Option<Sensor> {
         let name = name.trim();
