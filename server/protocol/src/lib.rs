@@ -68,5 +68,6 @@ pub fn decode_request<M: prost::Message + Default>(
             pb::ErrorCode::MalformedRequest,
             format!("the payload is not a valid crona.v1.{what}: {e}"),
         )
+        .detail("expected", format!("crona.v1.{what}"))
     })
 }

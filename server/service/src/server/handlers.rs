@@ -426,20 +426,24 @@ fn session(key: &str, payload: &[u8], sessions: &Sessions) -> Result<Vec<u8>, Wi
             let r: pb::StepRequest = decode_request("StepRequest", payload)?;
             check_version(r.schema_version)?;
             let entry = sessions.get_owned(id, &r.token, &r.client_id)?;
+            let mut env = entry.lock()?;
+            let SessionEnv { sim, eval } = &mut *env;
+            let (n, a) = (sim.spec().num_envs, sim.spec().num_agents);
             let actions = r.actions.ok_or_else(|| {
                 WireError::new(
                     ErrorCode::ActionShape,
-                    "the step request has no actions tensor",
+                    format!(
+                        "the step request has no actions tensor; expected {}",
+                        actions_shape(n, a)
+                    ),
                 )
+                .detail("expected", actions_shape(n, a))
             })?;
-            let mut env = entry.lock()?;
-            let SessionEnv { sim, eval } = &mut *env;
             if let Some(eval) = eval.as_ref() {
                 eval.tracker
                     .check_step()
                     .map_err(|e| eval::eval_error(&e))?;
             }
-            let (n, a) = (sim.spec().num_envs, sim.spec().num_agents);
             check_actions(&actions, n, a)?;
             let batch = match r.hold.as_ref().map(|t| hold_flags(t, n)).transpose()? {
                 Some(hold) => sim.step_holding(&actions.data, &hold, None),
@@ -480,9 +484,14 @@ fn session(key: &str, payload: &[u8], sessions: &Sessions) -> Result<Vec<u8>, Wi
     }
 }
 
+/// What a step's action tensor must be.
+fn actions_shape(n: usize, a: usize) -> String {
+    format!("actions: u8 [{n}, {a}] ({} bytes)", n * a)
+}
+
 /// Checks the action tensor's dtype and shape (values are checked by the env).
 fn check_actions(t: &pb::Tensor, n: usize, a: usize) -> Result<(), WireError> {
-    let expected = format!("actions: u8 [{n}, {a}] ({} bytes)", n * a);
+    let expected = actions_shape(n, a);
     let bad = |problem: String| {
         WireError::new(
             ErrorCode::ActionShape,
