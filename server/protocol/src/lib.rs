@@ -31,9 +31,7 @@ pub use config::{
     split_from_pb, split_to_pb,
 };
 pub use error::{WireError, env_error};
-pub use reply_size::{
-    MAX_STORE_ERROR_BYTES, clip_store_error, envs_within, max_step_reply_bytes,
-};
+pub use reply_size::{MAX_STORE_ERROR_BYTES, clip_store_error, envs_within, max_step_reply_bytes};
 pub use tensor::{dtype_from_pb, dtype_to_pb, spec_from_pb, spec_to_pb, tensor_to_pb};
 
 /// The schema version this crate speaks (package `crona.v1`).

@@ -162,7 +162,9 @@ pub fn check_layout(spec: &EnvSpec) -> Result<(), WireError> {
     let too_big = |what: &str| {
         WireError::invalid(
             what,
-            format!("the batch would hold over {MAX_BATCH_BYTES} bytes, must be at most that (the largest protobuf message)"),
+            format!(
+                "the batch would hold over {MAX_BATCH_BYTES} bytes, must be at most that (the largest protobuf message)"
+            ),
         )
     };
     // reward f32, terminated u8, truncated u8, collided u8 per agent, episode_id u32.
