@@ -215,6 +215,8 @@ class _Shard:
         #: A compact session's per-episode observations (``spec.per_episode``): this shard's
         #: rows, kept between replies (only the envs that started an episode get new rows).
         self.per_episode: dict[str, npt.NDArray[Any]] = {}
+        #: The step request, built once: each step only sets its action bytes (and hold).
+        self.step_request: service_pb2.StepRequest | None = None
 
 
 class RemoteBackend:
@@ -533,10 +535,17 @@ class RemoteBackend:
         flags = None if hold is None else _check_hold(hold, n)
 
         def request(s: _Shard) -> Any:
-            rows = acts[s.offset : s.offset + s.num_envs]
-            tensor = tensor_pb2.Tensor(name="actions", dtype=tensor_pb2.DTYPE_U8, shape=[s.num_envs, a], data=rows.tobytes())
-            r = service_pb2.StepRequest(schema_version=SCHEMA_VERSION, token=s.token, client_id=self._client_id, actions=tensor)
-            if flags is not None:
+            r = s.step_request
+            if r is None:
+                tensor = tensor_pb2.Tensor(name="actions", dtype=tensor_pb2.DTYPE_U8, shape=[s.num_envs, a])
+                r = s.step_request = service_pb2.StepRequest(
+                    schema_version=SCHEMA_VERSION, token=s.token, client_id=self._client_id, actions=tensor
+                )
+            # Serialized at once by the caller, so the one message serves every step.
+            r.actions.data = acts[s.offset : s.offset + s.num_envs].tobytes()
+            if flags is None:
+                r.ClearField("hold")
+            else:
                 mine = flags[s.offset : s.offset + s.num_envs]
                 r.hold.CopyFrom(tensor_pb2.Tensor(name="hold", dtype=tensor_pb2.DTYPE_U8, shape=[s.num_envs], data=mine.tobytes()))
             return r
@@ -601,11 +610,11 @@ class RemoteBackend:
         if actions.shape not in ((n, a), (n * a,)):
             raise ActionError(f"actions: shape {list(actions.shape)}, expected [{n}, {a}] (num_envs, num_agents) or [{n * a}]")
         flat = actions.reshape(-1)
-        bad = np.flatnonzero((flat < 0) | (flat >= NUM_ACTIONS))
-        if bad.size:
-            i = int(bad[0])
+        # One reduction on the common path; the offending index only when there is one.
+        if flat.size and (flat.max() >= NUM_ACTIONS or (actions.dtype.kind == "i" and flat.min() < 0)):
+            i = int(np.flatnonzero((flat < 0) | (flat >= NUM_ACTIONS))[0])
             raise ActionError(f"actions[{i}] (env {i // a}, agent {i % a}) is {flat[i]}; allowed: 0 STOP, 1 MOVE_FORWARD, 2 TURN_LEFT, 3 TURN_RIGHT")
-        return flat.astype(np.uint8).reshape(n, a)
+        return flat.astype(np.uint8, copy=False).reshape(n, a)
 
     def _exchange(self, what: str, request: Any) -> Batch:
         timeout = float(self._args.get("timeout_s", 30.0))
