@@ -567,6 +567,47 @@ fn reply_error(problem: String) -> WireError {
     WireError::new(ErrorCode::Internal, format!("server reply: {problem}"))
 }
 
+/// The env indices of a `u32 [K]` tensor (checked under the name `name`), ascending and
+/// below `n`; `what` names it in the error.
+fn env_indices(
+    t: &pb::Tensor,
+    name: &str,
+    what: &str,
+    n: usize,
+    code: ErrorCode,
+) -> Result<Vec<u32>, WireError> {
+    let k = t.data.len() / 4;
+    check(t, name, DType::U32, &[k], code)?;
+    let mut envs = vec![0u32; k];
+    copy_le(&t.data, &mut envs, u32::from_le_bytes);
+    if envs.iter().any(|&e| e as usize >= n) || envs.windows(2).any(|w| w[0] >= w[1]) {
+        return Err(reply_error(format!("{what} must be ascending env indices")));
+    }
+    Ok(envs)
+}
+
+/// Writes `src`, `[K, ...]` rows laid out as `dst`'s, into `dst`'s rows `envs[0..K]`.
+fn scatter_rows(
+    src: &pb::Tensor,
+    dst: &mut Tensor,
+    envs: &[u32],
+    code: ErrorCode,
+) -> Result<(), WireError> {
+    let mut shape = dst.spec.shape.clone();
+    shape[0] = envs.len();
+    check(src, &dst.spec.name, dst.spec.dtype, &shape, code)?;
+    let per = dst.spec.per_env();
+    let row = per * dst.spec.dtype.size();
+    for (j, &e) in envs.iter().enumerate() {
+        copy_bytes_at(
+            &src.data[j * row..(j + 1) * row],
+            &mut dst.data,
+            e as usize * per,
+        );
+    }
+    Ok(())
+}
+
 fn want<'a>(t: &'a Option<pb::Tensor>, name: &str) -> Result<&'a pb::Tensor, WireError> {
     t.as_ref()
         .ok_or_else(|| reply_error(format!("the batch has no {name} tensor")))
@@ -728,16 +769,7 @@ impl BatchReceiver {
         }
         let envs = match &b.started {
             None => Vec::new(),
-            Some(t) => {
-                let k = t.data.len() / 4;
-                check(t, "started", DType::U32, &[k], code)?;
-                let mut envs = vec![0u32; k];
-                copy_le(&t.data, &mut envs, u32::from_le_bytes);
-                if envs.iter().any(|&e| e as usize >= n) || envs.windows(2).any(|w| w[0] >= w[1]) {
-                    return Err(reply_error("started must be ascending env indices".into()));
-                }
-                envs
-            }
+            Some(t) => env_indices(t, "started", "started", n, code)?,
         };
         let expected = if envs.is_empty() { 0 } else { fresh };
         if b.per_episode.len() != expected {
@@ -748,18 +780,7 @@ impl BatchReceiver {
             )));
         }
         for (src, (dst, _)) in b.per_episode.iter().zip(rows) {
-            let mut shape = dst.spec.shape.clone();
-            shape[0] = envs.len();
-            check(src, &dst.spec.name, dst.spec.dtype, &shape, code)?;
-            let per = dst.spec.per_env();
-            let row = per * dst.spec.dtype.size();
-            for (j, &e) in envs.iter().enumerate() {
-                copy_bytes_at(
-                    &src.data[j * row..(j + 1) * row],
-                    &mut dst.data,
-                    e as usize * per,
-                );
-            }
+            scatter_rows(src, dst, &envs, code)?;
         }
         Ok(())
     }
@@ -767,16 +788,14 @@ impl BatchReceiver {
     fn apply_finals(&mut self, f: &pb::Finals) -> Result<(), WireError> {
         let code = ErrorCode::Internal;
         let n = self.spec.num_envs;
-        let envs_t = want(&f.envs, "finals.envs")?;
-        let k = envs_t.data.len() / 4;
-        check(envs_t, "envs", DType::U32, &[k], code)?;
-        let mut envs = vec![0u32; k];
-        copy_le(&envs_t.data, &mut envs, u32::from_le_bytes);
-        if envs.iter().any(|&e| e as usize >= n) || envs.windows(2).any(|w| w[0] >= w[1]) {
-            return Err(reply_error(
-                "finals.envs must be ascending env indices".into(),
-            ));
-        }
+        let envs = env_indices(
+            want(&f.envs, "finals.envs")?,
+            "envs",
+            "finals.envs",
+            n,
+            code,
+        )?;
+        let k = envs.len();
         if f.observations.len() != self.batch.final_observations.len() {
             return Err(reply_error(
                 "finals: wrong number of observation tensors".into(),
@@ -787,18 +806,7 @@ impl BatchReceiver {
             .iter()
             .zip(&mut self.batch.final_observations)
         {
-            let mut shape = dst.spec.shape.clone();
-            shape[0] = k;
-            check(src, &dst.spec.name, dst.spec.dtype, &shape, code)?;
-            let per = dst.spec.per_env();
-            let row = per * dst.spec.dtype.size();
-            for (j, &e) in envs.iter().enumerate() {
-                copy_bytes_at(
-                    &src.data[j * row..(j + 1) * row],
-                    &mut dst.data,
-                    e as usize * per,
-                );
-            }
+            scatter_rows(src, dst, &envs, code)?;
         }
         let ids_t = want(&f.episode_id, "finals.episode_id")?;
         check(ids_t, "episode_id", DType::U32, &[k], code)?;
@@ -821,16 +829,7 @@ impl BatchReceiver {
         for (j, &e) in envs.iter().enumerate() {
             let v = values[j];
             self.batch.final_episode_id[e as usize] = ids[j];
-            self.batch.metrics[e as usize] = EpisodeMetrics {
-                succ: v[0],
-                detect: v[1],
-                dist: v[2],
-                steps: v[3],
-                timeout: v[4],
-                spl: v[5],
-                soft_spl: v[6],
-                early_stop: v[7],
-            };
+            self.batch.metrics[e as usize] = EpisodeMetrics::from_values(v);
         }
         Ok(())
     }
