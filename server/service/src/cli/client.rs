@@ -77,16 +77,21 @@ pub fn run(command: ClientCommand) -> anyhow::Result<()> {
     }
 }
 
+/// At least `k` live servers (waiting up to 10 s for them to appear), or why not.
+fn live_servers(conn: &Connection, k: usize) -> anyhow::Result<Vec<String>> {
+    let servers = conn.wait_for_servers(k, Duration::from_secs(10))?;
+    anyhow::ensure!(
+        servers.len() >= k,
+        "found {} live servers, --servers asks for {k}",
+        servers.len()
+    );
+    Ok(servers)
+}
+
 fn rollout(args: RolloutRemoteArgs) -> anyhow::Result<()> {
     anyhow::ensure!(args.servers > 0, "--servers must be > 0");
     let conn = Connection::open(&args.net.over(NetConfig::client()))?;
-    let servers = conn.wait_for_servers(args.servers, Duration::from_secs(10))?;
-    anyhow::ensure!(
-        servers.len() >= args.servers,
-        "found {} live servers, --servers asks for {}",
-        servers.len(),
-        args.servers
-    );
+    let servers = live_servers(&conn, args.servers)?;
     let servers = &servers[..args.servers];
     let backend = format!("remote, {} server(s)", servers.len());
     super::rollout::play(&args.options, &backend, &mut |config| {
@@ -151,13 +156,7 @@ fn info(args: InfoArgs) -> anyhow::Result<()> {
 fn drive(args: RunArgs) -> anyhow::Result<()> {
     anyhow::ensure!(args.envs > 0, "--envs must be > 0");
     let conn = Connection::open(&args.net.over(NetConfig::client()))?;
-    let servers = conn.wait_for_servers(args.servers, Duration::from_secs(10))?;
-    anyhow::ensure!(
-        servers.len() >= args.servers,
-        "found {} live servers, --servers asks for {}",
-        servers.len(),
-        args.servers
-    );
+    let servers = live_servers(&conn, args.servers)?;
     let agents = parse_team(&args.team).map_err(anyhow::Error::msg)?;
     let mut config = EnvConfig::new(&args.scene, args.envs, agents);
     config.seed = args.seed;

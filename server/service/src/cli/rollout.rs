@@ -89,14 +89,7 @@ fn entry(options: &RolloutOptions) -> GoldenRollout {
         horizon: options.horizon,
         state: options.state,
         scene_hash: String::new(),
-        digest: Digest {
-            sha256: String::new(),
-            batches: 0,
-            bytes: 0,
-            terminated: 0,
-            truncated: 0,
-            batch_sha256: Vec::new(),
-        },
+        digest: Digest::default(),
     }
 }
 

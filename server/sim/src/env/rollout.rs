@@ -136,7 +136,7 @@ pub fn batch_bytes(spec: &EnvSpec, batch: &Batch, sink: &mut dyn FnMut(&[u8])) {
 }
 
 /// What a rollout digested.
-#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Digest {
     /// SHA-256 of the canonical bytes of every batch in order, lowercase hex.
     pub sha256: String,
@@ -170,14 +170,7 @@ impl RolloutDigest {
         RolloutDigest {
             whole: Sha256::new(),
             batch: trace.then(Sha256::new),
-            digest: Digest {
-                sha256: String::new(),
-                batches: 0,
-                bytes: 0,
-                terminated: 0,
-                truncated: 0,
-                batch_sha256: Vec::new(),
-            },
+            digest: Digest::default(),
         }
     }
 
@@ -475,16 +468,7 @@ mod tests {
             let mut b = batch.clone();
             let mut v = b.metrics[1].values();
             v[m] += 1.0;
-            b.metrics[1] = crate::task::EpisodeMetrics {
-                succ: v[0],
-                detect: v[1],
-                dist: v[2],
-                steps: v[3],
-                timeout: v[4],
-                spl: v[5],
-                soft_spl: v[6],
-                early_stop: v[7],
-            };
+            b.metrics[1] = crate::task::EpisodeMetrics::from_values(v);
             changed.push(("metric", b));
         }
         let mut b = batch.clone();

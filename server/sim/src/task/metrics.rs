@@ -162,6 +162,30 @@ impl EpisodeMetrics {
             self.early_stop,
         ]
     }
+
+    /// The metrics of values in [`METRIC_NAMES`] order (the inverse of [`Self::values`]).
+    pub fn from_values(v: [f32; 8]) -> EpisodeMetrics {
+        let [
+            succ,
+            detect,
+            dist,
+            steps,
+            timeout,
+            spl,
+            soft_spl,
+            early_stop,
+        ] = v;
+        EpisodeMetrics {
+            succ,
+            detect,
+            dist,
+            steps,
+            timeout,
+            spl,
+            soft_spl,
+            early_stop,
+        }
+    }
 }
 
 /// The best way for a team to find every target: which targets each agent visits, in which
