@@ -77,6 +77,27 @@ def test_copy_false_over_two_servers_fills_one_set_of_arrays(two_servers: list[s
     own.close()
 
 
+def test_fresh_batches_reuse_only_the_memory_no_one_holds(two_servers: list[str]) -> None:
+    """With ``copy=True`` a batch the caller keeps is never written again, while the memory of
+    batches it dropped serves the next ones (their finals zero again, as in a new batch)."""
+    opts = dict(seed=7, horizon=12)
+    remote = crona.make_backend("studio", 6, "crona", backend="remote", connect=two_servers, servers=2, **opts)
+    native = crona.make_backend("studio", 6, "crona", backend="native", **opts)
+    kept = [(remote.reset(1), native.reset(1))]
+    rng = np.random.default_rng(3)
+    for i in range(60):
+        actions = rng.integers(0, 4, size=(6, 2))
+        got, want = remote.step(actions), native.step(actions)
+        same(got, want)
+        if i % 10 == 0:
+            kept.append((got, want))
+    for got, want in kept:
+        same(got, want)
+    pool = remote._pool  # type: ignore[attr-defined]
+    assert pool is not None and pool.allocated <= len(kept) + pool.keep, f"{pool.allocated} blocks for 61 batches"
+    remote.close()
+
+
 def test_replies_through_shared_memory_match_native() -> None:
     """A server with a shared-memory pool hands its replies over through it, and they hold the
     same bytes as native batches."""

@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from crona._arena import BatchLayout, BatchPool
 from crona.backend import Batch, Team, missing_extra
 from crona.errors import ActionError, ConfigError, ForbiddenError, RemoteError, StateError
 from crona.spec import EnvSpec
@@ -210,7 +211,8 @@ class _Shard:
         self.num_agents = session.spec.num_agents
         self.spec = session.spec
         self.base = f"crona/v1/server/{server}/session/{session.session_id}"
-        self.texts = [["" for _ in range(self.num_agents)] for _ in range(self.num_envs)]
+        #: The instruction texts of each env's agents, as the batch's rows.
+        self.texts: list[tuple[str, ...]] = [("",) * self.num_agents] * self.num_envs
         self.queriers: dict[str, Any] = {}
         #: A compact session's per-episode observations (``spec.per_episode``): this shard's
         #: rows, kept between replies (only the envs that started an episode get new rows).
@@ -291,6 +293,8 @@ class RemoteBackend:
         self._shards: list[_Shard] = []
         #: With ``copy=False``: the batch every reply is decoded into.
         self._own: Batch | None = None
+        #: With ``copy=True``: the blocks fresh batches are made in.
+        self._pool: BatchPool | None = None
         self._closed = False
         #: Payload bytes of the replies to the last reset or step (every shard's).
         self.reply_bytes = 0
@@ -307,6 +311,7 @@ class RemoteBackend:
         self._zenoh = None
         self._shards = []
         self._own = None
+        self._pool = None
         self._closed = False
         self.reply_bytes = 0
         self._reply_len = 0
@@ -366,7 +371,9 @@ class RemoteBackend:
             # Declared once: a querier resolves its route up front, so each step sends at once.
             s.queriers = {op: self._zenoh.declare_querier(f"{s.base}/{op}", timeout=timeout) for op in ("reset", "step")}
         if a.get("copy") is False:
-            self._own = self._empty_batch()
+            assert self._spec is not None
+            layout = BatchLayout(self._spec)
+            self._own = layout.views(layout.new_block())
         self._keep_per_episode()
 
     def _keep_per_episode(self) -> None:
@@ -639,21 +646,10 @@ class RemoteBackend:
     def _empty_batch(self) -> Batch:
         """Whole-batch arrays for the shards to fill: rows every reply writes start empty, rows
         only ended envs write (final observations, metrics, final episode ids) start at zero."""
-        spec = self.spec
-        n = spec.num_envs
-        return {
-            "observations": {t.name: np.empty(t.shape, t.dtype) for t in spec.observations},
-            "final_observations": {t.name: np.zeros(t.shape, t.dtype) for t in spec.observations},
-            "reward": np.empty(n, np.float32),
-            "terminated": np.empty(n, bool),
-            "truncated": np.empty(n, bool),
-            "collided": np.empty((n, spec.num_agents), bool),
-            "metrics": {m: np.zeros(n, np.float32) for m in spec.metrics},
-            "episode_id": np.empty(n, np.uint32),
-            "final_episode_id": np.zeros(n, np.uint32),
-            "instruction": [()] * n,
-            "state": {t.name: np.empty(t.shape, t.dtype) for t in spec.state},
-        }
+        if self._pool is None:
+            assert self._spec is not None
+            self._pool = BatchPool(BatchLayout(self._spec))
+        return self._pool.batch()
 
     def _fill(self, out: Batch, s: _Shard, b: env_pb2.Batch) -> None:
         """Writes shard ``s``'s reply into its rows of ``out``."""
@@ -666,7 +662,7 @@ class RemoteBackend:
             _put_all(kept, [t for t in b.observations if t.name in kept], slice(None), "observation", s.server)
             if b.HasField("started"):
                 started = np.frombuffer(b.started.data, "<u4").astype(np.intp)
-                if started.size and (started[-1] >= s.num_envs or (np.diff(started) <= 0).any()):
+                if started.size and (started[-1] >= s.num_envs or (started[1:] <= started[:-1]).any()):
                     raise RemoteError(f"server {s.server}: started must be ascending envs of the shard's {s.num_envs}")
                 _put_all(kept, b.per_episode, started, "per-episode observation", s.server)
             elif len(b.per_episode):
@@ -689,12 +685,19 @@ class RemoteBackend:
             if local.size and (local.max() >= s.num_envs):
                 raise RemoteError(f"server {s.server}: finals name env {local.max()}, the shard has {s.num_envs}")
             envs = local + s.offset
+            if self._own is None and self._pool is not None:
+                self._pool.ended(envs)
             _put_all(out["final_observations"], b.finals.observations, envs, "final observation", s.server)
             _put_all(metrics, b.finals.metrics, envs, "metric", s.server)
             _put(final_ids, b.finals.episode_id, s.server, envs)
+        texts = s.texts
         for i in b.instructions:
-            s.texts[i.env][i.agent] = i.text
-        out["instruction"][rows] = [tuple(row) for row in s.texts]
+            if not (0 <= i.env < s.num_envs and 0 <= i.agent < s.num_agents):
+                raise RemoteError(f"server {s.server}: an instruction for env {i.env}, agent {i.agent}; the shard has {s.num_envs} x {s.num_agents}")
+            row = list(texts[i.env])
+            row[i.agent] = i.text
+            texts[i.env] = tuple(row)
+        out["instruction"][rows] = texts
         if b.HasField("eval"):
             self.eval_progress = {
                 "episodes_done": b.eval.episodes_done,
