@@ -4,13 +4,19 @@ two servers; errors are crona errors; it pickles; it renders."""
 
 from __future__ import annotations
 
+import os
 import pickle
+import subprocess
+import sys
 from collections.abc import Iterator
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 import crona
+import crona._connection
+import crona._wire
 import crona.remote
 from conftest import free_endpoint, start_server, wait_until_up
 
@@ -101,7 +107,7 @@ def test_fresh_batches_reuse_only_the_memory_no_one_holds(two_servers: list[str]
 def test_replies_through_shared_memory_match_native() -> None:
     """A server with a shared-memory pool hands its replies over through it, and they hold the
     same bytes as native batches."""
-    if not crona.remote._may_lock(crona.remote._SHARED_MEMORY_NEED):
+    if not crona._connection.may_lock(crona._connection.SHARED_MEMORY_NEED):
         pytest.skip("this process may not lock the memory a shared-memory receiver needs (ulimit -l)")
     endpoint = free_endpoint()
     proc = start_server(endpoint, "py-shm", "--shm-mb", "8")
@@ -113,7 +119,7 @@ def test_replies_through_shared_memory_match_native() -> None:
         assert lockstep(remote, native, 30) >= 0
         shard = remote._shards[0]  # type: ignore[attr-defined]
         request = crona.remote.service_pb2.StepRequest(
-            schema_version=1, token=shard.token, client_id=remote._client_id,  # type: ignore[attr-defined]
+            schema_version=1, token=shard.token, client_id=remote._conn.client_id,  # type: ignore[attr-defined]
             actions=crona.remote.tensor_pb2.Tensor(name="actions", dtype=crona.remote.tensor_pb2.DTYPE_U8, shape=[6, 2], data=bytes(12)),
         )
         replies = [r for r in shard.queriers["step"].get(payload=request.SerializeToString()) if r.ok is not None]
@@ -225,7 +231,7 @@ def test_full_batches_on_request_and_for_clients_that_do_not_ask(two_servers: li
             # Raw: a step reply of a session made without compact_batches carries the instruction.
             shard = remote._shards[0]  # type: ignore[attr-defined]
             request = crona.remote.service_pb2.StepRequest(
-                schema_version=1, token=shard.token, client_id=remote._client_id,  # type: ignore[attr-defined]
+                schema_version=1, token=shard.token, client_id=remote._conn.client_id,  # type: ignore[attr-defined]
                 actions=crona.remote.tensor_pb2.Tensor(name="actions", dtype=crona.remote.tensor_pb2.DTYPE_U8, shape=[6, 2], data=bytes(12)),
             )
             (reply,) = [r for r in shard.queriers["step"].get(payload=request.SerializeToString()) if r.ok is not None]
@@ -287,17 +293,50 @@ def test_a_stolen_token_is_not_enough(two_servers: list[str]) -> None:
 
     def step_as(client_id: str) -> object:
         request = crona.remote.service_pb2.StepRequest(schema_version=1, token=s.token, client_id=client_id, actions=actions)
-        return thief._request(s.server, f"{s.base}/step", request, crona.remote.service_pb2.StepReply, 10.0, "step")  # type: ignore[attr-defined]
+        return thief._conn.request(s.server, f"{s.base}/step", request, crona.remote.service_pb2.StepReply, 10.0, "step")  # type: ignore[attr-defined]
 
-    for client_id in (thief._client_id, ""):  # type: ignore[attr-defined]
+    for client_id in (thief._conn.client_id, ""):  # type: ignore[attr-defined]
         reply = step_as(client_id)
         assert reply.WhichOneof("result") == "error"  # type: ignore[attr-defined]
-        error = crona.remote._error(s.server, reply.error)  # type: ignore[attr-defined]
+        error = crona._wire.error(s.server, reply.error)  # type: ignore[attr-defined]
         assert isinstance(error, crona.ForbiddenError) and "NOT_OWNER" in str(error), error
-        assert owner._client_id not in str(error)  # type: ignore[attr-defined]
-    assert step_as(owner._client_id).WhichOneof("result") == "batch"  # type: ignore[attr-defined]
+        assert owner._conn.client_id not in str(error)  # type: ignore[attr-defined]
+    assert step_as(owner._conn.client_id).WhichOneof("result") == "batch"  # type: ignore[attr-defined]
     owner.step(np.ones((2, 2), np.int64))  # the owner's own requests carry its id
     png = owner.render(0, pixels_per_m=16)
     assert png.startswith(b"\x89PNG")
     owner.close()
     thief.close()
+
+
+def test_the_remote_backend_needs_no_compiled_extension(two_servers: list[str]) -> None:
+    """crona.remote is pure Python over the schema: in an interpreter where crona._native cannot be
+    imported, it imports, steps a server's envs, and every committed golden rollout gives its digest;
+    the native backend says what is missing."""
+    root = Path(os.environ.get("CRONA_ROOT", Path(__file__).resolve().parents[3]))
+    code = """
+import sys
+sys.modules["crona._native"] = None  # as if the extension were missing: importing it raises ImportError
+import numpy as np
+import crona, crona.remote
+from crona import conformance
+endpoint, golden = sys.argv[1], sys.argv[2]
+b = crona.remote.RemoteBackend("studio", 3, "crona", seed=1, horizon=20, connect=endpoint)
+b.reset()
+for _ in range(25):
+    batch = b.step(np.ones((3, 2), np.int64))
+assert batch["observations"]["depth"].shape == (3, 1, 16, 16), batch["observations"]["depth"].shape
+b.close()
+try:
+    crona.make_backend("studio", 1, "vla")
+except crona.BackendUnavailableError as e:
+    assert "crona._native" in str(e), e
+else:
+    raise SystemExit("the native backend without its extension")
+assert conformance.main(["--golden", golden, "--backend", "remote", "--connect", endpoint]) == 0
+assert sys.modules["crona._native"] is None
+print("ok")
+"""
+    out = subprocess.run([sys.executable, "-c", code, two_servers[0], str(root / "schemas" / "conformance" / "golden.json")],
+                         capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0 and out.stdout.strip().endswith("ok"), out.stdout + out.stderr

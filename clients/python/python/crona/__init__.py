@@ -14,9 +14,8 @@ Adapters: :mod:`crona.gym` (registered ids ``crona/Ranch-v0``, ``crona/Ranch-sin
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from crona._native import METRIC_NAMES, METRICS, NUM_ACTIONS, SCENES
 from crona.backend import BACKENDS, Backend, Batch, Team, make_backend
 from crona.errors import (
     ActionError,
@@ -31,6 +30,24 @@ from crona.errors import (
 )
 from crona.spec import EnvSpec, TensorSpec
 from crona.vector import CronaVectorEnv
+
+if TYPE_CHECKING:
+    from crona._native import METRIC_NAMES, METRICS, NUM_ACTIONS, SCENES
+
+#: The constants of the native module, read from it on first use: ``import crona`` (and so
+#: :mod:`crona.remote`) works without the compiled extension.
+_NATIVE_CONSTANTS = ("METRIC_NAMES", "METRICS", "NUM_ACTIONS", "SCENES")
+
+
+def __getattr__(name: str) -> Any:
+    if name in _NATIVE_CONSTANTS:
+        from crona import _native
+
+        value = getattr(_native, name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'crona' has no attribute {name!r}")
+
 
 #: Actions.
 STOP, MOVE_FORWARD, TURN_LEFT, TURN_RIGHT = 0, 1, 2, 3

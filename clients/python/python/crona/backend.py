@@ -158,6 +158,11 @@ def make_backend(
     try:
         module = importlib.import_module(module_name)
     except ImportError as e:
+        if e.name == "crona._native":
+            raise BackendUnavailableError(
+                f"backend {backend!r} needs crona's compiled extension crona._native, which cannot be imported "
+                f"here ({e}); install a crona wheel, or build crona from source with a Rust toolchain"
+            ) from e
         raise missing_extra(backend, e) from e
     cls = getattr(module, attr)
     made: Backend = cls(scene, num_envs, team, seed=seed, **options)

@@ -1,224 +1,51 @@
 """The remote backend: envs on crona servers, over Zenoh + protobuf (``crona serve``).
 
 Pure Python on ``eclipse-zenoh`` and the modules generated from ``schemas/crona/v1`` (in
-:mod:`crona.v1`), so it is also the proof that the schema alone is enough to write a client.
-It implements :class:`crona.backend.Backend` exactly like :class:`crona.native.NativeBackend`:
-same methods, same batch dict, same bytes for the same seed. Envs may be spread over several
-servers (``servers=k``): each holds a contiguous shard, and together they play exactly the
-episodes one env of the whole size would. Pickling keeps only the options; a copy connects on
-first use.
+:mod:`crona.v1`), so it is also the proof that the schema alone is enough to write a client; it
+imports without crona's compiled extension. It implements :class:`crona.backend.Backend` exactly
+like :class:`crona.native.NativeBackend`: same methods, same batch dict, same bytes for the same
+seed. Envs may be spread over several servers (``servers=k``): each holds a contiguous shard, and
+together they play exactly the episodes one env of the whole size would. Pickling keeps only the
+options; a copy connects on first use.
+
+Its parts: :mod:`crona._connection` (the Zenoh session, lease, discovery, requests),
+:mod:`crona._shards` (which envs each server holds, a shard's reply into its rows),
+:mod:`crona._wire` (messages ↔ numpy and crona errors), :mod:`crona._arena` (the memory of
+fresh batches).
 """
 
 from __future__ import annotations
 
-import json
-import math
-import os
-import random
-import re
-import sys
 import time
-from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
+from crona import _wire
 from crona._arena import BatchLayout, BatchPool
-from crona.backend import Batch, Team, missing_extra
-from crona.errors import ActionError, ConfigError, ForbiddenError, RemoteError, StateError
+from crona._connection import DEFAULT_ENDPOINT, PROTOCOLS, Connection, check_endpoints
+from crona._shards import Shard, shard_sizes
+from crona._wire import SCHEMA_VERSION
+from crona.backend import Batch, Team
+from crona.errors import ActionError, ConfigError, RemoteError, StateError
 from crona.spec import EnvSpec
+from crona.v1 import env_pb2, error_pb2, service_pb2, tensor_pb2
 
-try:
-    from crona.v1 import env_pb2, error_pb2, service_pb2, tensor_pb2
-except ImportError as _e:  # protobuf, the `remote` extra, is not installed
-    raise missing_extra("remote", _e) from _e
-
-SCHEMA_VERSION = 1
-DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
-#: Zenoh's link protocols: an endpoint is ``PROTOCOL/ADDRESS`` (``tcp/HOST:PORT``, ...).
-PROTOCOLS = ("tcp", "udp", "tls", "quic", "ws", "unixsock-stream", "unixpipe", "serial", "vsock")
-#: The protocols whose address is ``HOST:PORT``.
-_HOST_PORT = ("tcp", "udp", "tls", "quic", "ws")
 NUM_ACTIONS = 4
 
-_DTYPES: dict[int, np.dtype[Any]] = {
-    tensor_pb2.DTYPE_F32: np.dtype("<f4"),
-    tensor_pb2.DTYPE_U8: np.dtype("u1"),
-    tensor_pb2.DTYPE_U32: np.dtype("<u4"),
-}
-_LITTLE_ENDIAN = sys.byteorder == "little"
-#: The wire dtype each destination dtype takes (flags travel as U8).
-_WIRE_DTYPES = {
-    np.dtype(np.float32): tensor_pb2.DTYPE_F32,
-    np.dtype(np.uint8): tensor_pb2.DTYPE_U8,
-    np.dtype(np.uint32): tensor_pb2.DTYPE_U32,
-    np.dtype(np.bool_): tensor_pb2.DTYPE_U8,
-}
-_DTYPE_NAMES = {tensor_pb2.DTYPE_F32: "float32", tensor_pb2.DTYPE_U8: "uint8", tensor_pb2.DTYPE_U32: "uint32"}
-_SPLITS = {"train": env_pb2.SPLIT_TRAIN, "val": env_pb2.SPLIT_VAL}
-_ORDERS = {"random": env_pb2.EPISODE_ORDER_RANDOM, "sequential": env_pb2.EPISODE_ORDER_SEQUENTIAL}
-_CONFIG_CODES = {
-    error_pb2.INVALID_ARGUMENT,
-    error_pb2.UNKNOWN_SCENE,
-    error_pb2.UNKNOWN_TEAM,
-    error_pb2.UNKNOWN_SENSOR,
-    error_pb2.LIMIT_EXCEEDED,
-    # make (or a session operation) on a key with a wildcard: a server id like "*" in `servers`.
-    error_pb2.AMBIGUOUS_KEY,
-}
-
-
-def _error(server: str, e: error_pb2.Error) -> Exception:
-    """The crona exception of a wire error."""
-    name = error_pb2.ErrorCode.Name(e.code) if e.code in error_pb2.ErrorCode.values() else str(e.code)
-    text = f"server {server}: {name}: {e.message}"
-    if e.code in (error_pb2.ACTION_OUT_OF_RANGE, error_pb2.ACTION_SHAPE):
-        return ActionError(text)
-    if e.code == error_pb2.NOT_RESET:
-        return StateError(text)
-    if e.code == error_pb2.FORBIDDEN:
-        return ForbiddenError(text)
-    if e.code == error_pb2.NOT_OWNER:
-        # A session request without the client_id of the lease that made the session.
-        return ForbiddenError(text)
-    if e.code in _CONFIG_CODES:
-        return ConfigError(text)
-    err = RemoteError(text)
-    err.code = name  # type: ignore[attr-defined]
-    return err
-
-
-#: Memory a receiver of a server's shared-memory pool locks, at most: a pool of up to 64 MB
-#: (``crona serve --shm-mb`` allows no more) and Zenoh's own bookkeeping segments.
-_SHARED_MEMORY_NEED = 128 << 20
-
-
-def _may_lock(nbytes: int) -> bool:
-    """Whether this process may lock ``nbytes`` of memory: it holds ``CAP_IPC_LOCK`` (Linux), or
-    its ``RLIMIT_MEMLOCK`` allows that much."""
-    try:
-        with open("/proc/self/status") as f:
-            for line in f:
-                if line.startswith("CapEff:") and int(line.split()[1], 16) & (1 << 14):
-                    return True
-    except (OSError, ValueError):
-        pass
-    try:
-        import resource
-
-        soft, _ = resource.getrlimit(resource.RLIMIT_MEMLOCK)
-    except (ImportError, OSError, ValueError):
-        return False
-    return soft == resource.RLIM_INFINITY or soft >= nbytes
-
-
-def check_endpoints(value: Any, source: str = "connect") -> list[str]:
-    """The endpoints of ``connect`` (``source`` names where they came from), each checked to be a
-    Zenoh endpoint ``PROTOCOL/ADDRESS`` (``tcp/HOST:PORT``); a :class:`ConfigError` says what is
-    allowed otherwise (Zenoh's own error names only its source files)."""
-    items = [value] if isinstance(value, str) else value
-    if not isinstance(items, (list, tuple)) or not items or not all(isinstance(x, str) for x in items):
-        raise ConfigError(f"{source}: is {value!r}; expected an endpoint such as {DEFAULT_ENDPOINT!r}, or a list of them")
-    for ep in items:
-        protocol, slash, rest = ep.partition("/")
-        address = rest.split("?", 1)[0].split("#", 1)[0]
-        if not slash or protocol not in PROTOCOLS or not address:
-            hint = f" (did you mean 'tcp/{ep}'?)" if not slash and ":" in ep else ""
-            raise ConfigError(
-                f"{source}: {ep!r} is not a Zenoh endpoint{hint}; write PROTOCOL/ADDRESS, e.g. {DEFAULT_ENDPOINT!r} "
-                f"(the address `crona serve` logs); protocols: {', '.join(PROTOCOLS)}"
-            )
-        if protocol in _HOST_PORT:
-            host, colon, port = address.rpartition(":")
-            if not colon or not host or not port.isdigit() or not 0 < int(port) < 65536:
-                raise ConfigError(f"{source}: {ep!r} needs a host and a port: write {protocol}/HOST:PORT, e.g. {DEFAULT_ENDPOINT!r}")
-    return list(items)
-
-
-def _zenoh_text(e: BaseException) -> str:
-    """A Zenoh error's message without the source locations it carries (`` at /…/file.rs:123.``)."""
-    return re.sub(r"\s+at \S+\.rs:\d+\.?", "", str(e)).strip()
-
-
-def _team_text(team: Team) -> str:
-    if isinstance(team, str):
-        return team
-    agents = []
-    for a in team:
-        agents.append(a if isinstance(a, str) else "+".join(str(s) for s in a))
-    return ",".join(agents)
-
-
-def _check_hold(hold: npt.ArrayLike, n: int) -> npt.NDArray[np.uint8]:
-    """A hold mask as wire bytes: a bool array shaped ``[num_envs]``."""
-    flags = np.asarray(hold)
-    if flags.dtype != np.bool_ or flags.shape != (n,):
-        raise ActionError(f"hold: expected a numpy bool array shaped [{n}] (True: the env does not move this step)")
-    return flags.astype(np.uint8)
-
-
-def _spec_dict(s: env_pb2.EnvSpec) -> dict[str, Any]:
-    """The spec dict the native module gives, from the wire spec."""
-
-    def tensor(t: tensor_pb2.TensorSpec) -> dict[str, Any]:
-        return {
-            "name": t.name,
-            "dtype": _DTYPE_NAMES[t.dtype],
-            "shape": list(t.shape),
-            "agents": list(t.agents) if t.agents else None,
-            "low": t.low,
-            "high": t.high,
-            "description": t.description,
-        }
-
-    r = s.reward
-    design = "single_object" if r.design == env_pb2.REWARD_DESIGN_SINGLE_OBJECT else "multi_object"
-    return {
-        "scene": s.scene,
-        "scene_hash": s.scene_hash,
-        "num_envs": s.num_envs,
-        "num_agents": s.num_agents,
-        "agent_sensors": [a.split("+") for a in s.agent_sensors],
-        "num_actions": s.num_actions,
-        "horizon": s.horizon,
-        "split": "val" if s.split == env_pb2.SPLIT_VAL else "train",
-        "episodes": s.episodes,
-        "reward": {
-            "design": design,
-            "slack": r.slack,
-            "success_reward": r.success_reward,
-            "success_scale": r.success_scale,
-            "distance_scale": r.distance_scale,
-            "progressive_distance_scale": r.progressive_distance_scale,
-            "stop_penalty": r.stop_penalty,
-        },
-        "observations": [tensor(t) for t in s.observations],
-        "state": [tensor(t) for t in s.state],
-        "metrics": [m.name for m in s.metrics],
-    }
-
-
-class _Shard:
-    """One session on one server: envs ``offset .. offset + num_envs`` of the backend."""
-
-    def __init__(self, server: str, session: service_pb2.Session, offset: int) -> None:
-        self.server = server
-        self.session_id = session.session_id
-        self.token = session.token
-        self.offset = offset
-        self.num_envs = session.spec.num_envs
-        self.num_agents = session.spec.num_agents
-        self.spec = session.spec
-        self.base = f"crona/v1/server/{server}/session/{session.session_id}"
-        #: The instruction texts of each env's agents, as the batch's rows.
-        self.texts: list[tuple[str, ...]] = [("",) * self.num_agents] * self.num_envs
-        self.queriers: dict[str, Any] = {}
-        #: A compact session's per-episode observations (``spec.per_episode``): this shard's
-        #: rows, kept between replies (only the envs that started an episode get new rows).
-        self.per_episode: dict[str, npt.NDArray[Any]] = {}
-        #: The step request, built once: each step only sets its action bytes (and hold).
-        self.step_request: service_pb2.StepRequest | None = None
+__all__ = [
+    "DEFAULT_ENDPOINT",
+    "NUM_ACTIONS",
+    "PROTOCOLS",
+    "SCHEMA_VERSION",
+    "RemoteBackend",
+    "check_endpoints",
+    "env_pb2",
+    "error_pb2",
+    "service_pb2",
+    "tensor_pb2",
+]
 
 
 class RemoteBackend:
@@ -265,10 +92,10 @@ class RemoteBackend:
         if not isinstance(seed, int) or isinstance(seed, bool) or not 0 <= seed < 2**64:
             raise ConfigError(f"seed: is {seed!r}, must be an int in 0..2**64")
         split = options.get("split", "train")
-        if split not in _SPLITS:
+        if split not in _wire.SPLITS:
             raise ConfigError(f"split: is {split!r}; allowed: train, val")
         order = options.get("order", "random")
-        if order not in _ORDERS:
+        if order not in _wire.ORDERS:
             raise ConfigError(f"order: is {order!r}; allowed: random, sequential")
         evaluation = options.get("evaluation")
         if evaluation is not None:
@@ -285,12 +112,17 @@ class RemoteBackend:
             if flag in options and options[flag] is not None and not isinstance(options[flag], bool):
                 raise ConfigError(f"{flag}: is {options[flag]!r}, must be True or False")
         self._args: dict[str, Any] = dict(scene=scene, num_envs=num_envs, team=team, seed=seed, **options)
+        self._reset_state()
+        self._connect()
+
+    def _reset_state(self) -> None:
+        """No connection, no session: what a new backend and an unpickled copy start from."""
         #: Evaluation sessions: what the session plays, and its progress after the last reply.
         self.eval_plan: dict[str, Any] | None = None
         self.eval_progress: dict[str, Any] | None = None
         self._spec: EnvSpec | None = None
-        self._zenoh: Any = None
-        self._shards: list[_Shard] = []
+        self._conn: Connection | None = None
+        self._shards: list[Shard] = []
         #: With ``copy=False``: the batch every reply is decoded into.
         self._own: Batch | None = None
         #: With ``copy=True``: the blocks fresh batches are made in.
@@ -298,8 +130,6 @@ class RemoteBackend:
         self._closed = False
         #: Payload bytes of the replies to the last reset or step (every shard's).
         self.reply_bytes = 0
-        self._reply_len = 0
-        self._connect()
 
     # -- pickling: options only; the copy connects lazily ------------------------------------
     def __getstate__(self) -> dict[str, Any]:
@@ -307,16 +137,7 @@ class RemoteBackend:
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self._args = state["args"]
-        self._spec = None
-        self._zenoh = None
-        self._shards = []
-        self._own = None
-        self._pool = None
-        self._closed = False
-        self.reply_bytes = 0
-        self._reply_len = 0
-        self.eval_plan = None
-        self.eval_progress = None
+        self._reset_state()
 
     @property
     def options(self) -> dict[str, Any]:
@@ -325,119 +146,29 @@ class RemoteBackend:
     # -- connection ---------------------------------------------------------------------------
     def _connect(self) -> None:
         a = self._args
-        if a.get("connect"):
-            endpoints = check_endpoints(a["connect"])
-        elif os.environ.get("CRONA_CONNECT"):
-            endpoints = check_endpoints(os.environ["CRONA_CONNECT"], "connect (from $CRONA_CONNECT)")
-        else:
-            endpoints = [DEFAULT_ENDPOINT]
-        try:
-            import zenoh
-        except ImportError as e:  # eclipse-zenoh, the `remote` extra, is not installed
-            raise missing_extra("remote", e) from e
-        try:
-            if a.get("zenoh_config"):
-                config = zenoh.Config.from_file(str(a["zenoh_config"]))
-            else:
-                config = zenoh.Config()
-            # A Zenoh client keeps one connection; with several endpoints, join as a peer (connects to all).
-            config.insert_json5("mode", json.dumps("client" if len(endpoints) == 1 else "peer"))
-            config.insert_json5("connect/endpoints", json.dumps(endpoints))
-            config.insert_json5("scouting/multicast/enabled", "false")
-            shm = a.get("shared_memory")
-            if shm is None and not a.get("zenoh_config"):
-                shm = _may_lock(_SHARED_MEMORY_NEED)
-            if shm is not None:
-                config.insert_json5("transport/shared_memory/enabled", json.dumps(shm))
-        except zenoh.ZError as e:
-            what = f"zenoh_config {str(a['zenoh_config'])!r}" if a.get("zenoh_config") else "connect"
-            raise ConfigError(f"{what}: {_zenoh_text(e)}") from None
-        try:
-            self._zenoh = zenoh.open(config)
-        except Exception as e:  # zenoh raises its own ZError
-            raise RemoteError(
-                f"cannot reach a crona server at {', '.join(endpoints)}: {_zenoh_text(e)} (is `crona serve` running?)"
-            ) from None
-        self._client_id = f"c{random.getrandbits(128):032x}"
-        self._lease = self._zenoh.liveliness().declare_token(f"crona/v1/alive/client/{self._client_id}")
+        self._conn = conn = Connection(a.get("connect"), a.get("zenoh_config"), a.get("shared_memory"))
         servers = a.get("servers", 1)
         if isinstance(servers, int):
-            ids = self._wait_for_servers(servers, endpoints)
+            ids = conn.wait_for_servers(servers)
         else:
             ids = [str(s) for s in servers]
         self._make(ids)
         timeout = float(a.get("timeout_s", 30.0))
         for s in self._shards:
             # Declared once: a querier resolves its route up front, so each step sends at once.
-            s.queriers = {op: self._zenoh.declare_querier(f"{s.base}/{op}", timeout=timeout) for op in ("reset", "step")}
+            s.queriers = {op: conn.querier(f"{s.base}/{op}", timeout) for op in ("reset", "step")}
+        assert self._spec is not None
         if a.get("copy") is False:
-            assert self._spec is not None
             layout = BatchLayout(self._spec)
             self._own = layout.views(layout.new_block())
-        self._keep_per_episode()
-
-    def _keep_per_episode(self) -> None:
-        """Each shard's store of its per-episode rows (compact sessions): with ``copy=False`` its
-        rows of the backend's own arrays, else arrays of its own, copied into every batch."""
-        if self._args.get("compact") is False:
-            return
-        assert self._spec is not None
-        for s in self._shards:
-            unknown = set(s.spec.per_episode) - {t.name for t in self._spec.observations}
-            if unknown:
-                raise RemoteError(f"server {s.server}: spec.per_episode names {sorted(unknown)}, not observations")
-            for t in self._spec.observations:
-                if t.name in s.spec.per_episode:
-                    rows = slice(s.offset, s.offset + s.num_envs)
-                    s.per_episode[t.name] = (
-                        self._own["observations"][t.name][rows] if self._own is not None
-                        else np.zeros((s.num_envs, *t.shape[1:]), t.dtype)
-                    )
-
-    def _live_servers(self) -> list[str]:
-        replies = self._zenoh.liveliness().get("crona/v1/alive/server/*", timeout=2.0)
-        ids = {str(r.ok.key_expr).rsplit("/", 1)[-1] for r in replies if r.ok is not None}
-        return sorted(ids)
-
-    def _wait_for_servers(self, n: int, endpoints: Sequence[str]) -> list[str]:
-        deadline = time.monotonic() + 10.0
-        while True:
-            ids = self._live_servers()
-            if len(ids) >= n:
-                return ids[:n] if n > 0 else ids
-            if time.monotonic() > deadline:
-                raise RemoteError(
-                    f"found {len(ids)} live crona server(s) via {list(endpoints)}, need {n}; start one with `crona serve`"
-                )
-            time.sleep(0.05)
-
-    def _request(self, server: str, key: str, message: Any, reply_type: Any, timeout: float, what: str) -> Any:
-        return self._finish(self._send(key, message, timeout), server, reply_type, timeout, what)
-
-    def _send(self, key: str, message: Any, timeout: float) -> Any:
-        return (time.monotonic(), self._zenoh.get(key, payload=message.SerializeToString(), timeout=timeout))
-
-    def _finish(self, pending: Any, server: str, reply_type: Any, timeout: float, what: str) -> Any:
-        start, replies = pending
-        for r in replies:
-            if r.ok is None:
-                raise RemoteError(f"server {server}: error reply to {what}: {r.err.payload.to_bytes()!r}")
-            reply = reply_type()
-            data = r.ok.payload.to_bytes()
-            self._reply_len = len(data)
-            try:
-                reply.ParseFromString(data)
-            except Exception as e:  # protobuf's DecodeError
-                raise RemoteError(f"server {server}: unreadable reply to {what}: {e}") from None
-            for _ in replies:  # drain
-                pass
-            return reply
-        if time.monotonic() - start + 0.05 >= timeout:
-            raise RemoteError(f"{what} on server {server}: no reply within {timeout} s")
-        raise RemoteError(f"{what} on server {server}: the server is gone (no queryable answered); make a new env")
+        if a.get("compact") is not False:
+            for s in self._shards:
+                s.keep_per_episode(self._spec, self._own)
 
     def _make(self, servers: list[str]) -> None:
         a = self._args
+        conn = self._conn
+        assert conn is not None
         n = a["num_envs"]
         k = min(len(servers), n)
         if k == 0:
@@ -448,14 +179,13 @@ class RemoteBackend:
         pending = []
         offset = 0
         timeout = float(a.get("make_timeout_s", 600.0))
-        for i, server in enumerate(servers[:k]):
-            size = n // k + (1 if i < n % k else 0)
+        for server, size in zip(servers[:k], shard_sizes(n, k)):
             config = env_pb2.EnvConfig(
                 scene=a["scene"],
                 num_envs=size,
-                team=_team_text(a["team"]),
-                split=_SPLITS[a.get("split", "train")],
-                order=_ORDERS[a.get("order", "random")],
+                team=_wire.team_text(a["team"]),
+                split=_wire.SPLITS[a.get("split", "train")],
+                order=_wire.ORDERS[a.get("order", "random")],
                 seed=a["seed"],
                 first_env=offset,
                 total_envs=n,
@@ -465,24 +195,24 @@ class RemoteBackend:
             if a.get("horizon") is not None:
                 config.horizon = int(a["horizon"])
             request = service_pb2.MakeRequest(
-                schema_version=SCHEMA_VERSION, client_id=self._client_id, config=config,
+                schema_version=SCHEMA_VERSION, client_id=conn.client_id, config=config,
                 compact_batches=a.get("compact") is not False,
             )
             if a.get("evaluation") is not None:
-                request.eval.CopyFrom(_eval_request(a["evaluation"]))
+                request.eval.CopyFrom(_wire.eval_request(a["evaluation"]))
                 # Unset split and order mean val and sequential in an evaluation.
                 if "split" not in a:
                     config.split = env_pb2.SPLIT_UNSPECIFIED
                 if "order" not in a:
                     config.order = env_pb2.EPISODE_ORDER_UNSPECIFIED
                 request.config.CopyFrom(config)
-            pending.append((server, offset, self._send(f"crona/v1/server/{server}/make", request, timeout)))
+            pending.append((server, offset, conn.send(f"crona/v1/server/{server}/make", request, timeout)))
             offset += size
         error: Exception | None = None
         for server, off, p in pending:
-            reply = self._finish(p, server, service_pb2.MakeReply, timeout, "make")
+            reply = conn.finish(p, server, service_pb2.MakeReply, timeout, "make")
             if reply.WhichOneof("result") == "session":
-                self._shards.append(_Shard(server, reply.session, off))
+                self._shards.append(Shard(server, reply.session, off))
                 if reply.session.HasField("eval"):
                     e = reply.session.eval
                     self.eval_plan = {
@@ -491,21 +221,23 @@ class RemoteBackend:
                         "protocol_version": e.protocol_version,
                     }
             elif error is None:
-                error = _error(server, reply.error)
+                error = _wire.error(server, reply.error)
         if error is not None:
             self.close()
             raise error
-        d = _spec_dict(self._shards[0].spec)
+        d = _wire.spec_dict(self._shards[0].spec)
         d["num_envs"] = n
         for t in d["observations"] + d["state"]:
             t["shape"][0] = n
         self._spec = EnvSpec.from_dict(d)
 
-    def _ready(self) -> None:
+    def _ready(self) -> Connection:
         if self._closed:
             raise StateError("the env is closed")
-        if self._zenoh is None:
+        if self._conn is None:
             self._connect()
+        assert self._conn is not None
+        return self._conn
 
     # -- the Backend interface ------------------------------------------------------------------
     @property
@@ -523,12 +255,12 @@ class RemoteBackend:
         return self.spec.num_agents
 
     def reset(self, seed: int | None = None) -> Batch:
-        self._ready()
+        conn = self._ready()
         if seed is not None and (not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or not 0 <= int(seed) < 2**64):
             raise ConfigError(f"seed: is {seed!r}, must be an int in 0..2**64 or None")
 
-        def request(s: _Shard) -> Any:
-            r = service_pb2.ResetRequest(schema_version=SCHEMA_VERSION, token=s.token, client_id=self._client_id)
+        def request(s: Shard) -> Any:
+            r = service_pb2.ResetRequest(schema_version=SCHEMA_VERSION, token=s.token, client_id=conn.client_id)
             if seed is not None:
                 r.seed = int(seed)
             return r
@@ -536,51 +268,31 @@ class RemoteBackend:
         return self._exchange("reset", request)
 
     def step(self, actions: npt.ArrayLike, hold: npt.ArrayLike | None = None) -> Batch:
-        self._ready()
+        conn = self._ready()
         n, a = self.num_envs, self.num_agents
         acts = self._check_actions(actions, n, a)
-        flags = None if hold is None else _check_hold(hold, n)
-
-        def request(s: _Shard) -> Any:
-            r = s.step_request
-            if r is None:
-                tensor = tensor_pb2.Tensor(name="actions", dtype=tensor_pb2.DTYPE_U8, shape=[s.num_envs, a])
-                r = s.step_request = service_pb2.StepRequest(
-                    schema_version=SCHEMA_VERSION, token=s.token, client_id=self._client_id, actions=tensor
-                )
-            # Serialized at once by the caller, so the one message serves every step.
-            r.actions.data = acts[s.offset : s.offset + s.num_envs].tobytes()
-            if flags is None:
-                r.ClearField("hold")
-            else:
-                mine = flags[s.offset : s.offset + s.num_envs]
-                r.hold.CopyFrom(tensor_pb2.Tensor(name="hold", dtype=tensor_pb2.DTYPE_U8, shape=[s.num_envs], data=mine.tobytes()))
-            return r
-
-        return self._exchange("step", request)
+        flags = None if hold is None else _wire.check_hold(hold, n)
+        return self._exchange("step", lambda s: s.step_request(conn.client_id, acts, flags))
 
     def close(self) -> None:
         if self._closed:
             return
         self._closed = True
-        if self._zenoh is None:
+        conn = self._conn
+        if conn is None:
             return
         for s in self._shards:
             try:
-                self._request(
+                conn.request(
                     s.server, f"{s.base}/close",
-                    service_pb2.CloseRequest(schema_version=SCHEMA_VERSION, token=s.token, client_id=self._client_id),
+                    service_pb2.CloseRequest(schema_version=SCHEMA_VERSION, token=s.token, client_id=conn.client_id),
                     service_pb2.CloseReply, 5.0, "close",
                 )
             except RemoteError:
                 pass  # a server that is gone has lost the session anyway
         self._shards = []
-        try:
-            self._lease.undeclare()
-            self._zenoh.close()
-        except Exception:
-            pass
-        self._zenoh = None
+        conn.close()
+        self._conn = None
 
     def __del__(self) -> None:
         try:
@@ -590,17 +302,18 @@ class RemoteBackend:
 
     def render(self, env: int = 0, pixels_per_m: int | None = None) -> bytes:
         """A PNG bird's-eye view of env ``env`` (scene, unfound targets, agents)."""
-        self._ready()
+        conn = self._ready()
         for s in self._shards:
             if s.offset <= env < s.offset + s.num_envs:
                 r = service_pb2.RenderRequest(
-                    schema_version=SCHEMA_VERSION, token=s.token, client_id=self._client_id, env=env - s.offset
+                    schema_version=SCHEMA_VERSION, token=s.token, client_id=conn.client_id, env=env - s.offset
                 )
                 if pixels_per_m is not None:
                     r.pixels_per_m = pixels_per_m
-                reply = self._request(s.server, f"{s.base}/render", r, service_pb2.RenderReply, float(self._args.get("timeout_s", 30.0)), "render")
+                timeout = float(self._args.get("timeout_s", 30.0))
+                reply = conn.request(s.server, f"{s.base}/render", r, service_pb2.RenderReply, timeout, "render")
                 if reply.WhichOneof("result") == "error":
-                    raise _error(s.server, reply.error)
+                    raise _wire.error(s.server, reply.error)
                 return bytes(reply.image.png)
         raise ConfigError(f"env: is {env}, must be in 0..{self.num_envs}")
 
@@ -624,17 +337,31 @@ class RemoteBackend:
         return flat.astype(np.uint8, copy=False).reshape(n, a)
 
     def _exchange(self, what: str, request: Any) -> Batch:
+        """Sends every shard's request (``request(shard)``) before waiting for any, then writes
+        each reply into its rows of one batch."""
+        conn = self._conn
+        assert conn is not None
         timeout = float(self._args.get("timeout_s", 30.0))
         pending = [(s, (time.monotonic(), s.queriers[what].get(payload=request(s).SerializeToString())))
                    for s in self._shards]
         out = self._own if self._own is not None else self._empty_batch()
+        pool = None if self._own is not None else self._pool
         self.reply_bytes = 0
         for s, p in pending:
-            reply = self._finish(p, s.server, service_pb2.StepReply, timeout, what)
-            self.reply_bytes += self._reply_len
+            reply = conn.finish(p, s.server, service_pb2.StepReply, timeout, what)
+            self.reply_bytes += conn.reply_bytes
             if reply.WhichOneof("result") == "error":
-                raise _error(s.server, reply.error)
-            self._fill(out, s, reply.batch)
+                raise _wire.error(s.server, reply.error)
+            s.fill(out, reply.batch, pool)
+            if reply.batch.HasField("eval"):
+                e = reply.batch.eval
+                self.eval_progress = {
+                    "episodes_done": e.episodes_done,
+                    "episodes_total": e.episodes_total,
+                    "complete": e.complete,
+                    "result_id": e.result_id,
+                    "store_error": e.store_error,
+                }
         if self._own is None:
             return out
         # The caller's dicts are fresh; the arrays and the instruction list are the backend's.
@@ -650,116 +377,3 @@ class RemoteBackend:
             assert self._spec is not None
             self._pool = BatchPool(BatchLayout(self._spec))
         return self._pool.batch()
-
-    def _fill(self, out: Batch, s: _Shard, b: env_pb2.Batch) -> None:
-        """Writes shard ``s``'s reply into its rows of ``out``."""
-        rows = slice(s.offset, s.offset + s.num_envs)
-        kept = s.per_episode
-        if kept:
-            # Compact: per-episode observations come as rows of the envs that started an
-            # episode (after a reset, every env); the shard keeps the other envs' rows.
-            _put_all(out["observations"], [t for t in b.observations if t.name not in kept], rows, "observation", s.server)
-            _put_all(kept, [t for t in b.observations if t.name in kept], slice(None), "observation", s.server)
-            if b.HasField("started"):
-                started = np.frombuffer(b.started.data, "<u4").astype(np.intp)
-                if started.size and (started[-1] >= s.num_envs or (started[1:] <= started[:-1]).any()):
-                    raise RemoteError(f"server {s.server}: started must be ascending envs of the shard's {s.num_envs}")
-                _put_all(kept, b.per_episode, started, "per-episode observation", s.server)
-            elif len(b.per_episode):
-                raise RemoteError(f"server {s.server}: per-episode rows without started envs")
-            if out is not self._own:
-                for name, arr in kept.items():
-                    out["observations"][name][rows] = arr
-        else:
-            _put_all(out["observations"], b.observations, rows, "observation", s.server)
-        _put_all(out["state"], b.state, rows, "state", s.server)
-        for key in ("reward", "terminated", "truncated", "collided", "episode_id"):
-            _put(out[key][rows], getattr(b, key), s.server)  # type: ignore[literal-required]
-        metrics, final_ids = out["metrics"], out["final_episode_id"]
-        if self._own is not None:  # rows of envs that did not end read zero, as in a fresh batch
-            for m in metrics.values():
-                m[rows] = 0
-            final_ids[rows] = 0
-        if b.HasField("finals"):
-            local = np.frombuffer(b.finals.envs.data, np.uint32).astype(np.intp)
-            if local.size and (local.max() >= s.num_envs):
-                raise RemoteError(f"server {s.server}: finals name env {local.max()}, the shard has {s.num_envs}")
-            envs = local + s.offset
-            if self._own is None and self._pool is not None:
-                self._pool.ended(envs)
-            _put_all(out["final_observations"], b.finals.observations, envs, "final observation", s.server)
-            _put_all(metrics, b.finals.metrics, envs, "metric", s.server)
-            _put(final_ids, b.finals.episode_id, s.server, envs)
-        texts = s.texts
-        for i in b.instructions:
-            if not (0 <= i.env < s.num_envs and 0 <= i.agent < s.num_agents):
-                raise RemoteError(f"server {s.server}: an instruction for env {i.env}, agent {i.agent}; the shard has {s.num_envs} x {s.num_agents}")
-            row = list(texts[i.env])
-            row[i.agent] = i.text
-            texts[i.env] = tuple(row)
-        out["instruction"][rows] = texts
-        if b.HasField("eval"):
-            self.eval_progress = {
-                "episodes_done": b.eval.episodes_done,
-                "episodes_total": b.eval.episodes_total,
-                "complete": b.eval.complete,
-                "result_id": b.eval.result_id,
-                "store_error": b.eval.store_error,
-            }
-
-
-def _put(dest: npt.NDArray[Any], t: tensor_pb2.Tensor, server: str, rows: npt.NDArray[np.intp] | None = None) -> None:
-    """Copies wire tensor ``t`` (little-endian, row-major) into ``dest``, or into its rows
-    ``rows``; a bool destination takes U8 flags. A tensor of another dtype or size is a
-    :class:`RemoteError`."""
-    if t.dtype != _WIRE_DTYPES.get(dest.dtype):
-        raise RemoteError(f"server {server}: tensor {t.name!r} has dtype {t.dtype}, expected {dest.dtype}")
-    if rows is None and _LITTLE_ENDIAN and dest.dtype != np.bool_:
-        # The wire bytes are the array's bytes: one copy, no numpy call.
-        data = t.data
-        if len(data) != dest.nbytes:
-            raise RemoteError(f"server {server}: tensor {t.name!r} has {len(data)} bytes, expected {dest.nbytes} ({list(dest.shape)})")
-        memoryview(dest).cast("B")[:] = data  # type: ignore[arg-type]  # ndarray is a buffer
-        return
-    src = np.frombuffer(t.data, _DTYPES[t.dtype])
-    shape = dest.shape if rows is None else (len(rows), *dest.shape[1:])
-    if src.size != math.prod(shape):
-        raise RemoteError(f"server {server}: tensor {t.name!r} has {src.size} values, expected {list(shape)}")
-    src = src.reshape(shape)
-    if rows is not None:
-        dest[rows] = src != 0 if dest.dtype == np.bool_ else src
-    elif dest.dtype == np.bool_:
-        np.not_equal(src, 0, out=dest)
-    else:
-        np.copyto(dest, src)
-
-
-def _put_all(dest: dict[str, npt.NDArray[Any]], tensors: Any, rows: Any, what: str, server: str) -> None:
-    """Copies named wire tensors into ``dest[name]`` at ``rows`` (a slice of contiguous rows, or env indices)."""
-    for t in tensors:
-        arr = dest.get(t.name)
-        if arr is None:
-            raise RemoteError(f"server {server}: unknown {what} {t.name!r}; the spec has {sorted(dest)}")
-        if isinstance(rows, slice):
-            _put(arr[rows], t, server)
-        else:
-            _put(arr, t, server, rows)
-
-
-def _eval_request(e: dict[str, Any]) -> service_pb2.EvalRequest:
-    """The ``EvalRequest`` of the ``evaluation`` option."""
-    modes = {"deterministic": service_pb2.POLICY_MODE_DETERMINISTIC, "sampled": service_pb2.POLICY_MODE_SAMPLED}
-    mode = e.get("policy_mode", "deterministic")
-    if mode not in modes:
-        raise ConfigError(f"evaluation.policy_mode: is {mode!r}; allowed: deterministic, sampled")
-    r = service_pb2.EvalRequest(
-        method=str(e["method"]),
-        policy_mode=modes[mode],
-        checkpoint=str(e.get("checkpoint") or ""),
-        checkpoint_hash=str(e.get("checkpoint_hash") or ""),
-        config_json=json.dumps(e["config"]) if e.get("config") is not None else "",
-        source=str(e.get("source") or "python"),
-    )
-    if e.get("training_seed") is not None:
-        r.training_seed = int(e["training_seed"])
-    return r
