@@ -6,6 +6,15 @@ from typing import Any, Final, final
 import numpy as np
 import numpy.typing as npt
 
+# The errors it raises are crona.errors' own classes (pure Python), re-exported.
+from crona.errors import ActionError as ActionError
+from crona.errors import ConfigError as ConfigError
+from crona.errors import CronaError as CronaError
+from crona.errors import ForbiddenError as ForbiddenError
+from crona.errors import SimulationError as SimulationError
+from crona.errors import StateError as StateError
+from crona.errors import StoreError as StoreError
+
 NUM_ACTIONS: Final[int]
 METRIC_NAMES: Final[list[str]]
 #: Every metric's ``paper`` column, ``unit`` and ``definition``, by name (``crona_sim::task::METRICS``).
@@ -29,27 +38,6 @@ __all__ = [
     "store_default_path",
     "eval_plan",
 ]
-
-class CronaError(Exception):
-    """Root of every error crona raises."""
-
-class ConfigError(CronaError):
-    """The env could not be built from these options."""
-
-class ActionError(CronaError):
-    """The actions passed to step have the wrong type, shape or values."""
-
-class StateError(CronaError):
-    """Step before reset, a closed env, or an env in use by another thread."""
-
-class SimulationError(CronaError):
-    """The simulator failed while resetting or stepping (an internal error)."""
-
-class ForbiddenError(CronaError):
-    """Not allowed on this env: an evaluation refuses reseeding, a second reset, stepping past its end."""
-
-class StoreError(CronaError):
-    """The result store could not be opened or written."""
 
 def store_insert(path: str, submission: str, record: str) -> tuple[int, dict[str, Any] | None]:
     """Writes one evaluation (JSON of crona-eval's Submission and EvalRecord) to the SQLite store at ``path``;

@@ -15,7 +15,8 @@ use pyo3::types::{PyDict, PyList, PySlice, PyString, PyTuple};
 use crona_sim::env::{Batch, DType, EnvSpec, ObservationsMut, TensorMut, TensorSpec};
 use crona_sim::task::METRIC_NAMES;
 
-use super::{Cache, SimulationError, StateError};
+use super::convert::Cache;
+use super::errors::{SimulationError, StateError};
 
 /// Arena regions start at multiples of this many bytes (aligned for every dtype).
 const ALIGN: usize = 16;
