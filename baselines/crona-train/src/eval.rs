@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
-use crona_eval::protocol::{self, EvalPlan};
+use crona_eval::test_set::{self, EvalPlan};
 use crona_eval::record::CurvePoint;
 use crona_eval::{EvalEnv, EvalRecord, PolicyMode, Submission};
 use crona_sim::env::{Batch, EnvSpec, SimVecEnv, VecEnv};
@@ -408,12 +408,12 @@ pub fn evaluate_scene(
         .envs
         .unwrap_or(DEFAULT_ENVS)
         .clamp(1, plan.episodes().max(1));
-    let mut config = protocol::env_config(scene, team, n);
+    let mut config = test_set::env_config(scene, team, n);
     // The depth camera the run trained with (the resolution ablation); the protocol fixes
     // episodes, order, horizon and the absence of state, not the team's sensor parameters.
     config.depth.resolution = cfg.env.depth_resolution;
     config.audio.ir_cache_mb = cfg.env.ir_cache_mb;
-    protocol::check_config(&config, &plan)?;
+    test_set::check_config(&config, &plan)?;
     let total = plan.episodes();
     let mut env = EvalEnv::wrap(SimVecEnv::new(&config)?, plan)?;
     let mut policy = Policy::new(checkpoint, env.spec(), opts.device, opts.mode)?;

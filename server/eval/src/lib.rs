@@ -1,5 +1,5 @@
 //! crona's evaluation protocol and results: which episodes an evaluation plays and how
-//! (`protocol`), an env wrapper and bookkeeping that enforce it and record every episode
+//! (`test_set`), an env wrapper and bookkeeping that enforce it and record every episode
 //! (`session`), what one evaluation produces (`record`), the statistics over episodes, seeds
 //! and scenes (`stats`), the SQLite store of results (`store`, feature `store`), and the
 //! leaderboard in the paper's layout, as text, JSON, marl-eval JSON and a web page
@@ -11,7 +11,7 @@
 pub mod export;
 pub mod leaderboard;
 pub mod page;
-pub mod protocol;
+pub mod test_set;
 pub mod record;
 pub mod session;
 pub mod stats;
@@ -19,7 +19,7 @@ pub mod stats;
 pub mod store;
 
 pub use leaderboard::{EvalInput, Leaderboard, LeaderboardError, LeaderboardOptions};
-pub use protocol::{EvalError, EvalPlan, PROTOCOL_VERSION};
+pub use test_set::{EvalError, EvalPlan, PROTOCOL_VERSION};
 pub use record::{EpisodeRecord, EvalRecord, PolicyMode, Submission, TrainBudget, params_mib};
 pub use session::{EvalEnv, EvalTracker, Progress};
 pub use stats::BootstrapConfig;

@@ -9,7 +9,7 @@ use crona_sim::sensors::SensorSet;
 use crona_sim::task::EpisodeMetrics;
 use crona_sim::{Batch, EnvError, EnvSpec, SimVecEnv, VecEnv};
 
-use crate::protocol::{self, EvalError, EvalPlan, PROTOCOL_VERSION};
+use crate::test_set::{self, EvalError, EvalPlan, PROTOCOL_VERSION};
 use crate::record::{EpisodeRecord, EvalRecord, PolicyMode};
 
 /// How far an evaluation is.
@@ -196,8 +196,8 @@ impl EvalEnv<SimVecEnv> {
     ) -> Result<EvalEnv<SimVecEnv>, EvalError> {
         let plan = EvalPlan::for_scene(scene)?;
         let n = num_envs.clamp(1, plan.episodes().max(1));
-        let config = protocol::env_config(scene, agents, n);
-        protocol::check_config(&config, &plan)?;
+        let config = test_set::env_config(scene, agents, n);
+        test_set::check_config(&config, &plan)?;
         EvalEnv::wrap(SimVecEnv::new(&config)?, plan)
     }
 }
@@ -328,8 +328,8 @@ mod tests {
     #[test]
     fn config_checks_name_what_is_forbidden() {
         let plan = EvalPlan::for_scene("studio").unwrap();
-        let good = protocol::env_config("studio", TeamPreset::Vla.agents(), 4);
-        protocol::check_config(&good, &plan).unwrap();
+        let good = test_set::env_config("studio", TeamPreset::Vla.agents(), 4);
+        test_set::check_config(&good, &plan).unwrap();
         type Change = fn(&mut crona_sim::EnvConfig);
         let cases: [(&str, Change); 6] = [
             ("val split", |c| c.split = crona_sim::task::Split::Train),
@@ -344,7 +344,7 @@ mod tests {
         for (what, change) in cases {
             let mut c = good.clone();
             change(&mut c);
-            let Err(EvalError::Forbidden(why)) = protocol::check_config(&c, &plan) else {
+            let Err(EvalError::Forbidden(why)) = test_set::check_config(&c, &plan) else {
                 panic!("{what} must be forbidden")
             };
             assert!(why.contains(what), "{what}: {why}");
@@ -352,7 +352,7 @@ mod tests {
         let mut c = good.clone();
         c.num_envs = plan.episodes() + 1;
         assert!(matches!(
-            protocol::check_config(&c, &plan),
+            test_set::check_config(&c, &plan),
             Err(EvalError::Invalid {
                 field: "num_envs",
                 ..

@@ -4,7 +4,7 @@
 
 use std::sync::Arc;
 
-use crona_eval::protocol::{self, EvalError};
+use crona_eval::test_set::{self, EvalError};
 use crona_eval::{EvalPlan, EvalRecord, EvalTracker, PROTOCOL_VERSION, PolicyMode, Submission};
 use crona_protocol::pb::{self, ErrorCode};
 use crona_protocol::{WireError, clip_store_error, env_error};
@@ -39,7 +39,7 @@ pub(crate) fn eval_error(e: &EvalError) -> WireError {
 }
 
 /// Fills the protocol's meaning of unset fields into an evaluation's wire config (split: val,
-/// order: sequential); explicit other values are refused by `protocol::check_config`.
+/// order: sequential); explicit other values are refused by `test_set::check_config`.
 pub(crate) fn eval_wire_config(config: &mut pb::EnvConfig) {
     if config.split == pb::Split::Unspecified as i32 {
         config.split = pb::Split::Val as i32;
@@ -95,7 +95,7 @@ pub(crate) fn check_request(
         Some(v)
     };
     let plan = EvalPlan::for_scene(&config.scene).map_err(|e| eval_error(&e))?;
-    protocol::check_config(config, &plan).map_err(|e| eval_error(&e))?;
+    test_set::check_config(config, &plan).map_err(|e| eval_error(&e))?;
     let nonempty = |s: &str| (!s.is_empty()).then(|| s.to_string());
     let submission = Submission {
         method: method.clone(),

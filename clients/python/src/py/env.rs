@@ -194,7 +194,7 @@ impl NativeVecEnv {
         let config = env_config(&options).map_err(|e| ConfigError::new_err(e.to_string()))?;
         let plan = if evaluation {
             let plan = EvalPlan::for_scene(&config.scene).map_err(|e| env_error(e.into()))?;
-            crona_eval::protocol::check_config(&config, &plan).map_err(|e| env_error(e.into()))?;
+            crona_eval::test_set::check_config(&config, &plan).map_err(|e| env_error(e.into()))?;
             Some(plan)
         } else {
             None
