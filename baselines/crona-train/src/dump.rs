@@ -8,6 +8,7 @@ use anyhow::Result;
 use serde_json::json;
 use tch::{Device, Kind, Tensor};
 
+use crate::rollout::RolloutTensors;
 use crate::trainer::Trainer;
 
 /// Writes `weights.safetensors`, `rollout.safetensors`, `grads.safetensors` and `step.json`
@@ -101,8 +102,7 @@ pub fn time_steps(
 ) -> Result<Vec<f64>> {
     trainer.vs.load(dir.join("weights.safetensors"))?;
     let named = Tensor::read_safetensors(dir.join("rollout.safetensors"))?;
-    let ro =
-        crate::trainer::Rollout::from_named(named, trainer.net.agent_net.len(), trainer.device)?;
+    let ro = RolloutTensors::from_named(named, trainer.net.agent_net.len(), trainer.device)?;
     let mut times = Vec::new();
     for i in 0..warmup + iters {
         let t = Instant::now();

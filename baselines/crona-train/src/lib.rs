@@ -4,22 +4,34 @@
 //! (in-process or remote), and plots training curves.
 //!
 //! One responsibility: turn a training config into checkpoints and metrics. The networks are in
-//! [`model`], the PPO pieces in [`ppo`], rollouts and updates in [`trainer`], backends in
-//! [`env`], checkpoint evaluation on the benchmark protocol in [`eval`], curves in [`plot`],
-//! parameter counts (`crona-train info`) in [`size`].
+//! [`model`]; a batch as tensors in `obs`; acting (observations, beliefs, history cache,
+//! actions) in [`actor`]; a rollout's tensors and their serialisation in [`rollout`]; the PPO
+//! formulas in [`ppo`] and the loss of a mini-batch in [`loss`]; rollouts and updates in
+//! [`trainer`]; the run loop and its metrics in [`run`]; the run directory in [`checkpoint`];
+//! backends in [`env`]; checkpoint evaluation on the benchmark protocol in [`eval`]; the random
+//! policy in [`random`]; curves in [`plot`]; parameter counts (`crona-train info`) in [`size`];
+//! the PyTorch parity dump in [`dump`].
 
+pub mod actor;
+pub mod checkpoint;
 pub mod config;
 pub mod dump;
 pub mod env;
 pub mod eval;
+pub mod loss;
 pub mod model;
+mod obs;
 pub mod plot;
 pub mod ppo;
+pub mod random;
+pub mod rollout;
+pub mod run;
 pub mod size;
 pub mod trainer;
 
 pub use config::TrainConfig;
-pub use trainer::{RunOptions, Trainer, UpdateStats};
+pub use run::{RunOptions, UpdateStats};
+pub use trainer::Trainer;
 
 /// A progress bar of `len` units drawn with `template` (indicatif's syntax), or a hidden one
 /// when `show` is false (a quiet run still counts its position).

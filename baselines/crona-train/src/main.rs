@@ -199,7 +199,7 @@ fn main() -> Result<()> {
             let mut trainer = Trainer::new(cfg, env, device, seed)?;
             trainer.backend = format!("{backend:?}").to_lowercase();
             eprintln!("crona-train: {} → {}", trainer.config.name, out.display());
-            let stats = crona_train::trainer::run(
+            let stats = crona_train::run::run(
                 trainer,
                 &RunOptions {
                     out: out.clone(),
@@ -294,7 +294,7 @@ fn main() -> Result<()> {
             seed,
         } => {
             let cfg = TrainConfig::load(&config)?;
-            let r = crona_train::trainer::random_policy(&cfg, episodes, seed)?;
+            let r = crona_train::random::random_policy(&cfg, episodes, seed)?;
             println!("{}", serde_json::to_string(&r)?);
             Ok(())
         }
@@ -309,7 +309,8 @@ fn main() -> Result<()> {
             method,
             quiet,
         } => {
-            use crona_train::eval::{self, Checkpoint, EvalOptions};
+            use crona_train::checkpoint::Checkpoint;
+            use crona_train::eval::{self, EvalOptions};
             if envs == Some(0) {
                 anyhow::bail!("--envs must be at least 1");
             }

@@ -3,13 +3,16 @@
 //! episode of Studio is recorded once in the plan's order, the submission describes the run,
 //! and broken run directories are clear errors naming the file.
 
+#![allow(clippy::unwrap_used)]
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use crona_eval::{EvalPlan, PolicyMode};
+use crona_train::checkpoint::Checkpoint;
 use crona_train::env::{self, Backend};
-use crona_train::eval::{Checkpoint, EvalOutput, method_name};
-use crona_train::trainer::{self, RunOptions};
+use crona_train::eval::{Evaluation, method_name};
+use crona_train::run::{self, RunOptions};
 use crona_train::{TrainConfig, Trainer};
 
 /// A tiny copy of `baselines/configs/test/studio-crona-small.toml`: two updates of 4 envs ×
@@ -59,7 +62,7 @@ fn train_tiny(dir: &Path) -> TrainConfig {
         seed,
     )
     .unwrap();
-    let stats = trainer::run(
+    let stats = run::run(
         t,
         &RunOptions {
             out: dir.to_path_buf(),
@@ -96,7 +99,7 @@ fn evaluating_a_checkpoint_twice_gives_identical_records() {
     let a = eval_cli(&run, &dir.join("a.json"), &[]);
     let b = eval_cli(&run, &dir.join("b.json"), &[]);
     assert!(a == b, "two deterministic evaluations differ");
-    let out: EvalOutput = serde_json::from_slice(&a).unwrap();
+    let out: Evaluation = serde_json::from_slice(&a).unwrap();
 
     // Every val episode of Studio, once, in the plan's order.
     let plan = EvalPlan::for_scene("studio").unwrap();
@@ -149,7 +152,7 @@ fn evaluating_a_checkpoint_twice_gives_identical_records() {
         &["--mode", "sampled", "--seed", "5", "--envs", "7"],
     );
     assert!(c == d, "two sampled evaluations with one seed differ");
-    let sampled: EvalOutput = serde_json::from_slice(&c).unwrap();
+    let sampled: Evaluation = serde_json::from_slice(&c).unwrap();
     assert_eq!(sampled.records[0].policy_mode, PolicyMode::Sampled);
     let ids: Vec<u32> = sampled.records[0]
         .episodes

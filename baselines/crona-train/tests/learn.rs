@@ -2,10 +2,12 @@
 //! over the last four updates is clearly above the uniform random policy's on the same env.
 //! Fixed seeds; no timing assertion (a few minutes of CPU).
 
+#![allow(clippy::unwrap_used)]
+
 use std::path::Path;
 
 use crona_train::env::{self, Backend};
-use crona_train::trainer::random_policy;
+use crona_train::random::random_policy;
 use crona_train::{TrainConfig, Trainer};
 
 #[test]

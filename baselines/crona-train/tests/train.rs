@@ -2,11 +2,13 @@
 //! gives the same losses twice, the remote backend fails clearly, checkpoints resume, and a
 //! reduced CRONA config learns on Studio (success clearly above the random policy's).
 
+#![allow(clippy::unwrap_used)]
+
 use std::path::{Path, PathBuf};
 
 use crona_train::env::{self, Backend};
 use crona_train::model::{AgentKind, TeamNet};
-use crona_train::trainer::{self, RunOptions};
+use crona_train::run::{self, RunOptions};
 use crona_train::{TrainConfig, Trainer};
 
 /// Torch's RNG is process-wide: tests that train hold this lock so they do not interleave.
@@ -156,7 +158,7 @@ fn checkpoint_resume_continues_the_run() {
         1,
     )
     .unwrap();
-    let first = trainer::run(
+    let first = run::run(
         t,
         &RunOptions {
             out: dir.clone(),
@@ -177,7 +179,7 @@ fn checkpoint_resume_continues_the_run() {
         1,
     )
     .unwrap();
-    let second = trainer::run(
+    let second = run::run(
         t,
         &RunOptions {
             out: dir.clone(),
