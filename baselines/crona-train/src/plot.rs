@@ -554,6 +554,8 @@ pub fn plot_runs_with(runs: &[PathBuf], out: &Path, smooth: f64, refs: &[Referen
 
 #[cfg(test)]
 mod tests {
+    #![allow(clippy::unwrap_used)]
+
     use super::*;
 
     #[test]

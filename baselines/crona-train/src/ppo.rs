@@ -82,6 +82,8 @@ pub fn belief_loss(
 
 #[cfg(test)]
 mod tests {
+    #![allow(clippy::unwrap_used)]
+
     use super::*;
 
     fn naive_gae(r: &[f32], d: &[f32], v: &[f32], last: f32, g: f32, l: f32) -> Vec<f32> {

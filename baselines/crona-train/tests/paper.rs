@@ -3,6 +3,8 @@
 //! Single-Agent's capacity and the paper's rotation into the agent frame. The simulator's
 //! sections of the same file are checked by server/sim/tests/paper.rs.
 
+#![allow(clippy::unwrap_used)]
+
 use std::path::Path;
 
 use crona_train::config::{PAPER_ENV_STEPS, TrainConfig};
