@@ -1,5 +1,6 @@
 //! One real rollout, the weights, the losses and their gradients, written as safetensors for the
-//! PyTorch reference (`tests/reference.py`), and the time of a full train step (the benchmark).
+//! PyTorch reference (`tests/parity/train/reference.py`), and the time of a full train step
+//! (the benchmark).
 
 use std::path::Path;
 use std::time::Instant;

@@ -4,7 +4,7 @@
 //! per-agent policy heads and the centralized critic.
 //!
 //! Parameter names follow PyTorch's (`self_attn.in_proj_weight`, `norm1.weight`, ...) so the
-//! PyTorch reference in `tests/reference.py` loads the same safetensors.
+//! PyTorch reference in `tests/parity/train/reference.py` loads the same safetensors.
 
 use tch::nn;
 use tch::{Kind, Tensor};

@@ -326,7 +326,7 @@ fn an_empty_store_gives_an_empty_leaderboard() {
 }
 
 /// Writes a full synthetic store (the five paper methods × 3 seeds × 5 scenes, curves) to
-/// `$CRONA_DEMO_STORE` for `scripts/page-check`:
+/// `$CRONA_DEMO_STORE` for `tests/eval/page-check`:
 /// `CRONA_DEMO_STORE=/tmp/demo.sqlite cargo test -p crona-eval --test leaderboard -- --ignored`.
 #[test]
 #[ignore = "writes a demo store to $CRONA_DEMO_STORE"]

@@ -2,8 +2,11 @@
 """Train-step time of crona-train against the PyTorch reference of the same model, on the same
 rollout and the same weights, in one run; and the env's share of a rollout's wall time.
 
-    CRONA_TRAIN_BIN=target/release/crona-train python tests/bench_train_step.py \
-        --config ../configs/main/studio-crona.toml --iters 3 [--device cuda] [--threads N]
+    .venv/bin/python tests/parity/train/bench_train_step.py \
+        --config baselines/configs/main/studio-crona.toml --iters 3 [--device cuda] [--threads N]
+
+(from the repository root; the binary is $CRONA_TRAIN_BIN, else
+baselines/crona-train/target/release/crona-train)
 
 A train step is one full PPO optimizer step on the whole rollout (num_envs × rollout_steps
 samples): losses, backward, global grad-norm clip, Adam. Prints one JSON object.
@@ -22,6 +25,7 @@ import torch
 from safetensors.torch import load_file
 
 HERE = Path(__file__).resolve().parent
+ROOT = HERE.parents[2]
 sys.path.insert(0, str(HERE))
 import reference  # noqa: E402
 
@@ -37,7 +41,7 @@ def main():
     ap.add_argument("--reuse", action="store_true", help="reuse --out's dump (skip collecting the rollout)")
     ap.add_argument("--rounds", type=int, default=2, help="alternate Rust and PyTorch timing this many times")
     args = ap.parse_args()
-    binary = os.environ.get("CRONA_TRAIN_BIN", "target/release/crona-train")
+    binary = os.environ.get("CRONA_TRAIN_BIN", str(ROOT / "baselines/crona-train/target/release/crona-train"))
     out = Path(args.out or tempfile.mkdtemp(prefix="crona-bench-"))
     if args.threads:
         torch.set_num_threads(args.threads)
