@@ -10,9 +10,9 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use crona_eval::page::{STEP_AXIS, fmt_steps, nice_ticks};
+use crona_eval::stats::{self, BootstrapConfig};
 use crona_sim::render::colour::Rgb;
 use crona_sim::render::text::{self, Align, TextStyle, Weight};
-use rand::{Rng, SeedableRng};
 use tiny_skia::{Color, FillRule, Paint, PathBuilder, Pixmap, Stroke, Transform};
 
 /// One run's series: agent-steps and the metric (None where no episode finished), and the
@@ -140,19 +140,13 @@ fn interp(step: &[f64], ys: &[Option<f64>], at: f64) -> Option<f64> {
     Some(a.1 + (b.1 - a.1) * (at - a.0) / (b.0 - a.0))
 }
 
-/// Mean and 90 % bootstrap interval of the mean (2000 resamples, fixed seed).
+/// Mean and 90 % bootstrap interval of the mean: crona-eval's percentile bootstrap with its
+/// default configuration (2000 resamples, seed 0), the leaderboard's.
 pub fn bootstrap(xs: &[f64]) -> (f64, f64, f64) {
-    let n = xs.len();
-    let mean = xs.iter().sum::<f64>() / n as f64;
-    if n < 2 {
-        return (mean, mean, mean);
+    match stats::bootstrap_mean(xs, &BootstrapConfig::default()) {
+        Ok(e) => (e.mean, e.ci.lo, e.ci.hi),
+        Err(_) => (f64::NAN, f64::NAN, f64::NAN),
     }
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
-    let mut means: Vec<f64> = (0..2000)
-        .map(|_| (0..n).map(|_| xs[rng.random_range(0..n)]).sum::<f64>() / n as f64)
-        .collect();
-    means.sort_by(|a, b| a.total_cmp(b));
-    (mean, means[100], means[1899])
 }
 
 /// A method's curve: grid steps with mean, low, high.
