@@ -11,17 +11,17 @@
 pub mod export;
 pub mod leaderboard;
 pub mod page;
-pub mod test_set;
 pub mod record;
 pub mod session;
 pub mod stats;
 #[cfg(feature = "store")]
 pub mod store;
+pub mod test_set;
 
 pub use leaderboard::{EvalInput, Leaderboard, LeaderboardError, LeaderboardOptions};
-pub use test_set::{EvalError, EvalPlan, PROTOCOL_VERSION};
 pub use record::{EpisodeRecord, EvalRecord, PolicyMode, Submission, TrainBudget, params_mib};
 pub use session::{EvalEnv, EvalTracker, Progress};
 pub use stats::BootstrapConfig;
 #[cfg(feature = "store")]
 pub use store::{EvalFilter, Inserted, Replaced, Store, StoreError, StoredEvaluation};
+pub use test_set::{EvalError, EvalPlan, PROTOCOL_VERSION};

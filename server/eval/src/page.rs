@@ -406,7 +406,7 @@ fn success_bars(h: &mut String, lb: &Leaderboard) {
 
 fn interval_plot<F>(h: &mut String, lb: &Leaderboard, title: &str, f: F)
 where
-    F: Fn(&crate::leaderboard::Entry) -> (f64, Interval),
+    F: Fn(&crate::leaderboard::Row) -> (f64, Interval),
 {
     let label_w = 190.0f64;
     let (w, row) = (600.0f64, 28.0f64);

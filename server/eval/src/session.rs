@@ -9,8 +9,8 @@ use crona_sim::sensors::SensorSet;
 use crona_sim::task::EpisodeMetrics;
 use crona_sim::{Batch, EnvError, EnvSpec, SimVecEnv, VecEnv};
 
-use crate::test_set::{self, EvalError, EvalPlan, PROTOCOL_VERSION};
 use crate::record::{EpisodeRecord, EvalRecord, PolicyMode};
+use crate::test_set::{self, EvalError, EvalPlan, PROTOCOL_VERSION};
 
 /// How far an evaluation is.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

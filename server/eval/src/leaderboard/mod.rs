@@ -19,7 +19,7 @@
 //! the per-run per-scene success rates with stratified bootstrap CIs
 //! ([`crate::stats::aggregate`]), over the scenes the method was evaluated on.
 //!
-//! **Ranking.** Rows evaluated on every scene of the leaderboard ([`Entry::full_coverage`])
+//! **Ranking.** Rows evaluated on every scene of the leaderboard ([`Row::full_coverage`])
 //! come first, ranked by mean success: the mean over the scenes of the per-scene success rate;
 //! ties by IQM, then by label. Rows with fewer scenes come after all of them, by the number of
 //! scenes, then the same keys: their means are over fewer (often easier) scenes and are not
@@ -42,8 +42,8 @@ use crate::record::{CurvePoint, EvalRecord, PolicyMode, Submission, TrainBudget,
 use crate::stats::{Aggregate, BootstrapConfig, SceneEstimate, StatsError};
 use crate::test_set::PROTOCOL_VERSION;
 
-pub(crate) use select::{row_labels, select};
 pub use select::{allowed_scenes, check_scene};
+pub(crate) use select::{row_labels, select};
 pub(crate) use text::{Column, overall_columns, table_columns};
 pub use text::{NOT_COMPARABLE, render_scene, render_table};
 
@@ -167,7 +167,7 @@ impl SceneResult {
 
 /// One row of the leaderboard: a method with one team and training budget, in one policy mode.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Entry {
+pub struct Row {
     /// 1-based, after [`RANKING`].
     pub rank: usize,
     pub method: String,
@@ -203,7 +203,7 @@ pub struct Entry {
     pub success: Aggregate,
 }
 
-impl Entry {
+impl Row {
     pub fn scene(&self, name: &str) -> Option<&SceneResult> {
         self.scenes.iter().find(|s| s.scene == name)
     }
@@ -235,7 +235,7 @@ pub struct Leaderboard {
     /// Scenes with results: the benchmark's in its order, then any others by name.
     pub scenes: Vec<SceneInfo>,
     /// Ranked rows.
-    pub entries: Vec<Entry>,
+    pub entries: Vec<Row>,
     /// Training curves of the runs that logged one.
     pub curves: Vec<RunCurve>,
     /// What was left out, and what to read with care, for people.
@@ -263,7 +263,7 @@ impl Leaderboard {
     }
 }
 
-pub(super) fn has_mixed_budgets(entries: &[Entry]) -> bool {
+pub(super) fn has_mixed_budgets(entries: &[Row]) -> bool {
     entries.iter().any(|e| e.budget != entries[0].budget)
 }
 

@@ -7,7 +7,7 @@ use crona_sim::task::METRIC_NAMES;
 
 use super::select::{RowKey, row_labels, select};
 use super::{
-    BUDGET_NOTE, Entry, EvalInput, Leaderboard, LeaderboardError, LeaderboardOptions, RANKING,
+    BUDGET_NOTE, EvalInput, Leaderboard, LeaderboardError, LeaderboardOptions, RANKING, Row,
     RunCurve, SceneResult, has_mixed_budgets, size_label, team_name,
 };
 use crate::stats;
@@ -23,7 +23,7 @@ impl Leaderboard {
         let version = options.shown_protocol_version();
         let mut sel = select(evals, options);
         let labels = row_labels(&sel.rows, version);
-        let mut keyed: Vec<(Entry, &RowKey)> = Vec::new();
+        let mut keyed: Vec<(Row, &RowKey)> = Vec::new();
         for (key, by_scene) in &sel.rows {
             let method = &key.method;
             let label = labels[key].clone();
@@ -105,7 +105,7 @@ impl Leaderboard {
                 }
             };
             keyed.push((
-                Entry {
+                Row {
                     rank: 0,
                     method: method.clone(),
                     team: team_name(&key.team),
@@ -154,7 +154,7 @@ impl Leaderboard {
                 }
             }
         }
-        let entries: Vec<Entry> = keyed.into_iter().map(|(e, _)| e).collect();
+        let entries: Vec<Row> = keyed.into_iter().map(|(e, _)| e).collect();
         if entries.iter().any(|e| !e.full_coverage) {
             let partial: Vec<String> = entries
                 .iter()
@@ -187,5 +187,4 @@ impl Leaderboard {
             notes: sel.notes,
         })
     }
-
 }

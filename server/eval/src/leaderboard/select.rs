@@ -64,13 +64,13 @@ impl RowKey {
     }
 }
 
-/// Rows of the evaluations that count: row → scene → runs.
-pub(crate) type Rows<'a> = BTreeMap<RowKey, BTreeMap<String, Vec<&'a EvalInput>>>;
+/// RowRuns of the evaluations that count: row → scene → runs.
+pub(crate) type RowRuns<'a> = BTreeMap<RowKey, BTreeMap<String, Vec<&'a EvalInput>>>;
 
 /// The evaluations that count, grouped.
 pub(crate) struct Selection<'a> {
     pub scenes: Vec<SceneInfo>,
-    pub rows: Rows<'a>,
+    pub rows: RowRuns<'a>,
     pub notes: Vec<String>,
 }
 
@@ -133,7 +133,7 @@ pub(crate) fn select<'a>(evals: &'a [EvalInput], options: &LeaderboardOptions) -
             }
         ));
     }
-    let mut rows: Rows<'a> = BTreeMap::new();
+    let mut rows: RowRuns<'a> = BTreeMap::new();
     let mut skipped: BTreeMap<(&str, &str), usize> = BTreeMap::new();
     let mut superseded: BTreeMap<(RowKey, String, Option<u64>), usize> = BTreeMap::new();
     for e in &order {

@@ -6,9 +6,8 @@ use std::fmt::Write as _;
 use crona_sim::task::METRIC_NAMES;
 
 use super::{
-    BUDGET_NOTE, Entry, Leaderboard, LeaderboardError, SceneResult, TABLE_B_METRICS,
-    budget_label, check_scene, display_unit, higher_is_better, metric_title, size_label,
-    table_a_metrics,
+    BUDGET_NOTE, Leaderboard, LeaderboardError, Row, SceneResult, TABLE_B_METRICS, budget_label,
+    check_scene, display_unit, higher_is_better, metric_title, size_label, table_a_metrics,
 };
 use crate::stats;
 
@@ -76,7 +75,7 @@ pub(crate) fn table_columns(lb: &Leaderboard, part_b: bool) -> Vec<Column> {
 
 /// The overall columns: mean success, SPL, IQM and optimality gap (in %).
 pub(crate) fn overall_columns(lb: &Leaderboard) -> Vec<Column> {
-    let col = |title: &str, f: &dyn Fn(&Entry) -> f64, hib: bool| Column {
+    let col = |title: &str, f: &dyn Fn(&Row) -> f64, hib: bool| Column {
         group: "All scenes".into(),
         title: title.into(),
         values: lb.entries.iter().map(|e| Some(f(e) * 100.0)).collect(),
@@ -364,7 +363,7 @@ pub fn render_scene(lb: &Leaderboard, scene: &str) -> Result<String, Leaderboard
         info.protocol_version,
         lb.bootstrap.confidence * 100.0
     );
-    let mut rows: Vec<(&Entry, &SceneResult)> = lb
+    let mut rows: Vec<(&Row, &SceneResult)> = lb
         .entries
         .iter()
         .filter_map(|e| Some((e, e.scene(&scene)?)))
