@@ -1,6 +1,7 @@
 //! crona's Python package, Rust side: the native module `crona._native` (feature `python`,
 //! built by maturin) and what it shares with the Rust tools beside it (the config builder,
-//! used by the `dump_observations` example that the cross-language determinism test runs).
+//! used by `dump_observations`, the Rust half of the cross-language determinism test in the
+//! repository's `tests/cross_language`).
 //!
 //! Without the `python` feature this is a plain Rust library: `cargo test --workspace` and
 //! clippy build it without a Python interpreter, and no test binary links libpython.

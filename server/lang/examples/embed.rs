@@ -8,8 +8,8 @@
 //! cargo run -p crona-lang --features encoder --example embed -- --table       # the committed table's rows
 //! ```
 //! With no arguments the texts are read from stdin, one per line. Texts are encoded one at a
-//! time (no padding), as the CLI does. `tests/python/test_st_parity.py` compares this output with
-//! sentence-transformers.
+//! time (no padding), as the CLI does. The repository's `tests/parity/lang/test_st_parity.py`
+//! compares this output with sentence-transformers.
 
 use std::io::{BufRead, Write};
 

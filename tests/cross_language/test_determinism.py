@@ -1,7 +1,8 @@
 """Same seed → the same observation bytes from Rust in-process and from Python (each backend).
 
-The Rust side is the `dump_observations` example of clients/python (SimVecEnv driven directly, no
-Python); CRONA_DUMP_BIN names its binary (scripts/test.d/30-python builds it). Both sides reset with
+The Rust side is the `dump_observations` binary of the crona-cross-language crate beside this file
+(SimVecEnv driven directly, no Python); CRONA_DUMP_BIN names it (scripts/test.d/30-python builds
+it). Both sides reset with
 the seed, step with actions `(step * 7 + env * 3 + agent) % 4` and write, after the reset and each
 step, every observation key's bytes, then the final observations where done (zeros elsewhere),
 reward, terminated, truncated and episode ids.
@@ -50,7 +51,7 @@ def python_bytes(backend: str, seed: int) -> bytes:
 def rust_bytes(seed: int, tmp_path: Path) -> bytes:
     exe = os.environ.get("CRONA_DUMP_BIN")
     if not exe:
-        pytest.skip("CRONA_DUMP_BIN is not set (scripts/test.d/30-python builds the dump_observations example)")
+        pytest.skip("CRONA_DUMP_BIN is not set (cargo build -p crona-cross-language; scripts/test.d/30-python does)")
     out = tmp_path / f"rust-{seed}.bin"
     subprocess.run([exe, SCENE, str(ENVS), TEAM, str(seed), str(STEPS), str(out), str(HORIZON)], check=True)
     return out.read_bytes()

@@ -1,6 +1,6 @@
 //! Writes the bytes of every observation an in-process env produces, for the cross-language
-//! determinism test (clients/python/tests/test_determinism.py): the Python native module must
-//! produce the same bytes for the same options, seed and actions.
+//! determinism test (`test_determinism.py` beside this crate): each Python backend must produce
+//! the same bytes for the same options, seed and actions.
 //!
 //! `dump_observations SCENE NUM_ENVS TEAM SEED STEPS OUT [HORIZON]`: resets with SEED, then steps STEPS
 //! times with actions `(step * 7 + env * 3 + agent) % 4`; after the reset and each step it
