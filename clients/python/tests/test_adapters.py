@@ -6,7 +6,6 @@ import pickle
 
 import gymnasium
 import numpy as np
-import pytest
 from gymnasium.utils.env_checker import check_env as gym_check_env
 from gymnasium.vector import AutoresetMode
 
@@ -40,7 +39,7 @@ def test_single_agent_episode_flags_are_python_bools(backend: str) -> None:
     assert env.observation_space.contains(obs)
     assert isinstance(info["instruction"], str) and info["instruction"]
     prev = obs
-    for t in range(5):
+    for _ in range(5):
         obs, reward, terminated, truncated, info = env.step(crona.TURN_LEFT)
         assert type(terminated) is bool and type(truncated) is bool and type(reward) is float
         assert not np.shares_memory(obs["depth"], prev["depth"])
@@ -62,7 +61,7 @@ def test_make_vec_same_step(backend: str) -> None:
         np.testing.assert_array_equal(obs[k], obs2[k])
     assert env.observation_space.contains(obs)
     actions = np.full((3, 2), crona.TURN_RIGHT)
-    for t in range(4):
+    for _ in range(4):
         obs, reward, term, trunc, info = env.step(actions)
     assert trunc.all() and info["_final_obs"].all()
     np.testing.assert_array_equal(info["final_obs"]["pose"][..., 3], 4.0)
@@ -76,7 +75,7 @@ def test_make_vec_next_step(backend: str) -> None:
     assert env.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
     obs, _ = env.reset(seed=1)
     a = np.full((2, 2), crona.TURN_LEFT)
-    for t in range(3):
+    for _ in range(3):
         obs, reward, term, trunc, info = env.step(a)
     # The episode ended: this step shows its last observation.
     assert trunc.all()
@@ -190,7 +189,7 @@ def test_sb3_vec_env_flattens_agents(backend: str) -> None:
     assert not obs["audio"][1::2].any()
     np.testing.assert_array_equal(obs["agent"][:2], np.eye(2, dtype=np.float32))
     assert env.observation_space.contains({k: v[0] for k, v in obs.items()})
-    for t in range(3):
+    for _ in range(3):
         obs, rewards, dones, infos = env.step(np.full(6, crona.TURN_LEFT))
     assert dones.all() and rewards.shape == (6,)
     for info in infos:
@@ -218,7 +217,7 @@ def test_rsl_rl_vec_env_and_categorical(backend: str) -> None:
     env = CronaRslRlVecEnv("studio", 2, "vla", backend=backend, seed=0, horizon=3)
     obs = env.get_observations()
     assert obs.batch_size == torch.Size([4]) and obs["depth"].shape == (4, 1, 16, 16)
-    for t in range(3):
+    for _ in range(3):
         obs, rew, dones, extras = env.step(torch.full((4, 1), float(crona.TURN_LEFT)))
     assert dones.all() and extras["time_outs"].all()
     assert extras["episode"]["Episode/timeout"].tolist() == [1.0, 1.0]

@@ -10,12 +10,12 @@ import sys
 from pathlib import Path
 
 import pytest
+from conftest import free_endpoint
 
 import crona
 import crona.backend
 import crona.errors
 import crona.gym
-from conftest import free_endpoint
 
 ROOT = Path(os.environ.get("CRONA_ROOT", Path(__file__).resolve().parents[3]))
 

@@ -8,13 +8,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import SERVER_STORE
 
 import crona
 from crona._native import NativeVecEnv, eval_plan
 from crona.errors import ConfigError, ForbiddenError
 from crona.eval import evaluate, random_policy
-
-from conftest import SERVER_STORE
 
 
 def stored_evaluations(path: Path) -> list[tuple[str, str, int]]:

@@ -66,7 +66,7 @@ def test_same_step_reset_keeps_final_observation(backend: str) -> None:
     b = crona.make_backend("studio", 2, "vla", backend=backend, seed=5, horizon=3)
     start = b.reset()
     ids = start["episode_id"].copy()
-    for t in range(3):
+    for _ in range(3):
         batch = b.step(np.full((2, 2), crona.TURN_LEFT))
     assert batch["truncated"].all() and not batch["terminated"].any()
     np.testing.assert_array_equal(batch["final_episode_id"], ids)

@@ -13,12 +13,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import free_endpoint, start_server, wait_until_up
 
 import crona
 import crona._connection
 import crona._wire
 import crona.remote
-from conftest import free_endpoint, start_server, wait_until_up
 
 
 @pytest.fixture(scope="module")

@@ -10,7 +10,6 @@ import os
 import random
 import re
 import time
-from collections.abc import Sequence
 from typing import Any
 
 from crona.backend import missing_extra

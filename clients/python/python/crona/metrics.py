@@ -48,7 +48,7 @@ class EpisodeWindow:
             out: dict[str, Any] = dict.fromkeys(keys)
         else:
             means = np.mean(np.array(self._rows, dtype=np.float64), axis=0)
-            out = {k: float(v) for k, v in zip(keys, means)}
+            out = {k: float(v) for k, v in zip(keys, means, strict=True)}
         out["episodes"] = self.total
         out["window_episodes"] = n
         self._rows.clear()

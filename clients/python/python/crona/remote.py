@@ -179,7 +179,7 @@ class RemoteBackend:
         pending = []
         offset = 0
         timeout = float(a.get("make_timeout_s", 600.0))
-        for server, size in zip(servers[:k], shard_sizes(n, k)):
+        for server, size in zip(servers[:k], shard_sizes(n, k), strict=True):
             config = env_pb2.EnvConfig(
                 scene=a["scene"],
                 num_envs=size,
