@@ -69,17 +69,19 @@ def diffuse_field_equaliser(hrirs):
     cepstrum = np.fft.irfft(np.log(gain), EQ_FFT)
     fold = np.zeros(EQ_FFT)
     fold[0] = cepstrum[0]
-    fold[1:EQ_FFT // 2] = 2 * cepstrum[1:EQ_FFT // 2]
+    fold[1 : EQ_FFT // 2] = 2 * cepstrum[1 : EQ_FFT // 2]
     fold[EQ_FFT // 2] = cepstrum[EQ_FFT // 2]
     return np.exp(np.fft.rfft(fold))
 
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--sofa", type=pathlib.Path,
-                        default=ROOT.parent / "shared" / "data" / "MIT_KEMAR_normal_pinna.sofa")
-    parser.add_argument("--out", type=pathlib.Path,
-                        default=ROOT / "server" / "acoustics" / "data" / "kemar_hrir_16k.bin")
+    parser.add_argument(
+        "--sofa", type=pathlib.Path, default=ROOT.parent / "shared" / "data" / "MIT_KEMAR_normal_pinna.sofa"
+    )
+    parser.add_argument(
+        "--out", type=pathlib.Path, default=ROOT / "server" / "acoustics" / "data" / "kemar_hrir_16k.bin"
+    )
     args = parser.parse_args()
 
     with h5py.File(args.sofa, "r") as sofa:
@@ -105,7 +107,7 @@ def main():
             nearest = int(np.argmax(measured @ target))
             equalised = np.fft.irfft(np.fft.rfft(resampled_all[nearest], EQ_FFT, axis=-1) * equaliser, EQ_FFT, axis=-1)
             hrir = equalised[:, :TAPS].copy()
-            hrir[:, TAPS - FADE_TAPS:] *= fade
+            hrir[:, TAPS - FADE_TAPS :] *= fade
             table[e, a] = hrir
     table /= np.sqrt(np.mean(np.sum(table**2, axis=-1)))
 

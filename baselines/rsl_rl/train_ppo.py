@@ -95,28 +95,55 @@ def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=Formatter)
     p.add_argument("--scene", default="studio", help="benchmark scene (studio, corridor, apartment, ranch, maze)")
     p.add_argument("--team", default="crona", help="team preset (single, vla, ala, avla, crona) or sensors per agent")
-    p.add_argument("--backend", default="native", choices=["native", "remote"],
-                   help="native: in-process envs; remote: envs on a crona server ($CRONA_CONNECT)")
-    p.add_argument("--num-envs", type=int, default=16, help="envs stepped together (each of the team's agents is a row)")
-    p.add_argument("--n-steps", type=int, default=64, help="rollout length per env (one iteration: n-steps x num-envs env steps)")
-    p.add_argument("--iterations", type=int, default=100, help="PPO iterations (rollout + update; 0 with --load: evaluate only)")
+    p.add_argument(
+        "--backend",
+        default="native",
+        choices=["native", "remote"],
+        help="native: in-process envs; remote: envs on a crona server ($CRONA_CONNECT)",
+    )
+    p.add_argument(
+        "--num-envs", type=int, default=16, help="envs stepped together (each of the team's agents is a row)"
+    )
+    p.add_argument(
+        "--n-steps", type=int, default=64, help="rollout length per env (one iteration: n-steps x num-envs env steps)"
+    )
+    p.add_argument(
+        "--iterations", type=int, default=100, help="PPO iterations (rollout + update; 0 with --load: evaluate only)"
+    )
     p.add_argument("--lr", type=float, default=3e-4, help="learning rate")
     p.add_argument("--seed", type=int, default=0, help="seed of the envs and the network")
     p.add_argument("--threads", type=int, default=1, help="torch threads (1: the machine is small and shared)")
-    p.add_argument("--out", default="runs/rsl-rl-ppo.jsonl", help="metrics JSONL, one line per iteration (format: baselines/README.md)")
-    p.add_argument("--model", default=None,
-                   help="where the trained model is saved (default: beside --out, its name with .pt: runs/rsl-rl-ppo.pt)")
+    p.add_argument(
+        "--out",
+        default="runs/rsl-rl-ppo.jsonl",
+        help="metrics JSONL, one line per iteration (format: baselines/README.md)",
+    )
+    p.add_argument(
+        "--model",
+        default=None,
+        help="where the trained model is saved (default: beside --out, its name with .pt: runs/rsl-rl-ppo.pt)",
+    )
     p.add_argument("--no-save", action="store_true", help="do not save the model")
-    p.add_argument("--load", default=None, metavar="MODEL",
-                   help="start from this saved model (.pt, rsl-rl's OnPolicyRunner.save; default: a fresh one)")
+    p.add_argument(
+        "--load",
+        default=None,
+        metavar="MODEL",
+        help="start from this saved model (.pt, rsl-rl's OnPolicyRunner.save; default: a fresh one)",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress line per iteration")
-    p.add_argument("--evaluate", action="store_true",
-                   help="then evaluate the policy on the scene's fixed test episodes (crona.eval) and store the result: "
-                   "native: in --store; remote: in the server's store (crona serve --store)")
+    p.add_argument(
+        "--evaluate",
+        action="store_true",
+        help="then evaluate the policy on the scene's fixed test episodes (crona.eval) and store the result: "
+        "native: in --store; remote: in the server's store (crona serve --store)",
+    )
     p.add_argument("--method", default="rsl_rl-ppo", help="leaderboard name")
-    p.add_argument("--store", default=None,
-                   help="result store --evaluate writes (native backend; default: $CRONA_STORE, else "
-                   "~/.local/share/crona/results.sqlite)")
+    p.add_argument(
+        "--store",
+        default=None,
+        help="result store --evaluate writes (native backend; default: $CRONA_STORE, else "
+        "~/.local/share/crona/results.sqlite)",
+    )
     return p
 
 
@@ -137,13 +164,18 @@ def main() -> None:
     # Evaluating a loaded model without training leaves an earlier run's metrics as they are.
     writer = JsonlWriter(
         args.out if args.iterations > 0 else None,
-        trainer="rsl_rl-ppo", scene=args.scene, team=args.team, backend=args.backend, seed=args.seed,
+        trainer="rsl_rl-ppo",
+        scene=args.scene,
+        team=args.team,
+        backend=args.backend,
+        seed=args.seed,
     )
     per_iteration = args.n_steps * args.num_envs
     for it in range(1, args.iterations + 1):
         runner.learn(num_learning_iterations=1)
-        row = writer.write(iteration=it, step=it * per_iteration, agent_steps=it * per_iteration * env.agents,
-                           **env.window.summary())
+        row = writer.write(
+            iteration=it, step=it * per_iteration, agent_steps=it * per_iteration * env.agents, **env.window.summary()
+        )
         if not args.quiet:
             print(progress_line(row, args.iterations), flush=True)
     writer.close()
@@ -153,9 +185,13 @@ def main() -> None:
     env.close()
     if args.iterations > 0:
         last = writer.last
-        print({k: last.get(k) for k in ("iteration", "step", "episodes", "success_rate", "spl", "return_mean", "wall_s")})
-        print(f"metrics: {args.out}" + (f"; model: {model_path} (--load {model_path} to go on or evaluate)"
-                                        if model_path is not None else ""))
+        print(
+            {k: last.get(k) for k in ("iteration", "step", "episodes", "success_rate", "spl", "return_mean", "wall_s")}
+        )
+        print(
+            f"metrics: {args.out}"
+            + (f"; model: {model_path} (--load {model_path} to go on or evaluate)" if model_path is not None else "")
+        )
     if args.evaluate:
         from crona.eval import evaluate, rsl_rl_policy
 
@@ -166,18 +202,32 @@ def main() -> None:
         native = args.backend == "native"
         policy = runner.get_inference_policy(device="cpu")
         results = evaluate(
-            rsl_rl_policy(policy), [args.scene], args.team, method=args.method,
-            backend=args.backend, training_seed=args.seed, config=vars(args), curve=read_curve(args.out),
-            checkpoint=str(Path(checkpoint).resolve()) if checkpoint else None, store=store,
+            rsl_rl_policy(policy),
+            [args.scene],
+            args.team,
+            method=args.method,
+            backend=args.backend,
+            training_seed=args.seed,
+            config=vars(args),
+            curve=read_curve(args.out),
+            checkpoint=str(Path(checkpoint).resolve()) if checkpoint else None,
+            store=store,
             budget=trained_budget(args.out, per_update) if native else None,
             model_params=sum(p.numel() for m in (runner.alg.actor, runner.alg.critic) for p in m.parameters())
-            if native else None,
+            if native
+            else None,
         )
         for scene, r in results.items():
             m = r["means"]
-            where = f"in {store} (crona leaderboard --store {store})" if store else "by the server in its store (crona serve --store)"
-            print(f"evaluation on {scene}: {r['episodes']} episodes, succ {100 * m['succ']:.1f} %, "
-                  f"spl {m['spl']:.3f}, stored as evaluation {r['evaluation_id']} {where}")
+            where = (
+                f"in {store} (crona leaderboard --store {store})"
+                if store
+                else "by the server in its store (crona serve --store)"
+            )
+            print(
+                f"evaluation on {scene}: {r['episodes']} episodes, succ {100 * m['succ']:.1f} %, "
+                f"spl {m['spl']:.3f}, stored as evaluation {r['evaluation_id']} {where}"
+            )
 
 
 if __name__ == "__main__":

@@ -44,17 +44,26 @@ class CronaExtractor(BaseFeaturesExtractor):
             r = s["depth"].shape[-1]
             self.encoders["depth"] = nn.Sequential(
                 nn.Unflatten(1, (1, r)),  # [B, R, R] -> [B, 1, R, R]
-                nn.Conv2d(1, 16, 3, padding=1), nn.ReLU(),
-                nn.Conv2d(16, 32, 3, stride=2, padding=1), nn.ReLU(),
-                nn.Flatten(), nn.Linear(32 * math.ceil(r / 2) ** 2, 64), nn.ReLU(),
+                nn.Conv2d(1, 16, 3, padding=1),
+                nn.ReLU(),
+                nn.Conv2d(16, 32, 3, stride=2, padding=1),
+                nn.ReLU(),
+                nn.Flatten(),
+                nn.Linear(32 * math.ceil(r / 2) ** 2, 64),
+                nn.ReLU(),
             )
             width += 64
         if "audio" in s:
             self.encoders["audio"] = nn.Sequential(
-                nn.Conv2d(2, 16, (5, 3), stride=(2, 1), padding=(2, 1)), nn.ReLU(),   # 65×26 -> 33×26
-                nn.Conv2d(16, 32, 3, stride=2, padding=1), nn.ReLU(),                 # -> 17×13
-                nn.Conv2d(32, 32, 3, stride=2, padding=1), nn.ReLU(),                 # -> 9×7
-                nn.Flatten(), nn.Linear(32 * 9 * 7, 64), nn.ReLU(),
+                nn.Conv2d(2, 16, (5, 3), stride=(2, 1), padding=(2, 1)),
+                nn.ReLU(),  # 65×26 -> 33×26
+                nn.Conv2d(16, 32, 3, stride=2, padding=1),
+                nn.ReLU(),  # -> 17×13
+                nn.Conv2d(32, 32, 3, stride=2, padding=1),
+                nn.ReLU(),  # -> 9×7
+                nn.Flatten(),
+                nn.Linear(32 * 9 * 7, 64),
+                nn.ReLU(),
             )
             width += 64
         if "instruction" in s:
@@ -114,30 +123,57 @@ def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=Formatter)
     p.add_argument("--scene", default="studio", help="benchmark scene (studio, corridor, apartment, ranch, maze)")
     p.add_argument("--team", default="crona", help="team preset (single, vla, ala, avla, crona) or sensors per agent")
-    p.add_argument("--backend", default="native", choices=["native", "remote"],
-                   help="native: in-process envs; remote: envs on a crona server ($CRONA_CONNECT)")
-    p.add_argument("--num-envs", type=int, default=16, help="envs stepped together (each of the team's agents is a row)")
-    p.add_argument("--n-steps", type=int, default=128, help="rollout length per env (one iteration: n-steps x num-envs env steps)")
+    p.add_argument(
+        "--backend",
+        default="native",
+        choices=["native", "remote"],
+        help="native: in-process envs; remote: envs on a crona server ($CRONA_CONNECT)",
+    )
+    p.add_argument(
+        "--num-envs", type=int, default=16, help="envs stepped together (each of the team's agents is a row)"
+    )
+    p.add_argument(
+        "--n-steps", type=int, default=128, help="rollout length per env (one iteration: n-steps x num-envs env steps)"
+    )
     p.add_argument("--timesteps", type=int, default=200_000, help="agent-steps to train")
-    p.add_argument("--iterations", type=int, default=None,
-                   help="rollouts to train (default: as many as --timesteps fill; 0 with --load: evaluate only)")
+    p.add_argument(
+        "--iterations",
+        type=int,
+        default=None,
+        help="rollouts to train (default: as many as --timesteps fill; 0 with --load: evaluate only)",
+    )
     p.add_argument("--policy", default="ppo", choices=["ppo", "random"], help="ppo, or the random-policy reference")
     p.add_argument("--lr", type=float, default=3e-4, help="learning rate")
     p.add_argument("--seed", type=int, default=0, help="seed of the envs, the network and the sampling")
     p.add_argument("--threads", type=int, default=1, help="torch threads (1: the machine is small and shared)")
-    p.add_argument("--out", default="runs/sb3-ppo.jsonl", help="metrics JSONL, one line per iteration (format: baselines/README.md)")
-    p.add_argument("--model", default=None,
-                   help="where the trained model is saved (default: beside --out, its name with .zip: runs/sb3-ppo.zip)")
+    p.add_argument(
+        "--out",
+        default="runs/sb3-ppo.jsonl",
+        help="metrics JSONL, one line per iteration (format: baselines/README.md)",
+    )
+    p.add_argument(
+        "--model",
+        default=None,
+        help="where the trained model is saved (default: beside --out, its name with .zip: runs/sb3-ppo.zip)",
+    )
     p.add_argument("--no-save", action="store_true", help="do not save the model")
-    p.add_argument("--load", default=None, metavar="MODEL", help="start from this saved model (.zip; default: a fresh one)")
+    p.add_argument(
+        "--load", default=None, metavar="MODEL", help="start from this saved model (.zip; default: a fresh one)"
+    )
     p.add_argument("--quiet", action="store_true", help="no progress line per iteration")
-    p.add_argument("--evaluate", action="store_true",
-                   help="then evaluate the policy on the scene's fixed test episodes (crona.eval) and store the result: "
-                   "native: in --store; remote: in the server's store (crona serve --store)")
+    p.add_argument(
+        "--evaluate",
+        action="store_true",
+        help="then evaluate the policy on the scene's fixed test episodes (crona.eval) and store the result: "
+        "native: in --store; remote: in the server's store (crona serve --store)",
+    )
     p.add_argument("--method", default=None, help="leaderboard name (default: sb3-ppo / sb3-random)")
-    p.add_argument("--store", default=None,
-                   help="result store --evaluate writes (native backend; default: $CRONA_STORE, else "
-                   "~/.local/share/crona/results.sqlite)")
+    p.add_argument(
+        "--store",
+        default=None,
+        help="result store --evaluate writes (native backend; default: $CRONA_STORE, else "
+        "~/.local/share/crona/results.sqlite)",
+    )
     return p
 
 
@@ -155,20 +191,33 @@ def main() -> None:
         iterations = max(1, args.timesteps // rollout)
     if iterations == 0 and args.load is None:
         raise SystemExit("train_ppo.py: --iterations 0 trains nothing: give --load MODEL to evaluate a saved model")
-    model_path = None if args.no_save or args.policy == "random" else Path(args.model or Path(args.out).with_suffix(".zip"))
+    model_path = (
+        None if args.no_save or args.policy == "random" else Path(args.model or Path(args.out).with_suffix(".zip"))
+    )
     # Evaluating a loaded model without training leaves an earlier run's metrics as they are.
     writer = JsonlWriter(
         args.out if iterations > 0 else None,
-        trainer=f"sb3-{args.policy}", scene=args.scene, team=args.team, backend=args.backend, seed=args.seed,
+        trainer=f"sb3-{args.policy}",
+        scene=args.scene,
+        team=args.team,
+        backend=args.backend,
+        seed=args.seed,
     )
     model = None
     if args.policy == "random":
-        last = run_random(env.backend, writer, iterations, args.n_steps, seed=args.seed,
-                          on_row=None if args.quiet else lambda row: print(progress_line(row, iterations), flush=True))
+        last = run_random(
+            env.backend,
+            writer,
+            iterations,
+            args.n_steps,
+            seed=args.seed,
+            on_row=None if args.quiet else lambda row: print(progress_line(row, iterations), flush=True),
+        )
     else:
         if args.load is not None:
-            model = PPO.load(args.load, env=env, device="cpu",
-                             custom_objects={"n_steps": args.n_steps, "learning_rate": args.lr})
+            model = PPO.load(
+                args.load, env=env, device="cpu", custom_objects={"n_steps": args.n_steps, "learning_rate": args.lr}
+            )
         else:
             model = PPO(
                 "MultiInputPolicy",
@@ -200,9 +249,13 @@ def main() -> None:
     writer.close()
     env.close()
     if iterations > 0:
-        print({k: last.get(k) for k in ("iteration", "step", "episodes", "success_rate", "spl", "return_mean", "wall_s")})
-        print(f"metrics: {args.out}" + (f"; model: {model_path} (--load {model_path} to go on or evaluate)"
-                                        if model_path is not None else ""))
+        print(
+            {k: last.get(k) for k in ("iteration", "step", "episodes", "success_rate", "spl", "return_mean", "wall_s")}
+        )
+        print(
+            f"metrics: {args.out}"
+            + (f"; model: {model_path} (--load {model_path} to go on or evaluate)" if model_path is not None else "")
+        )
     if args.evaluate:
         from crona.eval import evaluate, random_policy, sb3_policy
 
@@ -213,17 +266,30 @@ def main() -> None:
         per_update = 0 if model is None else model.n_epochs * math.ceil(model.n_steps * model.n_envs / model.batch_size)
         native = args.backend == "native"
         results = evaluate(
-            policy, [args.scene], args.team, method=args.method or f"sb3-{args.policy}", backend=args.backend,
-            training_seed=args.seed, config=vars(args), curve=read_curve(args.out),
-            checkpoint=str(Path(checkpoint).resolve()) if checkpoint else None, store=store,
+            policy,
+            [args.scene],
+            args.team,
+            method=args.method or f"sb3-{args.policy}",
+            backend=args.backend,
+            training_seed=args.seed,
+            config=vars(args),
+            curve=read_curve(args.out),
+            checkpoint=str(Path(checkpoint).resolve()) if checkpoint else None,
+            store=store,
             budget=trained_budget(args.out, per_update) if native else None,
             model_params=sum(p.numel() for p in model.policy.parameters()) if native and model is not None else None,
         )
         for scene, r in results.items():
             m = r["means"]
-            where = f"in {store} (crona leaderboard --store {store})" if store else "by the server in its store (crona serve --store)"
-            print(f"evaluation on {scene}: {r['episodes']} episodes, succ {100 * m['succ']:.1f} %, "
-                  f"spl {m['spl']:.3f}, stored as evaluation {r['evaluation_id']} {where}")
+            where = (
+                f"in {store} (crona leaderboard --store {store})"
+                if store
+                else "by the server in its store (crona serve --store)"
+            )
+            print(
+                f"evaluation on {scene}: {r['episodes']} episodes, succ {100 * m['succ']:.1f} %, "
+                f"spl {m['spl']:.3f}, stored as evaluation {r['evaluation_id']} {where}"
+            )
 
 
 if __name__ == "__main__":

@@ -63,11 +63,20 @@ ROOT = Path(__file__).resolve().parents[2]
 
 def rust_rate(args: argparse.Namespace, n: int) -> tuple[float, float]:
     """(agent-steps/s, copy limit agent-steps/s) of `crona bench env` (per CPU-second with --cpu)."""
-    cmd = (
-        [args.crona_bin] if args.crona_bin else ["cargo", "run", "--quiet", "--release", "--bin", "crona", "--"]
-    ) + [
-        "bench", "env", "--scene", args.scene, "--envs", str(n), "--steps", str(args.steps),
-        "--team", args.team, "--resolution", str(args.resolution), "--json",
+    cmd = ([args.crona_bin] if args.crona_bin else ["cargo", "run", "--quiet", "--release", "--bin", "crona", "--"]) + [
+        "bench",
+        "env",
+        "--scene",
+        args.scene,
+        "--envs",
+        str(n),
+        "--steps",
+        str(args.steps),
+        "--team",
+        args.team,
+        "--resolution",
+        str(args.resolution),
+        "--json",
     ]
     out = subprocess.run(cmd, cwd=ROOT, check=True, capture_output=True, text=True).stdout
     row = json.loads(out)[0]
@@ -84,7 +93,13 @@ def start_server(args: argparse.Namespace, *extra: str) -> tuple[subprocess.Pope
         s.bind(("127.0.0.1", 0))
         endpoint = f"tcp/127.0.0.1:{s.getsockname()[1]}"
     cmd = ([args.crona_bin] if args.crona_bin else ["cargo", "run", "--quiet", "--release", "--bin", "crona", "--"]) + [
-        "bench", "serve", "--listen", endpoint, "--id", "bench", *extra,
+        "bench",
+        "serve",
+        "--listen",
+        endpoint,
+        "--id",
+        "bench",
+        *extra,
     ]
     proc = subprocess.Popen(cmd, cwd=ROOT, stderr=subprocess.DEVNULL)
     deadline = time.monotonic() + 600
@@ -116,8 +131,12 @@ class Bare:
         shard = backend._shards[0]
         n = backend.num_envs
         step = service_pb2.StepRequest(
-            schema_version=1, token=shard.token, client_id=backend._client_id,
-            actions=tensor_pb2.Tensor(name="actions", dtype=tensor_pb2.DTYPE_U8, shape=[n, num_agents], data=bytes(n * num_agents)),
+            schema_version=1,
+            token=shard.token,
+            client_id=backend._client_id,
+            actions=tensor_pb2.Tensor(
+                name="actions", dtype=tensor_pb2.DTYPE_U8, shape=[n, num_agents], data=bytes(n * num_agents)
+            ),
         )
         self.request_len = max(8, step.ByteSize())
         timeout = float(backend.options.get("timeout_s", 30.0))
@@ -146,7 +165,9 @@ def python_rate(args: argparse.Namespace, kind: str, n: int, remote: str | None 
         restart()
         step = env.step
     else:
-        options: dict[str, Any] = dict(depth_resolution=args.resolution, copy=kind not in ("in_place", "remote_in_place"))
+        options: dict[str, Any] = dict(
+            depth_resolution=args.resolution, copy=kind not in ("in_place", "remote_in_place")
+        )
         if remote is not None:
             options.update(backend="remote", connect=remote, compact=kind != "remote_full")
         backend = crona.make_backend(args.scene, n, args.team, **options)
@@ -182,7 +203,11 @@ def python_rate(args: argparse.Namespace, kind: str, n: int, remote: str | None 
             bare.ask(size)
             spent["bare"] += time.perf_counter() - t
         work = args.steps * n * a
-        return {"rate": work / spent["remote"], "bare_rate": work / spent["bare"], "reply_bytes": total_bytes / args.steps}
+        return {
+            "rate": work / spent["remote"],
+            "bare_rate": work / spent["bare"],
+            "reply_bytes": total_bytes / args.steps,
+        }
     for k in range(warmup):
         step(actions[k % 64])
     t = clock()
@@ -194,9 +219,20 @@ def python_rate(args: argparse.Namespace, kind: str, n: int, remote: str | None 
 def fresh_rate(args: argparse.Namespace, kind: str, n: int) -> dict[str, float]:
     """:func:`python_rate` in a fresh Python process (and, for the remote kinds, a fresh server)."""
     server = None
-    cmd = [sys.executable, __file__, "--one", kind, "--envs", str(n)] + [
-        f"--{k}={v}" for k, v in (("scene", args.scene), ("team", args.team), ("steps", args.steps), ("resolution", args.resolution))
-    ] + (["--cpu"] if args.cpu else []) + (["--warm"] if args.warm else [])
+    cmd = (
+        [sys.executable, __file__, "--one", kind, "--envs", str(n)]
+        + [
+            f"--{k}={v}"
+            for k, v in (
+                ("scene", args.scene),
+                ("team", args.team),
+                ("steps", args.steps),
+                ("resolution", args.resolution),
+            )
+        ]
+        + (["--cpu"] if args.cpu else [])
+        + (["--warm"] if args.warm else [])
+    )
     try:
         if kind.startswith("remote"):
             server, endpoint = start_server(args, *(["--shm-mb", "16"] if kind == "remote_in_place" else []))
@@ -221,9 +257,14 @@ def main() -> None:
     p.add_argument("--cpu", action="store_true", help="rates per CPU-second, not per wall-clock second")
     p.add_argument("--json", action="store_true")
     p.add_argument("--no-remote", action="store_true", help="skip the remote backend")
-    p.add_argument("--warm", action="store_true",
-                   help="play each measurement's steps once untimed first (warm sensor caches: stepping and transport, not audio rendering)")
-    p.add_argument("--kinds", default=",".join(KINDS), help=f"Python measurements, comma-separated (of {', '.join(KINDS)})")
+    p.add_argument(
+        "--warm",
+        action="store_true",
+        help="play each measurement's steps once untimed first (warm sensor caches: stepping and transport, not audio rendering)",
+    )
+    p.add_argument(
+        "--kinds", default=",".join(KINDS), help=f"Python measurements, comma-separated (of {', '.join(KINDS)})"
+    )
     p.add_argument("--one", choices=KINDS, help=argparse.SUPPRESS)  # one measurement (a child process)
     p.add_argument("--connect", help=argparse.SUPPRESS)
     args = p.parse_args()
@@ -255,7 +296,10 @@ def measure(args: argparse.Namespace) -> list[dict[str, Any]]:
                     bare[kind] = max(bare[kind], got["bare_rate"])
                     reply_bytes[kind] = got["reply_bytes"]
         row: dict[str, Any] = {
-            "scene": args.scene, "team": args.team, "envs": n, "steps": args.steps,
+            "scene": args.scene,
+            "team": args.team,
+            "envs": n,
+            "steps": args.steps,
             "per": "cpu_second" if args.cpu else "second",
             "rust_agent_steps_per_s": best["rust"],
             # Rust stepping plus one copy of the observation bytes (what fresh arrays cost at least).
@@ -276,8 +320,14 @@ def report(args: argparse.Namespace, rows: list[dict[str, Any]]) -> None:
     if args.json:
         print(json.dumps(rows, indent=2))
         return
-    titles = {"native": "native", "in_place": "in-place", "vector": "gym vector", "remote": "remote",
-              "remote_full": "remote full", "remote_in_place": "remote in-place"}
+    titles = {
+        "native": "native",
+        "in_place": "in-place",
+        "vector": "gym vector",
+        "remote": "remote",
+        "remote_full": "remote full",
+        "remote_in_place": "remote in-place",
+    }
     kinds = [k for k in KINDS if f"{k}_ratio" in rows[0]]
 
     def head(k: str) -> str:
@@ -287,7 +337,8 @@ def report(args: argparse.Namespace, rows: list[dict[str, Any]]) -> None:
     def cell(r: dict[str, Any], k: str) -> str:
         extra = (
             f" {r[f'{k}_bare_agent_steps_per_s']:>10.0f} {r[f'{k}_vs_bare']:>7.2f} {r[f'{k}_reply_bytes'] / 1024:>8.1f}"
-            if k in REMOTE_KINDS else ""
+            if k in REMOTE_KINDS
+            else ""
         )
         return f" {r[f'python_{k}_agent_steps_per_s']:>19.0f} {r[f'{k}_ratio']:>5.2f}" + extra
 

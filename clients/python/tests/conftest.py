@@ -38,8 +38,10 @@ def start_server(endpoint: str, server_id: str, *extra: str) -> subprocess.Popen
     binary = os.environ.get("CRONA_BIN", str(root / "target" / "debug" / "crona"))
     if not Path(binary).exists():
         pytest.skip(f"no crona binary at {binary}: build it (cargo build --bin crona) or set CRONA_BIN")
-    return subprocess.Popen([binary, "serve", "--listen", endpoint, "--id", server_id, "--store", str(SERVER_STORE), *extra],
-                            stderr=subprocess.DEVNULL)
+    return subprocess.Popen(
+        [binary, "serve", "--listen", endpoint, "--id", server_id, "--store", str(SERVER_STORE), *extra],
+        stderr=subprocess.DEVNULL,
+    )
 
 
 def wait_until_up(endpoint: str, timeout_s: float = 60.0) -> None:

@@ -17,15 +17,29 @@ import pytest
 from crona.metrics import EpisodeWindow, read_jsonl
 
 ROOT = Path(os.environ.get("CRONA_ROOT", Path(__file__).resolve().parents[3]))
-REQUIRED = {"step", "agent_steps", "episodes", "window_episodes", "return_mean", "success_rate", "spl", "wall_s",
-            "detect_mean"}
+REQUIRED = {
+    "step",
+    "agent_steps",
+    "episodes",
+    "window_episodes",
+    "return_mean",
+    "success_rate",
+    "spl",
+    "wall_s",
+    "detect_mean",
+}
 SCRIPTS = ["sb3/train_ppo.py", "rsl_rl/train_ppo.py"]
 
 
 def script(name: str, *args: str) -> str:
     """Runs a baseline script; returns its stdout."""
-    out = subprocess.run([sys.executable, str(ROOT / "baselines" / name), *args], check=True, timeout=600,
-                         stdout=subprocess.PIPE, text=True)
+    out = subprocess.run(
+        [sys.executable, str(ROOT / "baselines" / name), *args],
+        check=True,
+        timeout=600,
+        stdout=subprocess.PIPE,
+        text=True,
+    )
     return out.stdout
 
 
@@ -46,8 +60,9 @@ def run(name: str, tmp_path: Path, *args: str) -> tuple[list[dict], str]:
 
 @pytest.mark.parametrize("policy", ["ppo", "random"])
 def test_sb3_train_ppo(backend: str, policy: str, tmp_path: Path) -> None:
-    rows, stdout = run("sb3/train_ppo.py", tmp_path, "--backend", backend, "--policy", policy,
-                       "--iterations", "3", "--n-steps", "32")
+    rows, stdout = run(
+        "sb3/train_ppo.py", tmp_path, "--backend", backend, "--policy", policy, "--iterations", "3", "--n-steps", "32"
+    )
     assert len(rows) == 3 and rows[-1]["step"] == 3 * 32 * 4 and rows[-1]["agent_steps"] == 2 * rows[-1]["step"]
     # The model is saved beside the metrics (the random policy has none).
     assert (tmp_path / "metrics.zip").exists() == (policy == "ppo")
@@ -61,9 +76,12 @@ def test_rsl_rl_train_ppo(backend: str, tmp_path: Path) -> None:
     assert (tmp_path / "metrics.pt").exists() and f"model: {tmp_path / 'metrics.pt'}" in stdout
 
 
-@pytest.mark.parametrize("name, suffix, method", [("sb3/train_ppo.py", ".zip", "sb3-ppo"),
-                                                  ("rsl_rl/train_ppo.py", ".pt", "rsl_rl-ppo")])
-def test_a_saved_model_is_evaluated_into_the_store_it_names(name: str, suffix: str, method: str, tmp_path: Path) -> None:
+@pytest.mark.parametrize(
+    "name, suffix, method", [("sb3/train_ppo.py", ".zip", "sb3-ppo"), ("rsl_rl/train_ppo.py", ".pt", "rsl_rl-ppo")]
+)
+def test_a_saved_model_is_evaluated_into_the_store_it_names(
+    name: str, suffix: str, method: str, tmp_path: Path
+) -> None:
     out, store = tmp_path / "run.jsonl", tmp_path / "results.sqlite"
     common = ["--scene", "studio", "--team", "vla", "--num-envs", "4", "--n-steps", "16", "--out", str(out), "--quiet"]
     script(name, *common, "--iterations", "1")
@@ -72,15 +90,21 @@ def test_a_saved_model_is_evaluated_into_the_store_it_names(name: str, suffix: s
     metrics = out.read_text()
     stdout = script(name, *common, "--iterations", "0", "--load", str(model), "--evaluate", "--store", str(store))
     assert out.read_text() == metrics, "evaluating a saved model leaves the run's metrics as they were"
-    said = re.search(r"^evaluation on studio: (\d+) episodes, .* stored as evaluation (\d+) in (\S+) "
-                     r"\(crona leaderboard --store \S+\)$", stdout, re.M)
+    said = re.search(
+        r"^evaluation on studio: (\d+) episodes, .* stored as evaluation (\d+) in (\S+) "
+        r"\(crona leaderboard --store \S+\)$",
+        stdout,
+        re.M,
+    )
     assert said is not None, stdout
     assert Path(said.group(3)) == store
     with sqlite3.connect(store) as db:
-        (stored_method, checkpoint, env_steps, updates, optimizer_steps, params), = db.execute(
+        ((stored_method, checkpoint, env_steps, updates, optimizer_steps, params),) = db.execute(
             "SELECT m.name, r.checkpoint, r.budget_env_steps, r.budget_updates, r.budget_optimizer_steps, "
             "r.model_params FROM evaluations e JOIN runs r ON e.run = r.id "
-            "JOIN methods m ON r.method = m.id WHERE e.id = ?", (int(said.group(2)),)).fetchall()
+            "JOIN methods m ON r.method = m.id WHERE e.id = ?",
+            (int(said.group(2)),),
+        ).fetchall()
     assert stored_method == method and checkpoint == str(model.resolve())
     # The budget the model was trained with (one iteration of 4 envs × 16 steps) and its size go
     # to the leaderboard, so it is never ranked with other budgets unannounced.
@@ -108,5 +132,10 @@ def test_metrics_files_name_detect_for_what_it_is(tmp_path: Path) -> None:
     assert s["detect_mean"] == 2.0 and "detect_rate" not in s
     # A file written before the rename reads with the new name.
     old = tmp_path / "old.jsonl"
-    old.write_text(json.dumps({"iteration": 1, "detect_rate": 1.5}) + "\n" + json.dumps({"iteration": 2, "detect_mean": 0.5}) + "\n")
+    old.write_text(
+        json.dumps({"iteration": 1, "detect_rate": 1.5})
+        + "\n"
+        + json.dumps({"iteration": 2, "detect_mean": 0.5})
+        + "\n"
+    )
     assert [r["detect_mean"] for r in read_jsonl(old)] == [1.5, 0.5]

@@ -25,14 +25,18 @@ def test_the_generator_is_the_documented_one() -> None:
     # SplitMix64's reference outputs (seeded 0: the state advances by the gamma before mixing).
     gamma = 0x9E3779B97F4A7C15
     assert [kit.splitmix64(k * gamma % 2**64) for k in range(3)] == [
-        0xE220A8397B1DCDAF, 0x6E789E6AA1B965F4, 0x06C45D188009454F]
+        0xE220A8397B1DCDAF,
+        0x6E789E6AA1B965F4,
+        0x06C45D188009454F,
+    ]
     # The README's worked example: seed 7, step 3, env 1, agent 0.
     h0 = kit.splitmix64(7)
     h1 = kit.splitmix64(h0 ^ 3)
     h2 = kit.splitmix64(h1 ^ 1)
     h3 = kit.splitmix64(h2 ^ 0)
     assert f"{h0:016x} {h1:016x} {h2:016x} {h3:016x} {h3 % 8}" == (
-        "63cbe1e459320dd7 6baa78681a99f995 10490351134c1271 98d418404b511c72 2")
+        "63cbe1e459320dd7 6baa78681a99f995 10490351134c1271 98d418404b511c72 2"
+    )
     assert kit.action_hash(7, 3, 1, 0) == h3 and kit.action(7, 3, 1, 0) == 1
     assert kit.actions(0, 0, 2, 2).tolist() == [[0, 1], [1, 1]]
     counts = np.bincount([kit.action(3, s, e, a) for s in range(300) for e in range(8) for a in range(2)], minlength=4)
@@ -46,7 +50,13 @@ def test_every_golden_rollout_gives_its_digest(backend: str, entry: dict[str, An
         d = kit.rollout(b, entry["seed"], entry["steps"])
     finally:
         b.close()
-    got = {"sha256": d.sha256, "batches": d.batches, "bytes": d.bytes, "terminated": d.terminated, "truncated": d.truncated}
+    got = {
+        "sha256": d.sha256,
+        "batches": d.batches,
+        "bytes": d.bytes,
+        "terminated": d.terminated,
+        "truncated": d.truncated,
+    }
     assert got == {k: entry[k] for k in got}, kit.label(entry)
 
 
@@ -159,7 +169,9 @@ def test_a_changed_byte_changes_the_digest_and_rows_left_out_do_not() -> None:
     assert kit.rollout(t, entry["seed"], entry["steps"]).sha256 == entry["sha256"]
 
 
-def test_the_module_checks_a_golden_file_and_fails_on_a_changed_digest(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_the_module_checks_a_golden_file_and_fails_on_a_changed_digest(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     doc = json.loads(GOLDEN.read_text())
     doc["rollouts"] = [dict(ROLLOUTS[2])]
     good = tmp_path / "good.json"

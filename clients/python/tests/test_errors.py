@@ -88,8 +88,9 @@ def test_an_unreachable_server_is_a_remote_error_without_source_paths() -> None:
 
 def test_remote_without_zenoh_says_which_extra_to_install(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setitem(sys.modules, "zenoh", None)  # as if eclipse-zenoh were not installed
-    with pytest.raises(crona.BackendUnavailableError,
-                       match=r"'eclipse-zenoh'.*pip install './clients/python\[remote\]'"):
+    with pytest.raises(
+        crona.BackendUnavailableError, match=r"'eclipse-zenoh'.*pip install './clients/python\[remote\]'"
+    ):
         crona.make_backend("studio", 1, "vla", backend="remote")
 
 

@@ -21,13 +21,18 @@ def stored_evaluations(path: Path) -> list[tuple[str, str, int]]:
     with sqlite3.connect(path) as db:
         tables = {r[0] for r in db.execute("select name from sqlite_master where type='table'")}
         assert {"methods", "runs", "evaluations"} <= tables, tables
-        return [tuple(r) for r in db.execute(
-            "select m.name, e.scene, (select count(*) from episodes p where p.evaluation = e.id) "
-            "from evaluations e join runs r on e.run = r.id join methods m on r.method = m.id order by e.id"
-        )]
+        return [
+            tuple(r)
+            for r in db.execute(
+                "select m.name, e.scene, (select count(*) from episodes p where p.evaluation = e.id) "
+                "from evaluations e join runs r on e.run = r.id join methods m on r.method = m.id order by e.id"
+            )
+        ]
 
 
-def test_native_evaluation_plays_every_val_episode_and_stores_it(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_native_evaluation_plays_every_val_episode_and_stores_it(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     store = tmp_path / "results.sqlite"
     plan = eval_plan("studio")
     first = evaluate(random_policy(3), ["studio"], "vla", method="random", num_envs=8, store=str(store), progress=False)
@@ -76,10 +81,25 @@ def test_evaluation_envs_refuse_what_the_protocol_forbids() -> None:
 def test_remote_evaluation_is_recorded_by_the_server(backend: str) -> None:
     if backend != "remote":
         pytest.skip("needs the remote backend")
-    native = evaluate(random_policy(5), "studio", "vla", method="walker-native", num_envs=4,
-                      store=str(SERVER_STORE.with_name("native.sqlite")), progress=False)
-    remote = evaluate(random_policy(5), "studio", "vla", method="walker-remote", backend="remote", num_envs=4,
-                      training_seed=2, progress=False)
+    native = evaluate(
+        random_policy(5),
+        "studio",
+        "vla",
+        method="walker-native",
+        num_envs=4,
+        store=str(SERVER_STORE.with_name("native.sqlite")),
+        progress=False,
+    )
+    remote = evaluate(
+        random_policy(5),
+        "studio",
+        "vla",
+        method="walker-remote",
+        backend="remote",
+        num_envs=4,
+        training_seed=2,
+        progress=False,
+    )
     assert remote["studio"]["per_episode"] == native["studio"]["per_episode"]
     assert remote["studio"]["evaluation_id"] > 0
     assert ("walker-remote", "studio", native["studio"]["episodes"]) in stored_evaluations(SERVER_STORE)

@@ -12,8 +12,17 @@ import crona
 from crona.backend import Backend
 
 KEYS = {
-    "observations", "final_observations", "reward", "terminated", "truncated", "collided",
-    "metrics", "episode_id", "final_episode_id", "instruction", "state",
+    "observations",
+    "final_observations",
+    "reward",
+    "terminated",
+    "truncated",
+    "collided",
+    "metrics",
+    "episode_id",
+    "final_episode_id",
+    "instruction",
+    "state",
 }
 
 
@@ -128,8 +137,14 @@ def test_actions_are_validated(backend: str, actions: object, match: str) -> Non
 
 
 def test_errors_form_one_hierarchy(backend: str) -> None:
-    for e in (crona.ConfigError, crona.ActionError, crona.StateError, crona.SimulationError,
-              crona.RemoteError, crona.BackendUnavailableError):
+    for e in (
+        crona.ConfigError,
+        crona.ActionError,
+        crona.StateError,
+        crona.SimulationError,
+        crona.RemoteError,
+        crona.BackendUnavailableError,
+    ):
         assert issubclass(e, crona.CronaError) and not issubclass(e, RuntimeError)
     b = crona.make_backend("studio", 1, "vla", backend=backend)
     with pytest.raises(crona.StateError, match="reset"):

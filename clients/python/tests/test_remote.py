@@ -114,13 +114,19 @@ def test_replies_through_shared_memory_match_native() -> None:
     try:
         wait_until_up(endpoint)
         opts = dict(seed=9, state=True)
-        remote = crona.make_backend("studio", 6, "crona", backend="remote", connect=endpoint, shared_memory=True, **opts)
+        remote = crona.make_backend(
+            "studio", 6, "crona", backend="remote", connect=endpoint, shared_memory=True, **opts
+        )
         native = crona.make_backend("studio", 6, "crona", backend="native", **opts)
         assert lockstep(remote, native, 30) >= 0
         shard = remote._shards[0]  # type: ignore[attr-defined]
         request = crona.remote.service_pb2.StepRequest(
-            schema_version=1, token=shard.token, client_id=remote._conn.client_id,  # type: ignore[attr-defined]
-            actions=crona.remote.tensor_pb2.Tensor(name="actions", dtype=crona.remote.tensor_pb2.DTYPE_U8, shape=[6, 2], data=bytes(12)),
+            schema_version=1,
+            token=shard.token,
+            client_id=remote._conn.client_id,  # type: ignore[attr-defined]
+            actions=crona.remote.tensor_pb2.Tensor(
+                name="actions", dtype=crona.remote.tensor_pb2.DTYPE_U8, shape=[6, 2], data=bytes(12)
+            ),
         )
         replies = [r for r in shard.queriers["step"].get(payload=request.SerializeToString()) if r.ok is not None]
         assert len(replies) == 1 and replies[0].ok.payload.as_shm() is not None, "the reply came through shared memory"
@@ -186,7 +192,9 @@ def test_compact_batches_refresh_every_started_envs_instruction(two_servers: lis
     episode: with episodes of at most 3 steps, every env restarts again and again, on steps of its
     own, and each batch must still equal the native one (a row left stale fails)."""
     opts = dict(seed=6, horizon=3)
-    remote = crona.make_backend("apartment", 7, "vla", backend="remote", connect=two_servers, servers=2, copy=copy, **opts)
+    remote = crona.make_backend(
+        "apartment", 7, "vla", backend="remote", connect=two_servers, servers=2, copy=copy, **opts
+    )
     native = crona.make_backend("apartment", 7, "vla", backend="native", **opts)
     assert all(s.spec.per_episode == ["instruction"] for s in remote._shards)  # type: ignore[attr-defined]
     same(remote.reset(3), native.reset(3))
@@ -220,7 +228,9 @@ def test_full_batches_on_request_and_for_clients_that_do_not_ask(two_servers: li
     steps = [np.random.default_rng(3).integers(0, 4, size=(6, 2)) for _ in range(12)]
     sizes = {}
     for compact in (False, True):
-        remote = crona.make_backend("studio", 6, "crona", backend="remote", connect=two_servers[0], compact=compact, **opts)
+        remote = crona.make_backend(
+            "studio", 6, "crona", backend="remote", connect=two_servers[0], compact=compact, **opts
+        )
         native = crona.make_backend("studio", 6, "crona", backend="native", **opts)
         same(remote.reset(3), native.reset(3))
         sizes[compact] = []
@@ -231,8 +241,12 @@ def test_full_batches_on_request_and_for_clients_that_do_not_ask(two_servers: li
             # Raw: a step reply of a session made without compact_batches carries the instruction.
             shard = remote._shards[0]  # type: ignore[attr-defined]
             request = crona.remote.service_pb2.StepRequest(
-                schema_version=1, token=shard.token, client_id=remote._conn.client_id,  # type: ignore[attr-defined]
-                actions=crona.remote.tensor_pb2.Tensor(name="actions", dtype=crona.remote.tensor_pb2.DTYPE_U8, shape=[6, 2], data=bytes(12)),
+                schema_version=1,
+                token=shard.token,
+                client_id=remote._conn.client_id,  # type: ignore[attr-defined]
+                actions=crona.remote.tensor_pb2.Tensor(
+                    name="actions", dtype=crona.remote.tensor_pb2.DTYPE_U8, shape=[6, 2], data=bytes(12)
+                ),
             )
             (reply,) = [r for r in shard.queriers["step"].get(payload=request.SerializeToString()) if r.ok is not None]
             batch = crona.remote.service_pb2.StepReply.FromString(reply.ok.payload.to_bytes()).batch
@@ -289,11 +303,17 @@ def test_a_stolen_token_is_not_enough(two_servers: list[str]) -> None:
     thief = crona.make_backend("studio", 1, "vla", backend="remote", connect=two_servers[0])
     owner.reset()
     s = owner._shards[0]  # type: ignore[attr-defined]
-    actions = crona.remote.tensor_pb2.Tensor(name="actions", dtype=crona.remote.tensor_pb2.DTYPE_U8, shape=[2, 2], data=bytes([1] * 4))
+    actions = crona.remote.tensor_pb2.Tensor(
+        name="actions", dtype=crona.remote.tensor_pb2.DTYPE_U8, shape=[2, 2], data=bytes([1] * 4)
+    )
 
     def step_as(client_id: str) -> object:
-        request = crona.remote.service_pb2.StepRequest(schema_version=1, token=s.token, client_id=client_id, actions=actions)
-        return thief._conn.request(s.server, f"{s.base}/step", request, crona.remote.service_pb2.StepReply, 10.0, "step")  # type: ignore[attr-defined]
+        request = crona.remote.service_pb2.StepRequest(
+            schema_version=1, token=s.token, client_id=client_id, actions=actions
+        )
+        return thief._conn.request(
+            s.server, f"{s.base}/step", request, crona.remote.service_pb2.StepReply, 10.0, "step"
+        )  # type: ignore[attr-defined]
 
     for client_id in (thief._conn.client_id, ""):  # type: ignore[attr-defined]
         reply = step_as(client_id)
@@ -337,6 +357,10 @@ assert conformance.main(["--golden", golden, "--backend", "remote", "--connect",
 assert sys.modules["crona._native"] is None
 print("ok")
 """
-    out = subprocess.run([sys.executable, "-c", code, two_servers[0], str(root / "schemas" / "conformance" / "golden.json")],
-                         capture_output=True, text=True, timeout=600)
+    out = subprocess.run(
+        [sys.executable, "-c", code, two_servers[0], str(root / "schemas" / "conformance" / "golden.json")],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert out.returncode == 0 and out.stdout.strip().endswith("ok"), out.stdout + out.stderr

@@ -41,9 +41,7 @@ def rust_embed(*args: str, stdin: str | None = None) -> dict[str, np.ndarray]:
         if binary
         else ["cargo", "run", "-q", "-p", "crona-lang", "--features", "encoder", "--example", "embed", "--"]
     )
-    out = subprocess.run(
-        cmd + list(args), input=stdin, cwd=ROOT, capture_output=True, text=True, check=False
-    )
+    out = subprocess.run(cmd + list(args), input=stdin, cwd=ROOT, capture_output=True, text=True, check=False)
     assert out.returncode == 0, out.stderr
     rows = [json.loads(line) for line in out.stdout.splitlines()]
     return {r["text"]: np.asarray(r["embedding"], dtype=np.float64) for r in rows}

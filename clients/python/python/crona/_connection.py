@@ -51,7 +51,9 @@ def check_endpoints(value: Any, source: str = "connect") -> list[str]:
     allowed otherwise (Zenoh's own error names only its source files)."""
     items = [value] if isinstance(value, str) else value
     if not isinstance(items, (list, tuple)) or not items or not all(isinstance(x, str) for x in items):
-        raise ConfigError(f"{source}: is {value!r}; expected an endpoint such as {DEFAULT_ENDPOINT!r}, or a list of them")
+        raise ConfigError(
+            f"{source}: is {value!r}; expected an endpoint such as {DEFAULT_ENDPOINT!r}, or a list of them"
+        )
     for ep in items:
         protocol, slash, rest = ep.partition("/")
         address = rest.split("?", 1)[0].split("#", 1)[0]
@@ -64,7 +66,9 @@ def check_endpoints(value: Any, source: str = "connect") -> list[str]:
         if protocol in _HOST_PORT:
             host, colon, port = address.rpartition(":")
             if not colon or not host or not port.isdigit() or not 0 < int(port) < 65536:
-                raise ConfigError(f"{source}: {ep!r} needs a host and a port: write {protocol}/HOST:PORT, e.g. {DEFAULT_ENDPOINT!r}")
+                raise ConfigError(
+                    f"{source}: {ep!r} needs a host and a port: write {protocol}/HOST:PORT, e.g. {DEFAULT_ENDPOINT!r}"
+                )
     return list(items)
 
 

@@ -57,18 +57,22 @@ class Shard:
         for t in spec.observations:
             if t.name in self.spec.per_episode:
                 self.per_episode[t.name] = (
-                    own["observations"][t.name][self.rows] if own is not None
+                    own["observations"][t.name][self.rows]
+                    if own is not None
                     else np.zeros((self.num_envs, *t.shape[1:]), t.dtype)
                 )
 
-    def step_request(self, client_id: str, actions: npt.NDArray[np.uint8],
-                     hold: npt.NDArray[np.uint8] | None) -> service_pb2.StepRequest:
+    def step_request(
+        self, client_id: str, actions: npt.NDArray[np.uint8], hold: npt.NDArray[np.uint8] | None
+    ) -> service_pb2.StepRequest:
         """The step request of the shard's rows of ``actions`` (``[num_envs, num_agents]`` of the
         whole backend) and ``hold``: one message, rewritten for every step (the caller serializes
         it at once)."""
         r = self._step_request
         if r is None:
-            tensor = tensor_pb2.Tensor(name="actions", dtype=tensor_pb2.DTYPE_U8, shape=[self.num_envs, self.num_agents])
+            tensor = tensor_pb2.Tensor(
+                name="actions", dtype=tensor_pb2.DTYPE_U8, shape=[self.num_envs, self.num_agents]
+            )
             r = self._step_request = service_pb2.StepRequest(
                 schema_version=_wire.SCHEMA_VERSION, token=self.token, client_id=client_id, actions=tensor
             )
@@ -77,7 +81,9 @@ class Shard:
             r.ClearField("hold")
         else:
             r.hold.CopyFrom(
-                tensor_pb2.Tensor(name="hold", dtype=tensor_pb2.DTYPE_U8, shape=[self.num_envs], data=hold[self.rows].tobytes())
+                tensor_pb2.Tensor(
+                    name="hold", dtype=tensor_pb2.DTYPE_U8, shape=[self.num_envs], data=hold[self.rows].tobytes()
+                )
             )
         return r
 
@@ -90,7 +96,9 @@ class Shard:
         if kept:
             # Compact: per-episode observations come as rows of the envs that started an
             # episode (after a reset, every env); the shard keeps the other envs' rows.
-            _wire.put_all(out["observations"], [t for t in b.observations if t.name not in kept], rows, "observation", server)
+            _wire.put_all(
+                out["observations"], [t for t in b.observations if t.name not in kept], rows, "observation", server
+            )
             _wire.put_all(kept, [t for t in b.observations if t.name in kept], slice(None), "observation", server)
             if b.HasField("started"):
                 started = np.frombuffer(b.started.data, "<u4").astype(np.intp)

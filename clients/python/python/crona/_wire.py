@@ -157,7 +157,9 @@ def put(dest: npt.NDArray[Any], t: tensor_pb2.Tensor, server: str, rows: npt.NDA
         # The wire bytes are the array's bytes: one copy, no numpy call.
         data = t.data
         if len(data) != dest.nbytes:
-            raise RemoteError(f"server {server}: tensor {t.name!r} has {len(data)} bytes, expected {dest.nbytes} ({list(dest.shape)})")
+            raise RemoteError(
+                f"server {server}: tensor {t.name!r} has {len(data)} bytes, expected {dest.nbytes} ({list(dest.shape)})"
+            )
         memoryview(dest).cast("B")[:] = data  # type: ignore[arg-type]  # ndarray is a buffer
         return
     src = np.frombuffer(t.data, _DTYPES[t.dtype])

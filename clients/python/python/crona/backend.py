@@ -152,9 +152,7 @@ def make_backend(
     try:
         module_name, attr = BACKENDS[backend]
     except KeyError:
-        raise BackendUnavailableError(
-            f"backend: unknown backend {backend!r}; allowed: {', '.join(BACKENDS)}"
-        ) from None
+        raise BackendUnavailableError(f"backend: unknown backend {backend!r}; allowed: {', '.join(BACKENDS)}") from None
     try:
         module = importlib.import_module(module_name)
     except ImportError as e:

@@ -64,9 +64,7 @@ def action(seed: int, step: int, env: int, agent: int) -> int:
 
 def actions(seed: int, step: int, num_envs: int, num_agents: int) -> np.ndarray[Any, np.dtype[np.uint8]]:
     """Every action of step ``step``, ``uint8 [num_envs, num_agents]``."""
-    return np.array(
-        [[action(seed, step, e, a) for a in range(num_agents)] for e in range(num_envs)], dtype=np.uint8
-    )
+    return np.array([[action(seed, step, e, a) for a in range(num_agents)] for e in range(num_envs)], dtype=np.uint8)
 
 
 def _le(array: np.ndarray[Any, Any], dtype: np.dtype[Any]) -> bytes:
@@ -153,8 +151,9 @@ class RolloutDigest:
         self.truncated += int(np.count_nonzero(batch["truncated"]))
 
     def finish(self) -> Digest:
-        return Digest(self._whole.hexdigest(), self.batches, self.bytes, self.terminated, self.truncated,
-                      list(self._batch_sha256))
+        return Digest(
+            self._whole.hexdigest(), self.batches, self.bytes, self.terminated, self.truncated, list(self._batch_sha256)
+        )
 
 
 def rollout(backend: Backend, seed: int, steps: int, trace: bool = False) -> Digest:
@@ -182,21 +181,32 @@ def golden_backend(entry: dict[str, Any], backend: str = "native", **options: An
     defaults otherwise), with ``options`` (the remote backend's connection, say)."""
     if entry.get("horizon") is not None:
         options["horizon"] = int(entry["horizon"])
-    return make_backend(str(entry["scene"]), int(entry["envs"]), str(entry["team"]), backend=backend,
-                        state=bool(entry.get("state", False)), **options)
+    return make_backend(
+        str(entry["scene"]),
+        int(entry["envs"]),
+        str(entry["team"]),
+        backend=backend,
+        state=bool(entry.get("state", False)),
+        **options,
+    )
 
 
 def label(entry: dict[str, Any]) -> str:
     """A golden rollout in one line (as ``crona rollout --golden`` prints it)."""
     horizon = f" horizon {entry['horizon']}" if entry.get("horizon") is not None else ""
     state = " state" if entry.get("state") else ""
-    return (f"{entry['scene']} {entry['team']} envs {entry['envs']} seed {entry['seed']} "
-            f"steps {entry['steps']}{horizon}{state}")
+    return (
+        f"{entry['scene']} {entry['team']} envs {entry['envs']} seed {entry['seed']} "
+        f"steps {entry['steps']}{horizon}{state}"
+    )
 
 
-def check_golden(path: str | Path, backend: str = "native",
-                 report: Callable[[dict[str, Any], Digest], None] | None = None,
-                 **options: Any) -> list[tuple[dict[str, Any], Digest]]:
+def check_golden(
+    path: str | Path,
+    backend: str = "native",
+    report: Callable[[dict[str, Any], Digest], None] | None = None,
+    **options: Any,
+) -> list[tuple[dict[str, Any], Digest]]:
     """Plays every rollout of a golden file on ``backend``; returns those whose digest differs
     (with what they gave). ``report`` sees each rollout as it is done."""
     wrong = []

@@ -55,7 +55,9 @@ def random_policy(seed: int = 0) -> Callable[[Mapping[str, npt.NDArray[Any]], En
     return act
 
 
-def sb3_policy(model: Any, *, deterministic: bool = True) -> Callable[[Mapping[str, npt.NDArray[Any]], EnvSpec], npt.NDArray[Any]]:
+def sb3_policy(
+    model: Any, *, deterministic: bool = True
+) -> Callable[[Mapping[str, npt.NDArray[Any]], EnvSpec], npt.NDArray[Any]]:
     """A Stable-Baselines3 model trained on :class:`crona.sb3.CronaSB3VecEnv` (one shared policy over
     the flattened (env, agent) rows) as a policy."""
 
@@ -67,7 +69,9 @@ def sb3_policy(model: Any, *, deterministic: bool = True) -> Callable[[Mapping[s
     return act
 
 
-def rsl_rl_policy(policy: Any, *, deterministic: bool = True, device: str = "cpu") -> Callable[[Mapping[str, npt.NDArray[Any]], EnvSpec], npt.NDArray[Any]]:
+def rsl_rl_policy(
+    policy: Any, *, deterministic: bool = True, device: str = "cpu"
+) -> Callable[[Mapping[str, npt.NDArray[Any]], EnvSpec], npt.NDArray[Any]]:
     """An rsl-rl policy trained on :class:`crona.rsl_rl.CronaRslRlVecEnv` (one shared policy over the
     flattened (env, agent) rows, actions from :class:`crona.rsl_rl.CategoricalDistribution`) as a
     policy: ``policy`` is ``OnPolicyRunner.get_inference_policy()`` (or any module taking the vec
@@ -114,7 +118,9 @@ class _Bar:
         sys.stderr.flush()
 
 
-def _play(policy: Policy, backend: Any, spec: EnvSpec, progress: Callable[[], tuple[int, int]], bar: _Bar) -> list[tuple[int, dict[str, float]]]:
+def _play(
+    policy: Policy, backend: Any, spec: EnvSpec, progress: Callable[[], tuple[int, int]], bar: _Bar
+) -> list[tuple[int, dict[str, float]]]:
     """Steps until the evaluation is complete; returns (episode_id, metrics) of every episode's
     first play, in the plan's order (env i's k-th episode is the plan's episode i + k·N)."""
     n = spec.num_envs
@@ -139,11 +145,18 @@ def _play(policy: Policy, backend: Any, spec: EnvSpec, progress: Callable[[], tu
     return [found[k] for k in sorted(found)]
 
 
-def _summary(scene: str, episodes: list[tuple[int, dict[str, float]]], evaluation_id: int,
-             replaced: dict[str, Any] | None = None) -> dict[str, Any]:
+def _summary(
+    scene: str, episodes: list[tuple[int, dict[str, float]]], evaluation_id: int, replaced: dict[str, Any] | None = None
+) -> dict[str, Any]:
     means = {m: float(np.mean([e[1][m] for e in episodes])) for m in METRIC_NAMES}
-    return {"scene": scene, "episodes": len(episodes), "means": means, "evaluation_id": evaluation_id,
-            "replaced": replaced, "per_episode": [{"episode_id": i, **m} for i, m in episodes]}
+    return {
+        "scene": scene,
+        "episodes": len(episodes),
+        "means": means,
+        "evaluation_id": evaluation_id,
+        "replaced": replaced,
+        "per_episode": [{"episode_id": i, **m} for i, m in episodes],
+    }
 
 
 def evaluate(
@@ -190,8 +203,10 @@ def evaluate(
     if backend == "remote" and store is not None:
         raise ConfigError("store: a remote evaluation is stored by the server (`crona serve --store PATH`), not here")
     if backend == "remote" and (budget is not None or model_params is not None):
-        raise ConfigError("budget, model_params: recorded by native evaluations only (an evaluation "
-                          "session's request has no field for them yet); use backend='native'")
+        raise ConfigError(
+            "budget, model_params: recorded by native evaluations only (an evaluation "
+            "session's request has no field for them yet); use backend='native'"
+        )
     budget_record = _budget(budget)
     if model_params is not None and (not isinstance(model_params, int) or model_params < 0):
         raise ConfigError(f"model_params: is {model_params!r}; allowed: a parameter count ≥ 0")
@@ -201,16 +216,46 @@ def evaluate(
     results: dict[str, dict[str, Any]] = {}
     for scene in _scenes(scenes):
         if backend == "native":
-            results[scene] = _evaluate_native(policy, scene, team, num_envs, policy_mode, store, progress, dict(
-                method=method, seed=training_seed, checkpoint=checkpoint, checkpoint_hash=None,
-                config=dict(config) if config is not None else None, source="python",
-                curve=[{"step": int(p["step"]), "succ": float(p["succ"]), "ret": float(p["ret"])} for p in curve or []],
-                budget=budget_record, model_params=model_params),
-                options)
+            results[scene] = _evaluate_native(
+                policy,
+                scene,
+                team,
+                num_envs,
+                policy_mode,
+                store,
+                progress,
+                dict(
+                    method=method,
+                    seed=training_seed,
+                    checkpoint=checkpoint,
+                    checkpoint_hash=None,
+                    config=dict(config) if config is not None else None,
+                    source="python",
+                    curve=[
+                        {"step": int(p["step"]), "succ": float(p["succ"]), "ret": float(p["ret"])} for p in curve or []
+                    ],
+                    budget=budget_record,
+                    model_params=model_params,
+                ),
+                options,
+            )
         else:
-            results[scene] = _evaluate_remote(policy, scene, team, num_envs, progress, dict(
-                method=method, training_seed=training_seed, policy_mode=policy_mode, checkpoint=checkpoint,
-                config=dict(config) if config is not None else None, source="python"), options)
+            results[scene] = _evaluate_remote(
+                policy,
+                scene,
+                team,
+                num_envs,
+                progress,
+                dict(
+                    method=method,
+                    training_seed=training_seed,
+                    policy_mode=policy_mode,
+                    checkpoint=checkpoint,
+                    config=dict(config) if config is not None else None,
+                    source="python",
+                ),
+                options,
+            )
     return results
 
 
@@ -226,13 +271,23 @@ def _budget(budget: Mapping[str, int] | None) -> dict[str, int] | None:
     return {k: int(budget[k]) for k in keys}
 
 
-def _evaluate_native(policy: Policy, scene: str, team: Team, num_envs: int, mode: str, store: str | None,
-                     progress: bool, submission: dict[str, Any], options: dict[str, Any]) -> dict[str, Any]:
+def _evaluate_native(
+    policy: Policy,
+    scene: str,
+    team: Team,
+    num_envs: int,
+    mode: str,
+    store: str | None,
+    progress: bool,
+    submission: dict[str, Any],
+    options: dict[str, Any],
+) -> dict[str, Any]:
     from crona.native import NativeBackend
 
     plan_size = _val_episodes(scene)
-    backend = NativeBackend(scene, min(num_envs, plan_size), team, split="val", order="sequential",
-                            evaluation=True, **options)
+    backend = NativeBackend(
+        scene, min(num_envs, plan_size), team, split="val", order="sequential", evaluation=True, **options
+    )
     try:
         env = backend.env
         bar = _Bar(f"{submission['method']} on {scene}", plan_size, progress)
@@ -247,8 +302,15 @@ def _evaluate_native(policy: Policy, scene: str, team: Team, num_envs: int, mode
     return _summary(scene, episodes, evaluation_id, replaced)
 
 
-def _evaluate_remote(policy: Policy, scene: str, team: Team, num_envs: int, progress: bool,
-                     evaluation: dict[str, Any], options: dict[str, Any]) -> dict[str, Any]:
+def _evaluate_remote(
+    policy: Policy,
+    scene: str,
+    team: Team,
+    num_envs: int,
+    progress: bool,
+    evaluation: dict[str, Any],
+    options: dict[str, Any],
+) -> dict[str, Any]:
     from crona.remote import RemoteBackend
 
     plan_size = _val_episodes(scene)

@@ -126,8 +126,15 @@ def read_curve(path: str | Path) -> list[dict[str, float]]:
     ``crona.eval.evaluate(curve=...)`` takes it (none if there is no such file)."""
     if not Path(path).exists():
         return []
-    return [{"step": int(r["agent_steps"]), "succ": float(r.get("success_rate") or 0.0),
-             "ret": float(r.get("return_mean") or 0.0)} for r in read_jsonl(path) if "agent_steps" in r]
+    return [
+        {
+            "step": int(r["agent_steps"]),
+            "succ": float(r.get("success_rate") or 0.0),
+            "ret": float(r.get("return_mean") or 0.0),
+        }
+        for r in read_jsonl(path)
+        if "agent_steps" in r
+    ]
 
 
 def trained_budget(path: str | Path, optimizer_steps_per_update: int) -> dict[str, int] | None:
@@ -138,8 +145,7 @@ def trained_budget(path: str | Path, optimizer_steps_per_update: int) -> dict[st
         return None
     last = rows[-1]
     updates = int(last["iteration"])
-    return {"env_steps": int(last["step"]), "updates": updates,
-            "optimizer_steps": updates * optimizer_steps_per_update}
+    return {"env_steps": int(last["step"]), "updates": updates, "optimizer_steps": updates * optimizer_steps_per_update}
 
 
 def progress_line(row: dict[str, Any], iterations: int) -> str:

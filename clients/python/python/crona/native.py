@@ -20,11 +20,19 @@ _REMOTE_ONLY = ("connect", "servers", "timeout_s", "make_timeout_s", "zenoh_conf
 
 #: What each argument takes (checked here: the native module's own type errors do not name the argument).
 _KINDS: dict[str, tuple[Any, str]] = {
-    "scene": (str, "a scene name"), "team": (object, "a preset, a string like 'depth+pose,audio+pose' or one entry per agent"), "num_envs": (int, "an int"), "seed": (int, "an int"),
-    "split": (str, "'train' or 'val'"), "horizon": (int | None, "an int or None"), "state": (bool, "True or False"),
-    "order": (str, "'random' or 'sequential'"), "depth_resolution": (int, "an int"),
-    "threads": (int | None, "an int or None"), "ir_cache_mb": (int | None, "an int (MB) or None"),
-    "evaluation": (bool, "True or False"), "copy": (bool, "True or False"),
+    "scene": (str, "a scene name"),
+    "team": (object, "a preset, a string like 'depth+pose,audio+pose' or one entry per agent"),
+    "num_envs": (int, "an int"),
+    "seed": (int, "an int"),
+    "split": (str, "'train' or 'val'"),
+    "horizon": (int | None, "an int or None"),
+    "state": (bool, "True or False"),
+    "order": (str, "'random' or 'sequential'"),
+    "depth_resolution": (int, "an int"),
+    "threads": (int | None, "an int or None"),
+    "ir_cache_mb": (int | None, "an int (MB) or None"),
+    "evaluation": (bool, "True or False"),
+    "copy": (bool, "True or False"),
 }
 
 

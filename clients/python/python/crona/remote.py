@@ -66,8 +66,19 @@ class RemoteBackend:
     The batches are the same either way."""
 
     _OPTIONS = {
-        "split", "horizon", "state", "order", "depth_resolution", "connect", "servers",
-        "timeout_s", "make_timeout_s", "zenoh_config", "evaluation", "copy", "shared_memory",
+        "split",
+        "horizon",
+        "state",
+        "order",
+        "depth_resolution",
+        "connect",
+        "servers",
+        "timeout_s",
+        "make_timeout_s",
+        "zenoh_config",
+        "evaluation",
+        "copy",
+        "shared_memory",
         "compact",
     }
 
@@ -195,7 +206,9 @@ class RemoteBackend:
             if a.get("horizon") is not None:
                 config.horizon = int(a["horizon"])
             request = service_pb2.MakeRequest(
-                schema_version=SCHEMA_VERSION, client_id=conn.client_id, config=config,
+                schema_version=SCHEMA_VERSION,
+                client_id=conn.client_id,
+                config=config,
                 compact_batches=a.get("compact") is not False,
             )
             if a.get("evaluation") is not None:
@@ -256,7 +269,9 @@ class RemoteBackend:
 
     def reset(self, seed: int | None = None) -> Batch:
         conn = self._ready()
-        if seed is not None and (not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or not 0 <= int(seed) < 2**64):
+        if seed is not None and (
+            not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or not 0 <= int(seed) < 2**64
+        ):
             raise ConfigError(f"seed: is {seed!r}, must be an int in 0..2**64 or None")
 
         def request(s: Shard) -> Any:
@@ -284,9 +299,12 @@ class RemoteBackend:
         for s in self._shards:
             try:
                 conn.request(
-                    s.server, f"{s.base}/close",
+                    s.server,
+                    f"{s.base}/close",
                     service_pb2.CloseRequest(schema_version=SCHEMA_VERSION, token=s.token, client_id=conn.client_id),
-                    service_pb2.CloseReply, 5.0, "close",
+                    service_pb2.CloseReply,
+                    5.0,
+                    "close",
                 )
             except RemoteError:
                 pass  # a server that is gone has lost the session anyway
@@ -326,14 +344,20 @@ class RemoteBackend:
             except Exception:
                 raise ActionError(f"actions: expected an integer array shaped [{n}, {a}] or [{n * a}]") from None
         if actions.dtype.kind not in "iu":
-            raise ActionError(f"actions: dtype {actions.dtype}, expected an integer dtype (values 0 STOP, 1 MOVE_FORWARD, 2 TURN_LEFT, 3 TURN_RIGHT)")
+            raise ActionError(
+                f"actions: dtype {actions.dtype}, expected an integer dtype (values 0 STOP, 1 MOVE_FORWARD, 2 TURN_LEFT, 3 TURN_RIGHT)"
+            )
         if actions.shape not in ((n, a), (n * a,)):
-            raise ActionError(f"actions: shape {list(actions.shape)}, expected [{n}, {a}] (num_envs, num_agents) or [{n * a}]")
+            raise ActionError(
+                f"actions: shape {list(actions.shape)}, expected [{n}, {a}] (num_envs, num_agents) or [{n * a}]"
+            )
         flat = actions.reshape(-1)
         # One reduction on the common path; the offending index only when there is one.
         if flat.size and (flat.max() >= NUM_ACTIONS or (actions.dtype.kind == "i" and flat.min() < 0)):
             i = int(np.flatnonzero((flat < 0) | (flat >= NUM_ACTIONS))[0])
-            raise ActionError(f"actions[{i}] (env {i // a}, agent {i % a}) is {flat[i]}; allowed: 0 STOP, 1 MOVE_FORWARD, 2 TURN_LEFT, 3 TURN_RIGHT")
+            raise ActionError(
+                f"actions[{i}] (env {i // a}, agent {i % a}) is {flat[i]}; allowed: 0 STOP, 1 MOVE_FORWARD, 2 TURN_LEFT, 3 TURN_RIGHT"
+            )
         return flat.astype(np.uint8, copy=False).reshape(n, a)
 
     def _exchange(self, what: str, request: Any) -> Batch:
@@ -342,8 +366,9 @@ class RemoteBackend:
         conn = self._conn
         assert conn is not None
         timeout = float(self._args.get("timeout_s", 30.0))
-        pending = [(s, (time.monotonic(), s.queriers[what].get(payload=request(s).SerializeToString())))
-                   for s in self._shards]
+        pending = [
+            (s, (time.monotonic(), s.queriers[what].get(payload=request(s).SerializeToString()))) for s in self._shards
+        ]
         out = self._own if self._own is not None else self._empty_batch()
         pool = None if self._own is not None else self._pool
         self.reply_bytes = 0

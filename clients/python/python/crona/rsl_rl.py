@@ -123,7 +123,9 @@ class _ArgmaxOutput(nn.Module):
 
 
 def observation_groups(
-    spec: EnvSpec, observations: Mapping[str, np.ndarray], state: Mapping[str, np.ndarray] | None = None,
+    spec: EnvSpec,
+    observations: Mapping[str, np.ndarray],
+    state: Mapping[str, np.ndarray] | None = None,
     device: str = "cpu",
 ) -> TensorDict:
     """A batch's observations (``[N, carriers, ...]`` per key) as the vec env's ``TensorDict`` of
@@ -174,8 +176,9 @@ class CronaRslRlVecEnv(VecEnv):
         self._obs = self._observations(self.backend.reset(seed))
 
     def _observations(self, b: Batch, final: bool = False) -> TensorDict:
-        return observation_groups(self.spec_, b["final_observations"] if final else b["observations"],
-                                  b["state"], self.device)
+        return observation_groups(
+            self.spec_, b["final_observations"] if final else b["observations"], b["state"], self.device
+        )
 
     def get_observations(self) -> TensorDict:
         return self._obs
