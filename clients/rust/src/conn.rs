@@ -3,7 +3,7 @@
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use crona_protocol::{SCHEMA_VERSION, WireError, keys, pb};
+use crona_protocol::{WireError, info_request, keys, pb};
 use prost::Message;
 use zenoh::Wait;
 
@@ -136,9 +136,7 @@ impl Connection {
 
     /// The info of server `server`.
     pub fn info(&self, server: &str) -> Result<pb::ServerInfo, ClientError> {
-        let request = pb::InfoRequest {
-            schema_version: SCHEMA_VERSION,
-        };
+        let request = info_request();
         let reply: pb::InfoReply = self.request(
             server,
             &keys::info(server),
@@ -158,9 +156,7 @@ impl Connection {
     /// own key, `crona/v1/server/{id}/info`, so no reply is merged away). Waits up to the
     /// request timeout for the slowest server.
     pub fn infos(&self) -> Result<Vec<pb::ServerInfo>, ClientError> {
-        let request = pb::InfoRequest {
-            schema_version: SCHEMA_VERSION,
-        };
+        let request = info_request();
         let replies = self
             .session
             .get(keys::ALL_INFO)
@@ -268,25 +264,17 @@ impl Pending {
                     ),
                 }),
             },
-            // The query ended without a reply: either the timeout passed, or nothing serves
-            // the key (Zenoh ends such queries at once) — because the server is gone, or
-            // because a router's access control dropped the query (it then ends it at once).
-            Err(_) if self.start.elapsed() + Duration::from_millis(50) >= self.timeout => {
-                Err(ClientError::Timeout {
-                    server: self.server,
-                    what: self.what,
-                    after: self.timeout,
-                })
+            Err(_) => {
+                let waited = self.start.elapsed();
+                let alive = || self.server_alive();
+                Err(no_reply(
+                    &self.server,
+                    self.what,
+                    &self.key,
+                    (waited, self.timeout),
+                    alive,
+                ))
             }
-            Err(_) if self.server_alive() => Err(ClientError::Refused {
-                server: self.server,
-                what: self.what,
-                key: self.key,
-            }),
-            Err(_) => Err(ClientError::ServerLost {
-                server: self.server,
-                what: self.what,
-            }),
         }
     }
 
@@ -312,6 +300,34 @@ impl Pending {
     }
 }
 
+/// Why a query ended without a reply, after `waited` of its `timeout`: the timeout passed; or
+/// nothing serves the key (Zenoh ends such queries at once) — because a router's access
+/// control dropped the query, while the server is `alive`, or because the server is gone.
+fn no_reply(
+    server: &str,
+    what: &'static str,
+    key: &str,
+    (waited, timeout): (Duration, Duration),
+    alive: impl FnOnce() -> bool,
+) -> ClientError {
+    let server = server.to_string();
+    if waited + Duration::from_millis(50) >= timeout {
+        ClientError::Timeout {
+            server,
+            what,
+            after: timeout,
+        }
+    } else if alive() {
+        ClientError::Refused {
+            server,
+            what,
+            key: key.to_string(),
+        }
+    } else {
+        ClientError::ServerLost { server, what }
+    }
+}
+
 pub(crate) fn server_error(server: &str, e: pb::Error) -> ClientError {
     ClientError::Server {
         server: server.to_string(),
@@ -324,5 +340,62 @@ pub(crate) fn empty_reply(server: &str, what: &'static str) -> ClientError {
         server: server.to_string(),
         what,
         problem: "the reply has neither a result nor an error".into(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+
+    use super::*;
+    use crona_protocol::pb::ErrorCode;
+
+    #[test]
+    fn a_query_without_a_reply_is_a_timeout_a_refusal_or_a_lost_server() {
+        let timeout = Duration::from_secs(10);
+        let ended = |waited, alive: bool| {
+            no_reply(
+                "s1",
+                "step",
+                "crona/v1/server/s1/x",
+                (waited, timeout),
+                || alive,
+            )
+        };
+        // Past the timeout (or within 50 ms of it) it timed out, whatever the server does.
+        for alive in [true, false] {
+            let e = ended(Duration::from_millis(9_960), alive);
+            assert!(matches!(e, ClientError::Timeout { after, .. } if after == timeout));
+            assert!(e.to_string().contains("raise the timeout"), "{e}");
+        }
+        // Ended early: a live server means something on the way dropped it.
+        let e = ended(Duration::from_millis(3), true);
+        assert!(
+            matches!(&e, ClientError::Refused { key, .. } if key == "crona/v1/server/s1/x"),
+            "{e}"
+        );
+        assert!(e.to_string().contains("access control"), "{e}");
+        let e = ended(Duration::from_millis(3), false);
+        assert!(matches!(e, ClientError::ServerLost { .. }), "{e}");
+        assert!(e.to_string().contains("make a new env"), "{e}");
+        // The liveliness of the server is asked only when it decides.
+        let e = no_reply("s1", "step", "k", (timeout, timeout), || {
+            panic!("asked after the timeout")
+        });
+        assert!(matches!(e, ClientError::Timeout { .. }));
+    }
+
+    #[test]
+    fn a_servers_error_keeps_its_code_message_and_details() {
+        let wire = WireError::new(ErrorCode::LimitExceeded, "too many envs")
+            .detail("limit", "max_envs_per_session");
+        let e = server_error("s1", wire.to_pb());
+        assert_eq!(e.wire(), Some(&wire));
+        let text = e.to_string();
+        assert!(text.starts_with("server s1: LIMIT_EXCEEDED"), "{text}");
+        assert!(text.contains("limit=max_envs_per_session"), "{text}");
+        let e = empty_reply("s1", "make");
+        assert!(e.wire().is_none());
+        assert!(e.to_string().contains("malformed reply to make"), "{e}");
     }
 }

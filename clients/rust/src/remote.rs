@@ -4,7 +4,10 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use crona_protocol::keys::{self, SessionOp};
-use crona_protocol::{BatchReceiver, SCHEMA_VERSION, env_config_to_pb, env_spec_from_pb, pb};
+use crona_protocol::{
+    BatchReceiver, close_request, env_spec_from_pb, make_request, pb, render_request,
+    reset_request, step_request,
+};
 use crona_sim::env::{
     Batch, EnvConfig, EnvError, EnvSpec, TensorData, VecEnv, check_actions, check_hold,
 };
@@ -51,14 +54,6 @@ fn backend(e: ClientError) -> EnvError {
 }
 
 impl RemoteVecEnv {
-    /// Steps like [`VecEnv::step`], except that the envs with `hold[env]` set do not move
-    /// (as `SimVecEnv::step_holding`: they show what they showed, with reward 0 and no
-    /// flags).
-    pub fn step_holding(&mut self, actions: &[u8], hold: &[bool]) -> Result<&Batch, EnvError> {
-        check_hold(hold, &self.spec)?;
-        self.step_with(actions, Some(hold))
-    }
-
     fn step_with(&mut self, actions: &[u8], hold: Option<&[bool]>) -> Result<&Batch, EnvError> {
         // Checked here first, so a bad batch reaches no shard (and none steps alone).
         check_actions(actions, &self.spec)?;
@@ -66,31 +61,8 @@ impl RemoteVecEnv {
         let client_id = self.conn.client_id().to_string();
         self.exchange(SessionOp::Step, "step", |s| {
             let rows = &actions[s.offset * a..(s.offset + s.num_envs) * a];
-            let tensor = |name: &str, shape: Vec<u32>, data: Vec<u8>| pb::Tensor {
-                name: name.into(),
-                dtype: pb::DType::DtypeU8 as i32,
-                shape,
-                data: data.into(),
-            };
-            pb::StepRequest {
-                schema_version: SCHEMA_VERSION,
-                token: s.token.clone(),
-                client_id: client_id.clone(),
-                actions: Some(tensor(
-                    "actions",
-                    vec![s.num_envs as u32, a as u32],
-                    rows.to_vec(),
-                )),
-                hold: hold.map(|hold| {
-                    let flags = &hold[s.offset..s.offset + s.num_envs];
-                    tensor(
-                        "hold",
-                        vec![s.num_envs as u32],
-                        flags.iter().map(|&h| u8::from(h)).collect(),
-                    )
-                }),
-            }
-            .encode_to_vec()
+            let hold = hold.map(|hold| &hold[s.offset..s.offset + s.num_envs]);
+            step_request(&s.token, &client_id, rows, (s.num_envs, a), hold).encode_to_vec()
         })
         .map_err(backend)
     }
@@ -177,28 +149,16 @@ impl RemoteVecEnv {
         }
         let n = config.num_envs;
         let total = config.total_envs.unwrap_or(n);
-        let k = servers.len().min(n.max(1));
-        let mut runs = Vec::new();
-        let mut offset = 0;
-        for (i, server) in servers.iter().take(k).enumerate() {
-            let size = n / k + usize::from(i < n % k);
-            runs.push((server.clone(), offset, size));
-            offset += size;
-        }
-        let pending: Vec<(String, usize, usize, Pending)> = runs
-            .into_iter()
-            .map(|(server, offset, size)| {
+        let pending: Vec<(String, usize, usize, Pending)> = servers
+            .iter()
+            .zip(shard_runs(n, servers.len()))
+            .map(|(server, (offset, size))| {
+                let server = server.clone();
                 let mut shard_config = config.clone();
                 shard_config.num_envs = size;
                 shard_config.first_env = config.first_env + offset;
                 shard_config.total_envs = Some(total);
-                let request = pb::MakeRequest {
-                    schema_version: SCHEMA_VERSION,
-                    client_id: conn.client_id().to_string(),
-                    config: Some(env_config_to_pb(&shard_config)),
-                    eval: eval.clone(),
-                    compact_batches: compact,
-                };
+                let request = make_request(conn.client_id(), &shard_config, eval.clone(), compact);
                 let p = conn.send(
                     &server,
                     &keys::make(&server),
@@ -290,13 +250,12 @@ impl RemoteVecEnv {
                     self.spec.num_envs
                 ),
             })?;
-        let request = pb::RenderRequest {
-            schema_version: SCHEMA_VERSION,
-            token: shard.token.clone(),
-            client_id: self.conn.client_id().to_string(),
-            env: (env - shard.offset) as u32,
+        let request = render_request(
+            &shard.token,
+            self.conn.client_id(),
+            (env - shard.offset) as u32,
             pixels_per_m,
-        };
+        );
         let reply: pb::RenderReply = self.conn.request(
             &shard.server,
             &shard.key(SessionOp::Render),
@@ -320,11 +279,7 @@ impl RemoteVecEnv {
             .filter(|s| !s.closed)
             .map(|s| {
                 s.closed = true;
-                let request = pb::CloseRequest {
-                    schema_version: SCHEMA_VERSION,
-                    token: s.token.clone(),
-                    client_id: self.conn.client_id().to_string(),
-                };
+                let request = close_request(&s.token, self.conn.client_id());
                 (
                     s.server.clone(),
                     self.conn.send(
@@ -406,6 +361,22 @@ impl Drop for RemoteVecEnv {
     }
 }
 
+/// How `num_envs` envs are spread over `servers` servers: one contiguous run `(offset, size)`
+/// per server in order, as equal as possible (the first `num_envs % k` one larger); servers
+/// beyond `num_envs` get none, and no envs are still one (empty) run, whose make the server
+/// refuses.
+fn shard_runs(num_envs: usize, servers: usize) -> Vec<(usize, usize)> {
+    let k = servers.min(num_envs.max(1));
+    let mut offset = 0;
+    (0..k)
+        .map(|i| {
+            let size = num_envs / k + usize::from(i < num_envs % k);
+            offset += size;
+            (offset - size, size)
+        })
+        .collect()
+}
+
 /// The spec of the whole env from its shards' specs.
 fn merged_spec(shards: &[Shard], num_envs: usize) -> EnvSpec {
     let Some(first) = shards.first() else {
@@ -480,18 +451,117 @@ impl VecEnv for RemoteVecEnv {
     fn reset(&mut self, seed: Option<u64>) -> Result<&Batch, EnvError> {
         let client_id = self.conn.client_id().to_string();
         self.exchange(SessionOp::Reset, "reset", |s| {
-            pb::ResetRequest {
-                schema_version: SCHEMA_VERSION,
-                token: s.token.clone(),
-                client_id: client_id.clone(),
-                seed,
-            }
-            .encode_to_vec()
+            reset_request(&s.token, &client_id, seed).encode_to_vec()
         })
         .map_err(backend)
     }
 
     fn step(&mut self, actions: &[u8]) -> Result<&Batch, EnvError> {
         self.step_with(actions, None)
+    }
+
+    fn step_holding(&mut self, actions: &[u8], hold: &[bool]) -> Result<&Batch, EnvError> {
+        check_hold(hold, &self.spec)?;
+        self.step_with(actions, Some(hold))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+
+    use crona_protocol::batch_difference;
+    use crona_sim::env::SimVecEnv;
+    use crona_sim::policy::RandomPolicy;
+    use crona_sim::sensors::TeamPreset;
+
+    use super::*;
+
+    #[test]
+    fn envs_are_spread_in_contiguous_runs_as_equal_as_possible() {
+        assert_eq!(shard_runs(10, 3), [(0, 4), (4, 3), (7, 3)]);
+        assert_eq!(shard_runs(6, 2), [(0, 3), (3, 3)]);
+        assert_eq!(shard_runs(1, 1), [(0, 1)]);
+        // Servers beyond the envs get none; no envs is one empty run (refused at make).
+        assert_eq!(shard_runs(2, 5), [(0, 1), (1, 1)]);
+        assert_eq!(shard_runs(0, 3), [(0, 0)]);
+        for n in 0..40 {
+            for k in 1..8 {
+                let runs = shard_runs(n, k);
+                assert_eq!(runs.len(), k.min(n.max(1)), "{n} over {k}");
+                let mut next = 0;
+                for &(offset, size) in &runs {
+                    assert_eq!(offset, next, "{n} over {k}: contiguous");
+                    next += size;
+                }
+                assert_eq!(next, n, "{n} over {k}: every env once");
+                let sizes: Vec<usize> = runs.iter().map(|r| r.1).collect();
+                assert!(
+                    sizes.windows(2).all(|w| w[0] >= w[1] && w[0] - w[1] <= 1),
+                    "{n} over {k}: {sizes:?}"
+                );
+            }
+        }
+    }
+
+    /// The shards of a spread env, played in process: each is the env of its run
+    /// (`first_env`, `total_envs`), as a server makes it.
+    fn shard_envs(config: &EnvConfig, servers: usize) -> Vec<(usize, SimVecEnv)> {
+        shard_runs(config.num_envs, servers)
+            .into_iter()
+            .map(|(offset, size)| {
+                let mut c = config.clone();
+                c.num_envs = size;
+                c.first_env = offset;
+                c.total_envs = Some(config.num_envs);
+                (offset, SimVecEnv::new(&c).unwrap())
+            })
+            .collect()
+    }
+
+    #[test]
+    fn merged_shards_are_the_batch_of_the_whole_env() {
+        let mut config = EnvConfig::new("studio", 5, TeamPreset::Crona.agents());
+        config.seed = 9;
+        config.horizon = Some(6);
+        config.state = true;
+        let mut whole = SimVecEnv::new(&config).unwrap();
+        let mut shards = shard_envs(&config, 2);
+        let spec = whole.spec().clone();
+        let receivers: Vec<Shard> = shards
+            .iter()
+            .map(|(offset, env)| Shard {
+                server: "s".into(),
+                session: "x".into(),
+                token: String::new(),
+                offset: *offset,
+                num_envs: env.spec().num_envs,
+                rx: BatchReceiver::new(env.spec().clone()),
+                closed: true,
+            })
+            .collect();
+        assert_eq!(merged_spec(&receivers, spec.num_envs), spec);
+        let mut merged = BatchReceiver::new(spec.clone()).batch().clone();
+        let a = spec.num_agents;
+        let mut policy = RandomPolicy::new(4);
+        let mut actions = vec![0u8; spec.num_envs * a];
+        for t in 0..20 {
+            let expected = if t == 0 {
+                whole.reset(None).unwrap()
+            } else {
+                policy.act(&mut actions);
+                whole.step(&actions).unwrap()
+            };
+            for (offset, env) in &mut shards {
+                let n = env.spec().num_envs;
+                let part = if t == 0 {
+                    env.reset(None).unwrap()
+                } else {
+                    env.step(&actions[*offset * a..(*offset + n) * a]).unwrap()
+                };
+                merge_into(&mut merged, part, *offset, a);
+            }
+            assert_eq!(batch_difference(&merged, expected), None, "step {t}");
+        }
     }
 }

@@ -51,7 +51,7 @@ impl Data<'_> {
 }
 
 /// A tensor to write: name, dtype, shape and where its bytes are.
-struct Out<'a> {
+struct WireTensor<'a> {
     name: &'a str,
     dtype: DType,
     shape: Vec<u32>,
@@ -62,9 +62,9 @@ fn len_field(tag: u32, len: usize) -> usize {
     key_len(tag) + encoded_len_varint(len as u64) + len
 }
 
-impl Out<'_> {
-    fn whole<'a>(t: &'a Tensor) -> Out<'a> {
-        Out {
+impl WireTensor<'_> {
+    fn whole<'a>(t: &'a Tensor) -> WireTensor<'a> {
+        WireTensor {
             name: &t.spec.name,
             dtype: t.spec.dtype,
             shape: t.spec.shape.iter().map(|&d| d as u32).collect(),
@@ -204,7 +204,7 @@ fn started(batch: &Batch, reset: bool, done: &[u32]) -> Vec<u32> {
 }
 
 /// Rows `envs` of `t` as a `[K, ...]` wire tensor (the whole buffer when `envs` is every env).
-fn rows_of<'a>(t: &'a Tensor, envs: &'a [u32]) -> Out<'a> {
+fn rows_of<'a>(t: &'a Tensor, envs: &'a [u32]) -> WireTensor<'a> {
     let mut shape: Vec<u32> = t.spec.shape.iter().map(|&d| d as u32).collect();
     let data = if envs.len() == t.spec.shape[0] {
         Data::Whole(t.as_bytes())
@@ -216,7 +216,7 @@ fn rows_of<'a>(t: &'a Tensor, envs: &'a [u32]) -> Out<'a> {
         }
     };
     shape[0] = envs.len() as u32;
-    Out {
+    WireTensor {
         name: &t.spec.name,
         dtype: t.spec.dtype,
         shape,
@@ -265,13 +265,13 @@ pub fn encode_step_reply(
     } else {
         Vec::new()
     };
-    let mut tensors: Vec<(u32, Out<'_>)> = Vec::new();
+    let mut tensors: Vec<(u32, WireTensor<'_>)> = Vec::new();
     for t in &batch.observations {
         if !(compact && is_per_episode(&t.spec.name)) {
-            tensors.push((1, Out::whole(t)));
+            tensors.push((1, WireTensor::whole(t)));
         }
     }
-    let fixed = |name, dtype, shape: Vec<u32>, bytes| Out {
+    let fixed = |name, dtype, shape: Vec<u32>, bytes| WireTensor {
         name,
         dtype,
         shape,
@@ -297,11 +297,11 @@ pub fn encode_step_reply(
         ),
     ));
     for t in &batch.state {
-        tensors.push((7, Out::whole(t)));
+        tensors.push((7, WireTensor::whole(t)));
     }
     let metrics = final_metrics(&batch.metrics, &done);
     let k = done.len() as u32;
-    let mut finals: Vec<(u32, Out<'_>)> = Vec::new();
+    let mut finals: Vec<(u32, WireTensor<'_>)> = Vec::new();
     if k > 0 {
         finals.push((1, fixed("envs", DType::U32, vec![k], bytes_of(&done))));
         for t in &batch.final_observations {
@@ -310,7 +310,7 @@ pub fn encode_step_reply(
             let row = t.spec.per_env() * t.spec.dtype.size();
             finals.push((
                 2,
-                Out {
+                WireTensor {
                     name: &t.spec.name,
                     dtype: t.spec.dtype,
                     shape,
@@ -324,7 +324,7 @@ pub fn encode_step_reply(
         }
         finals.push((
             3,
-            Out {
+            WireTensor {
                 name: "episode_id",
                 dtype: DType::U32,
                 shape: vec![k],
@@ -353,7 +353,7 @@ pub fn encode_step_reply(
         batch_body += len_field(10, p.encoded_len());
     }
     // Compact: the started envs (absent when none), then their per-episode rows.
-    let mut fresh: Vec<(u32, Out<'_>)> = Vec::new();
+    let mut fresh: Vec<(u32, WireTensor<'_>)> = Vec::new();
     if !begun.is_empty() {
         let k = begun.len() as u32;
         fresh.push((11, fixed("started", DType::U32, vec![k], bytes_of(&begun))));
@@ -549,6 +549,36 @@ pub fn step_reply_message(
             },
         })),
     }
+}
+
+/// The first part in which two batches differ (`"observations"`, `"reward"`, ...), or `None`
+/// when they are the same bytes: what "a received batch is identical to the in-process one"
+/// means, for the tests on both sides of the wire (crona-protocol's codec tests, the
+/// cross-process tests in `tests/e2e`) to check one way.
+pub fn batch_difference(a: &Batch, b: &Batch) -> Option<&'static str> {
+    let parts = [
+        ("observations", a.observations == b.observations),
+        (
+            "final observations",
+            a.final_observations == b.final_observations,
+        ),
+        ("reward", a.reward == b.reward),
+        ("terminated", a.terminated == b.terminated),
+        ("truncated", a.truncated == b.truncated),
+        ("collided", a.collided == b.collided),
+        ("metrics", a.metrics == b.metrics),
+        ("episode ids", a.episode_id == b.episode_id),
+        (
+            "final episode ids",
+            a.final_episode_id == b.final_episode_id,
+        ),
+        ("instructions", a.instruction_text == b.instruction_text),
+        ("state", a.state == b.state),
+    ];
+    parts
+        .into_iter()
+        .find(|(_, same)| !same)
+        .map(|(part, _)| part)
 }
 
 /// A client's batch, kept up to date from decoded replies: it holds exactly what the

@@ -1,6 +1,7 @@
 //! crona-protocol: the wire protocol of crona. Types generated at build time from
 //! `schemas/crona/v1/*.proto` (protox + prost: no system protoc), the key expressions, the
-//! typed wire error, the tensor codec, and conversions between crona-sim's configs, specs and
+//! typed wire error, the tensor codec, both ends of every request (built by clients, decoded
+//! and checked by the server), and conversions between crona-sim's configs, specs and
 //! batches and their wire form. Nothing here knows about Zenoh: the server and the clients
 //! move these bytes.
 //!
@@ -17,6 +18,7 @@ mod config;
 mod error;
 pub mod keys;
 mod reply_size;
+mod request;
 mod tensor;
 
 /// The generated protobuf types of package `crona.v1`.
@@ -25,13 +27,17 @@ pub mod pb {
     include!(concat!(env!("OUT_DIR"), "/crona.v1.rs"));
 }
 
-pub use batch::{BatchReceiver, encode_step_reply, step_reply_message};
+pub use batch::{BatchReceiver, batch_difference, encode_step_reply, step_reply_message};
 pub use config::{
     env_config_from_pb, env_config_to_pb, env_spec_from_pb, env_spec_to_pb, is_per_episode,
     split_from_pb, split_to_pb,
 };
 pub use error::{WireError, env_error};
 pub use reply_size::{MAX_STORE_ERROR_BYTES, clip_store_error, envs_within, max_step_reply_bytes};
+pub use request::{
+    StepArgs, check_version, close_request, decode_request, info_request, make_request,
+    render_request, reset_request, step_actions, step_args, step_request, u8_tensor,
+};
 pub use tensor::{dtype_from_pb, dtype_to_pb, spec_from_pb, spec_to_pb, tensor_to_pb};
 
 /// The schema version this crate speaks (package `crona.v1`).
@@ -39,33 +45,3 @@ pub const SCHEMA_VERSION: u32 = 1;
 
 /// Names of the per-episode metrics, in wire order.
 pub use crona_sim::task::METRIC_NAMES;
-
-/// Checks a request's `schema_version`.
-pub fn check_version(got: u32) -> Result<(), WireError> {
-    if got == SCHEMA_VERSION {
-        Ok(())
-    } else {
-        Err(WireError::new(
-            pb::ErrorCode::UnsupportedVersion,
-            format!(
-                "schema_version {got} is not supported: this server speaks {SCHEMA_VERSION} (crona.v1); set schema_version = {SCHEMA_VERSION}"
-            ),
-        )
-        .detail("supported", SCHEMA_VERSION.to_string())
-        .detail("got", got.to_string()))
-    }
-}
-
-/// Decodes a request of type `M`, mapping a bad payload to `MALFORMED_REQUEST`.
-pub fn decode_request<M: prost::Message + Default>(
-    what: &'static str,
-    payload: &[u8],
-) -> Result<M, WireError> {
-    M::decode(payload).map_err(|e| {
-        WireError::new(
-            pb::ErrorCode::MalformedRequest,
-            format!("the payload is not a valid crona.v1.{what}: {e}"),
-        )
-        .detail("expected", format!("crona.v1.{what}"))
-    })
-}

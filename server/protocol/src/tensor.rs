@@ -75,6 +75,37 @@ pub fn tensor_to_pb(t: &Tensor) -> pb::Tensor {
     }
 }
 
+/// How a wire tensor differs from the dtype and shape it must have (the first difference).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Mismatch {
+    DType,
+    Shape,
+    /// The data is not the `want` bytes the shape and dtype imply.
+    Bytes {
+        want: usize,
+    },
+}
+
+/// The first way `t` differs from `dtype` and `shape`, if any: the one rule of what a tensor
+/// must be, behind the reply decoder's [`check`] and the request checks (`request.rs`).
+pub(crate) fn mismatch(t: &pb::Tensor, dtype: DType, shape: &[usize]) -> Option<Mismatch> {
+    if dtype_from_pb(t.dtype) != Some(dtype) {
+        return Some(Mismatch::DType);
+    }
+    if t.shape.len() != shape.len() || t.shape.iter().zip(shape).any(|(&g, &w)| g as usize != w) {
+        return Some(Mismatch::Shape);
+    }
+    let want = shape.iter().product::<usize>() * dtype.size();
+    (t.data.len() != want).then_some(Mismatch::Bytes { want })
+}
+
+/// A wire dtype's name (`DTYPE_F32`), or its number when it is no known dtype.
+pub(crate) fn dtype_name(d: i32) -> String {
+    pb::DType::try_from(d)
+        .map(|d| d.as_str_name().to_string())
+        .unwrap_or_else(|_| d.to_string())
+}
+
 /// Checks that a wire tensor has the given name, dtype and shape and exactly the bytes
 /// they imply.
 pub fn check(
@@ -94,26 +125,22 @@ pub fn check(
     if t.name != name {
         return Err(bad(format!("got a tensor named {:?}", t.name)));
     }
-    if dtype_from_pb(t.dtype) != Some(dtype) {
-        let got = pb::DType::try_from(t.dtype)
-            .map(|d| d.as_str_name().to_string())
-            .unwrap_or_else(|_| t.dtype.to_string());
-        return Err(bad(format!("dtype is {got}, must be {}", dtype.name())));
-    }
-    if t.shape != want_shape {
-        return Err(bad(format!(
+    match mismatch(t, dtype, shape) {
+        None => Ok(()),
+        Some(Mismatch::DType) => Err(bad(format!(
+            "dtype is {}, must be {}",
+            dtype_name(t.dtype),
+            dtype.name()
+        ))),
+        Some(Mismatch::Shape) => Err(bad(format!(
             "shape is {:?}, must be {want_shape:?}",
             t.shape
-        )));
-    }
-    let bytes = shape.iter().product::<usize>() * dtype.size();
-    if t.data.len() != bytes {
-        return Err(bad(format!(
-            "data has {} bytes, shape × dtype size needs {bytes}",
+        ))),
+        Some(Mismatch::Bytes { want }) => Err(bad(format!(
+            "data has {} bytes, shape × dtype size needs {want}",
             t.data.len()
-        )));
+        ))),
     }
-    Ok(())
 }
 
 /// Copies little-endian bytes into a sim tensor's data from element `at` on (lengths already

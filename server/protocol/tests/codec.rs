@@ -5,38 +5,15 @@
 
 use crona_protocol::pb::{self, ErrorCode};
 use crona_protocol::{
-    BatchReceiver, decode_request, encode_step_reply, env_config_from_pb, env_config_to_pb,
-    env_spec_from_pb, env_spec_to_pb, step_reply_message,
+    BatchReceiver, batch_difference, decode_request, encode_step_reply, env_config_from_pb,
+    env_config_to_pb, env_spec_from_pb, env_spec_to_pb, step_reply_message,
 };
-use crona_sim::env::{Batch, EnvConfig, EpisodeOrder, SimVecEnv, VecEnv};
+use crona_sim::env::{EnvConfig, EpisodeOrder, SimVecEnv, VecEnv};
 use crona_sim::policy::RandomPolicy;
 use crona_sim::sensors::{TeamPreset, parse_team};
 use crona_sim::task::Split;
 use proptest::prelude::*;
 use prost::Message;
-
-fn assert_same_batch(a: &Batch, b: &Batch, what: &str) {
-    assert_eq!(a.observations, b.observations, "{what}: observations");
-    assert_eq!(
-        a.final_observations, b.final_observations,
-        "{what}: final observations"
-    );
-    assert_eq!(a.reward, b.reward, "{what}: reward");
-    assert_eq!(a.terminated, b.terminated, "{what}: terminated");
-    assert_eq!(a.truncated, b.truncated, "{what}: truncated");
-    assert_eq!(a.collided, b.collided, "{what}: collided");
-    assert_eq!(a.metrics, b.metrics, "{what}: metrics");
-    assert_eq!(a.episode_id, b.episode_id, "{what}: episode ids");
-    assert_eq!(
-        a.final_episode_id, b.final_episode_id,
-        "{what}: final episode ids"
-    );
-    assert_eq!(
-        a.instruction_text, b.instruction_text,
-        "{what}: instructions"
-    );
-    assert_eq!(a.state, b.state, "{what}: state");
-}
 
 /// Steps an in-process env and a receiver fed by encoded replies side by side (compact
 /// replies when `compact`); returns the finished episodes.
@@ -112,7 +89,7 @@ fn mirror(config: &EnvConfig, steps: usize, compact: bool) -> usize {
             panic!("a batch")
         };
         let got = rx.apply(&b).unwrap();
-        assert_same_batch(got, batch, &format!("step {t}"));
+        assert_eq!(batch_difference(got, batch), None, "step {t}");
     }
     finished
 }

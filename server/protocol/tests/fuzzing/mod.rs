@@ -923,7 +923,7 @@ fn decode<M: Message + Default + PartialEq>(
 }
 
 /// What a server checks first on every session request (the owner and the token; the
-/// service's own handlers are fuzzed against a real server in crona-server's tests).
+/// service's own handlers are fuzzed against a real server in `tests/e2e`).
 fn owner_and_token(fx: &Fixture, version: u32, client: &str, token: &str) -> Result<(), String> {
     check_version(version).map_err(|e| label(&e))?;
     if !keys::valid_id(client) {
@@ -1035,7 +1035,7 @@ fn run_input(kind: Kind, input: &Input, fx: &mut Fixture) -> Result<String, Stri
                 }
             };
             let stepped = match &hold {
-                Some(h) => fx.env.step_holding(&actions.data, h, None),
+                Some(h) => fx.env.step_holding(&actions.data, h),
                 None => fx.env.step(&actions.data),
             };
             let batch = match stepped {

@@ -1,7 +1,7 @@
 //! Seeded, structure-aware mutation of protobuf encodings: a small RNG, the protobuf wire
 //! format as a tree (so an edit deep inside a message keeps every enclosing length right), and
 //! the mutations the fuzzers apply. Standard library only: the server's fuzz test
-//! (`server/service/tests/fuzz_server.rs`) includes this file too.
+//! (`tests/e2e/tests/fuzz_server.rs`) includes this file too.
 #![allow(dead_code)]
 
 /// xoshiro256** seeded through splitmix64: the same seed gives the same inputs on every
