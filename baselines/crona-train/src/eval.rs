@@ -231,7 +231,7 @@ pub struct EvalOptions {
 
 /// One scene's evaluation with its wall time.
 #[derive(Clone, Debug)]
-pub struct SceneResult {
+pub struct SceneEvaluation {
     pub record: EvalRecord,
     pub wall_s: f64,
 }
@@ -241,7 +241,7 @@ pub fn evaluate_scene(
     checkpoint: &Checkpoint,
     scene: &str,
     opts: &EvalOptions,
-) -> Result<SceneResult> {
+) -> Result<SceneEvaluation> {
     let t0 = Instant::now();
     let cfg = &checkpoint.config;
     let team = crate::env::team(&cfg.env).with_context(|| {
@@ -284,7 +284,7 @@ pub fn evaluate_scene(
     let record = env
         .record(opts.mode)
         .context("the evaluation ended without a record of every episode")?;
-    Ok(SceneResult {
+    Ok(SceneEvaluation {
         record,
         wall_s: t0.elapsed().as_secs_f64(),
     })
@@ -310,7 +310,7 @@ pub fn submission(checkpoint: &Checkpoint, method: Option<&str>) -> Result<Submi
 pub fn evaluate(
     checkpoint: &Checkpoint,
     opts: &EvalOptions,
-    mut on_scene: impl FnMut(&SceneResult),
+    mut on_scene: impl FnMut(&SceneEvaluation),
 ) -> Result<Evaluation> {
     let submission = submission(checkpoint, opts.method.as_deref())?;
     let mut records = Vec::new();
