@@ -11,8 +11,8 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 use crona_eval::page::{STEP_AXIS, fmt_steps, nice_ticks};
 use crona_eval::stats::{self, BootstrapConfig};
-use crona_sim::render::colour::Rgb;
-use crona_sim::render::text::{self, Align, TextStyle, Weight};
+use crona_render::colour::Rgb;
+use crona_render::text::{self, Align, TextStyle, Weight};
 use tiny_skia::{Color, FillRule, Paint, PathBuilder, Pixmap, Stroke, Transform};
 
 /// One run's series: agent-steps and the metric (None where no episode finished), and the

@@ -109,15 +109,14 @@ fn write_spectrogram_figure(
     use crona_acoustics::spectrogram::{HOP, N_FFT, POOL};
     let [_, rows, cols] = SPECTROGRAM_SHAPE;
     let rate = crona_acoustics::SAMPLE_RATE_HZ as f32;
-    let axes = crona_sim::render::SpectrogramAxes {
+    let axes = crona_render::SpectrogramAxes {
         title,
         channel_names,
         max_hz: (rows * POOL) as f32 * rate / N_FFT as f32,
         seconds: (cols * POOL * HOP) as f32 / rate,
         value_label: "log(1 + |STFT|)",
     };
-    let png =
-        crona_sim::render::spectrogram_figure(values, channel_names.len(), rows, cols, 6, &axes)?;
+    let png = crona_render::spectrogram_figure(values, channel_names.len(), rows, cols, 6, &axes)?;
     std::fs::write(path, png).with_context(|| format!("writing {}", path.display()))
 }
 

@@ -17,7 +17,7 @@ use std::time::{Duration, Instant};
 use clap::Args;
 use crona_client::{Connection, NetConfig, RemoteVecEnv};
 use crona_protocol::{BatchReceiver, SCHEMA_VERSION, encode_step_reply, env_spec_to_pb, pb};
-use crona_server::server::{RunningServer, ServerConfig};
+use crona_server::{RunningServer, ServerConfig};
 use crona_sim::env::{EnvConfig, SimVecEnv, VecEnv};
 use crona_sim::policy::RandomPolicy;
 use crona_sim::sensors::parse_team;

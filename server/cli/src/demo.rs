@@ -4,9 +4,9 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use clap::Args;
+use crona_render::{Overlay, Style};
 use crona_sim::env::{EnvConfig, EpisodeOrder, SimVecEnv, VecEnv};
 use crona_sim::policy::{RandomPolicy, ShortestPathPolicy};
-use crona_sim::render::{self, Overlay, Style};
 use crona_sim::sensors::parse_team;
 use crona_sim::task::{EpisodeMetrics, METRIC_NAMES, Split};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -108,7 +108,7 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
             .collect(),
         trajectories: oracle.first.clone(),
     };
-    let png = render::birds_eye(&world, &overlay, &Style::default())?;
+    let png = crona_render::birds_eye(&world, &overlay, &Style::default())?;
     std::fs::write(&args.out, png).with_context(|| format!("writing {}", args.out.display()))?;
     let traj = TrajectoryFile {
         scene: args.scene.clone(),

@@ -13,7 +13,7 @@ use std::sync::{Arc, Mutex};
 use anyhow::{Context, Result, bail};
 use crona_eval::leaderboard::team_name;
 use crona_eval::{EvalRecord, Inserted, Submission};
-use crona_server::server::{ResultSink, RunningServer, ServerConfig};
+use crona_server::{ResultSink, RunningServer, ServerConfig};
 
 use super::serve::StoreSink;
 

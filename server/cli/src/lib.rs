@@ -1,4 +1,6 @@
-//! Subcommands of `crona`.
+//! crona-cli: the `crona` command-line tool — argument parsing, progress and printing of each
+//! subcommand over the crates that do the work (crona-server for `crona serve`, crona-client
+//! for `crona client`, crona-sim, crona-eval, ...). The binary is `src/main.rs`: [`main`].
 
 mod audio;
 mod bench;
@@ -18,6 +20,7 @@ mod serve;
 mod train;
 
 use clap::{Parser, Subcommand};
+use std::process::ExitCode;
 
 /// crona: the cross-modal multi-agent navigation benchmark.
 #[derive(Debug, Parser)]
@@ -81,6 +84,44 @@ enum Command {
     Leaderboard(leaderboard::LeaderboardArgs),
 }
 
+/// The `crona` program: parses the command line, runs it and turns the outcome into the exit
+/// status.
+pub fn main() -> ExitCode {
+    quiet_on_closed_stdout();
+    let args = Cli::parse();
+    match run(args) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) if is_broken_pipe(&e) => ExitCode::SUCCESS,
+        Err(e) => match e.downcast_ref::<Exit>() {
+            // A program we ran (crona-train) failed and has said why already.
+            Some(Exit(code)) => ExitCode::from(*code),
+            None => {
+                eprintln!("error: {e:#}");
+                ExitCode::FAILURE
+            }
+        },
+    }
+}
+
+/// `crona ... | head` closes stdout early; `println!` then panics ("failed printing to
+/// stdout: Broken pipe"). The reader wants no more output, so stop quietly and successfully,
+/// as `cat` and `grep` do; every other panic keeps the default report.
+fn quiet_on_closed_stdout() {
+    let default = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        let payload = info.payload();
+        let message = payload
+            .downcast_ref::<String>()
+            .map(String::as_str)
+            .or_else(|| payload.downcast_ref::<&str>().copied())
+            .unwrap_or("");
+        if message.starts_with("failed printing to stdout") && message.contains("Broken pipe") {
+            std::process::exit(0);
+        }
+        default(info);
+    }));
+}
+
 /// Runs a parsed command line.
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
@@ -103,7 +144,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
 
 /// The exit status to end with, when what failed has already said why on stderr.
 #[derive(Debug)]
-pub struct Exit(pub u8);
+pub(crate) struct Exit(pub u8);
 
 impl std::fmt::Display for Exit {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -114,7 +155,7 @@ impl std::fmt::Display for Exit {
 impl std::error::Error for Exit {}
 
 /// Whether an error comes from writing to a closed stdout (`crona ... | head`).
-pub fn is_broken_pipe(e: &anyhow::Error) -> bool {
+fn is_broken_pipe(e: &anyhow::Error) -> bool {
     e.chain().any(|c| {
         c.downcast_ref::<std::io::Error>()
             .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
@@ -123,7 +164,7 @@ pub fn is_broken_pipe(e: &anyhow::Error) -> bool {
 
 /// Refuses a picture path that does not end in `.png`: crona writes PNG only, and PNG data
 /// under another name (`x.jpg`) misleads every viewer that trusts the extension.
-pub fn require_png(path: &std::path::Path, flag: &str) -> anyhow::Result<()> {
+pub(crate) fn require_png(path: &std::path::Path, flag: &str) -> anyhow::Result<()> {
     let ext = path.extension().and_then(|e| e.to_str());
     if ext.is_some_and(|e| e.eq_ignore_ascii_case("png")) {
         return create_parent(path);
@@ -136,7 +177,7 @@ pub fn require_png(path: &std::path::Path, flag: &str) -> anyhow::Result<()> {
 }
 
 /// Creates the folder an output file goes into (`--out out/x.png` in a fresh checkout).
-pub fn create_parent(path: &std::path::Path) -> anyhow::Result<()> {
+pub(crate) fn create_parent(path: &std::path::Path) -> anyhow::Result<()> {
     match path.parent() {
         Some(dir) if !dir.as_os_str().is_empty() => std::fs::create_dir_all(dir)
             .map_err(|e| anyhow::anyhow!("creating {}: {e}", dir.display())),

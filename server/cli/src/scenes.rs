@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use clap::{Args, Subcommand};
-use crona_sim::render::{self, Overlay, Style};
+use crona_render::{Overlay, Style};
 use crona_sim::scene::benchmark::{BENCHMARK_SCENES, benchmark_scene, benchmark_world};
 use crona_sim::scene::generate::{generate, layout};
 use crona_sim::scene::{Category, Scene};
@@ -263,7 +263,7 @@ fn render_scene(args: RenderArgs) -> anyhow::Result<()> {
         show_node_labels: args.labels == Some(MapLabels::Nodes),
         ..Style::default()
     };
-    let png = render::birds_eye(&world, &overlay, &style)?;
+    let png = crona_render::birds_eye(&world, &overlay, &style)?;
     std::fs::write(&args.out, png).with_context(|| format!("writing {}", args.out.display()))?;
     eprintln!("wrote {}", args.out.display());
     Ok(())
@@ -348,7 +348,7 @@ fn depth(args: DepthArgs) -> anyhow::Result<()> {
             args.heading, config.hfov_deg, config.resolution, config.resolution
         ),
     ];
-    let png = render::depth_image_titled(
+    let png = crona_render::depth_image_titled(
         &image,
         config.resolution,
         args.scale,

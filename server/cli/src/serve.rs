@@ -4,7 +4,7 @@
 use anyhow::Context;
 use clap::Args;
 use crona_client::{Mode, NetConfig};
-use crona_server::server::{Limits, ResultSink, RunningServer, ServerConfig, default_id};
+use crona_server::{Limits, ResultSink, RunningServer, ServerConfig, default_id};
 use crona_sim::sensors::audio::MAX_IR_CACHE_MB;
 use zenoh::Wait;
 

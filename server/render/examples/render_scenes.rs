@@ -2,12 +2,12 @@
 //! start (depth, rgb) and sample spectrogram and heat-map images to PNG files.
 //!
 //! ```text
-//! cargo run -p crona-sim --example render_scenes [-- OUT_DIR]   # default /tmp/crona-render
+//! cargo run -p crona-render --example render_scenes [-- OUT_DIR]   # default /tmp/crona-render
 //! ```
 
 use std::path::PathBuf;
 
-use crona_sim::render::{
+use crona_render::{
     ColourMap, Overlay, Style, birds_eye, depth_image_with_colour_bar, heatmap, rgb_image,
     spectrogram_image,
 };

@@ -11,10 +11,10 @@ use super::colour::{self, INK, INK_SOFT, PAPER, Rgb, WALL, WHITE};
 use super::paint::{self, Px};
 use super::text::{self, Align, TextStyle, Weight};
 use super::{RenderError, encode, labels, new_pixmap};
-use crate::World;
-use crate::footprint::Footprint;
-use crate::geometry::wall_solid_intervals;
-use crate::scene::Category;
+use crona_sim::World;
+use crona_sim::footprint::Footprint;
+use crona_sim::geometry::wall_solid_intervals;
+use crona_sim::scene::Category;
 
 /// Episode content drawn over the map. Every field is optional (empty or `None`).
 #[derive(Clone, Debug, Default)]

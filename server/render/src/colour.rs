@@ -1,13 +1,13 @@
 //! Colours: the palette of the bird's-eye view and perceptual colour maps computed in code.
 
-use crate::scene::RoomKind;
+use crona_sim::scene::RoomKind;
 
 /// An opaque sRGB colour.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Rgb(pub u8, pub u8, pub u8);
 
 impl Rgb {
-    /// From an `[r, g, b]` triple (as [`crate::scene::Category::colour`] gives).
+    /// From an `[r, g, b]` triple (as [`crona_sim::scene::Category::colour`] gives).
     pub const fn from_array(c: [u8; 3]) -> Rgb {
         Rgb(c[0], c[1], c[2])
     }

@@ -4,8 +4,8 @@
 
 use super::RenderError;
 use super::text::{self, TextStyle};
-use crate::footprint::Footprint;
-use crate::scene::Room;
+use crona_sim::footprint::Footprint;
+use crona_sim::scene::Room;
 
 /// A name laid out for a room.
 #[derive(Clone, Debug)]
@@ -141,9 +141,9 @@ pub fn place(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::render::colour::INK;
-    use crate::render::text::Weight;
-    use crate::scene::RoomKind;
+    use crate::colour::INK;
+    use crate::text::Weight;
+    use crona_sim::scene::RoomKind;
 
     #[test]
     fn long_names_split_then_shrink() {

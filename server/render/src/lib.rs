@@ -1,10 +1,11 @@
-//! Pictures of scenes, episodes and sensors, as PNG bytes.
+//! crona-render: pictures of scenes, episodes and sensors, as PNG bytes — what the `crona`
+//! command line and a server's render requests draw; crona-sim itself draws nothing.
 //!
 //! Pure Rust: [`tiny_skia`] draws anti-aliased paths and encodes the PNG, `ab_glyph`
 //! rasterises DejaVu Sans (embedded through the `dejavu` crate) for labels. Nothing here touches
 //! the file system; callers write the bytes where they like.
 //!
-//! - [`birds_eye`]: a top-down map of a [`World`](crate::World) in the style of the paper's
+//! - [`birds_eye`]: a top-down map of a [`World`](crona_sim::World) in the style of the paper's
 //!   figures and Habitat/SoundSpaces top-down maps: tinted room floors with names, walls with
 //!   their door gaps, objects as oriented boxes coloured by category, the navigation grid
 //!   (nodes outside the largest component in red), a legend, a 1 m / 5 m scale bar and a
@@ -19,7 +20,7 @@
 //! Every function validates its input and returns a [`RenderError`] instead of panicking.
 //!
 //! ```no_run
-//! use crona_sim::render::{birds_eye, Overlay, Style};
+//! use crona_render::{birds_eye, Overlay, Style};
 //! let world = crona_sim::scene::benchmark::benchmark_world("ranch")?;
 //! let png = birds_eye(&world, &Overlay::default(), &Style::default())?;
 //! std::fs::write("ranch.png", png)?;

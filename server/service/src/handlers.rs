@@ -1,4 +1,5 @@
-//! Request handlers: decode, check, act, encode. Each returns the reply bytes; errors become
+//! Request handlers: decode, check (crona-protocol decodes and checks every request), act,
+//! encode. Each returns the reply bytes; errors become
 //! the reply type's typed error, and a panic becomes an INTERNAL error, never a crash.
 
 use std::panic::{AssertUnwindSafe, catch_unwind};
@@ -8,10 +9,11 @@ use crona_protocol::keys::{self, SessionOp};
 use crona_protocol::pb::{self, ErrorCode};
 use crona_protocol::{
     SCHEMA_VERSION, WireError, check_version, decode_request, encode_step_reply,
-    env_config_from_pb, env_error, env_spec_to_pb, envs_within, max_step_reply_bytes,
+    env_config_from_pb, env_error, env_spec_to_pb, envs_within, max_step_reply_bytes, step_actions,
+    step_args,
 };
+use crona_render::{Overlay, Style};
 use crona_sim::env::{EnvConfig, SimVecEnv, VecEnv};
-use crona_sim::render::{self, Overlay, Style};
 use crona_sim::scene::benchmark::{BENCHMARK_SCENES, benchmark_world};
 use crona_sim::sensors::{Sensor, TeamPreset};
 use crona_sim::task::benchmark_episodes;
@@ -21,7 +23,7 @@ use zenoh::query::Query;
 
 use super::Job;
 use super::eval::{self, EvalState};
-use super::sessions::{Entry, SessionEnv, Sessions};
+use super::sessions::{Session, SessionEnv, Sessions};
 
 /// A worker: takes jobs until told to stop.
 pub(crate) fn work(jobs: &flume::Receiver<Job>, sessions: &Sessions) {
@@ -337,7 +339,7 @@ fn make(payload: &[u8], sessions: &Sessions) -> Result<Vec<u8>, WireError> {
     };
     let total = config.total_envs.unwrap_or(config.num_envs);
     let spec = env_spec_to_pb(env.sim.spec(), config.first_env, total);
-    let entry = Entry {
+    let entry = Session {
         token: String::new(),
         client: request.client_id,
         num_envs: config.num_envs,
@@ -429,25 +431,16 @@ fn session(key: &str, payload: &[u8], sessions: &Sessions) -> Result<Vec<u8>, Wi
             let mut env = entry.lock()?;
             let SessionEnv { sim, eval } = &mut *env;
             let (n, a) = (sim.spec().num_envs, sim.spec().num_agents);
-            let actions = r.actions.ok_or_else(|| {
-                WireError::new(
-                    ErrorCode::ActionShape,
-                    format!(
-                        "the step request has no actions tensor; expected {}",
-                        actions_shape(n, a)
-                    ),
-                )
-                .detail("expected", actions_shape(n, a))
-            })?;
+            let actions = step_actions(&r, n, a)?;
             if let Some(eval) = eval.as_ref() {
                 eval.tracker
                     .check_step()
                     .map_err(|e| eval::eval_error(&e))?;
             }
-            check_actions(&actions, n, a)?;
-            let batch = match r.hold.as_ref().map(|t| hold_flags(t, n)).transpose()? {
-                Some(hold) => sim.step_holding(&actions.data, &hold, None),
-                None => sim.step(&actions.data),
+            let args = step_args(actions, r.hold.as_ref(), n, a)?;
+            let batch = match &args.hold {
+                Some(hold) => sim.step_holding(args.actions, hold),
+                None => sim.step(args.actions),
             }
             .map_err(|e| env_error(&e))?;
             let progress = match eval.as_mut() {
@@ -484,67 +477,7 @@ fn session(key: &str, payload: &[u8], sessions: &Sessions) -> Result<Vec<u8>, Wi
     }
 }
 
-/// What a step's action tensor must be.
-fn actions_shape(n: usize, a: usize) -> String {
-    format!("actions: u8 [{n}, {a}] ({} bytes)", n * a)
-}
-
-/// Checks the action tensor's dtype and shape (values are checked by the env).
-fn check_actions(t: &pb::Tensor, n: usize, a: usize) -> Result<(), WireError> {
-    let expected = actions_shape(n, a);
-    let bad = |problem: String| {
-        WireError::new(
-            ErrorCode::ActionShape,
-            format!("actions: {problem}; expected {expected}"),
-        )
-        .detail("expected", expected.clone())
-    };
-    if t.dtype != pb::DType::DtypeU8 as i32 {
-        let got = pb::DType::try_from(t.dtype)
-            .map(|d| d.as_str_name().to_string())
-            .unwrap_or_else(|_| t.dtype.to_string());
-        return Err(bad(format!("dtype is {got}")));
-    }
-    if t.shape != [n as u32, a as u32] {
-        return Err(bad(format!("shape is {:?}", t.shape)));
-    }
-    if t.data.len() != n * a {
-        return Err(bad(format!("data has {} bytes", t.data.len())));
-    }
-    Ok(())
-}
-
-/// The hold flags of a step request: `u8 [n]`, each 0 or 1.
-fn hold_flags(t: &pb::Tensor, n: usize) -> Result<Vec<bool>, WireError> {
-    let expected = format!("hold: u8 [{n}], each 0 or 1");
-    let bad = |problem: String| {
-        WireError::new(
-            ErrorCode::ActionShape,
-            format!("hold: {problem}; expected {expected}"),
-        )
-        .detail("expected", expected.clone())
-    };
-    if t.dtype != pb::DType::DtypeU8 as i32 {
-        return Err(bad(format!("dtype is {}", t.dtype)));
-    }
-    if t.shape != [n as u32] || t.data.len() != n {
-        return Err(bad(format!(
-            "shape is {:?} with {} bytes",
-            t.shape,
-            t.data.len()
-        )));
-    }
-    t.data
-        .iter()
-        .enumerate()
-        .map(|(i, &v)| match v {
-            0 | 1 => Ok(v == 1),
-            _ => Err(bad(format!("hold[{i}] is {v}"))),
-        })
-        .collect()
-}
-
-fn render_env(entry: &Entry, r: &pb::RenderRequest) -> Result<Vec<u8>, WireError> {
+fn render_env(entry: &Session, r: &pb::RenderRequest) -> Result<Vec<u8>, WireError> {
     let env_index = r.env as usize;
     if env_index >= entry.num_envs {
         return Err(WireError::invalid(
@@ -613,7 +546,7 @@ fn render_env(entry: &Entry, r: &pb::RenderRequest) -> Result<Vec<u8>, WireError
         px_per_m: Some(px as f32),
         ..Style::default()
     };
-    let png = render::birds_eye(&world, &overlay, &style)
+    let png = crona_render::birds_eye(&world, &overlay, &style)
         .map_err(|e| WireError::new(ErrorCode::Internal, format!("render: {e}")))?;
     let (width, height) = png_size(&png);
     Ok(pb::RenderReply {

@@ -1,9 +1,13 @@
-//! The Zenoh service: one server process hosting many sessions.
+//! crona-server: the crona service. It hosts crona-sim's vectorized envs as sessions behind the
+//! crona.v1 schema — queryables for info, make, and each session's reset, step, close and
+//! render; owned sessions (tokens), client leases (liveliness), configured limits, typed
+//! errors, and a liveliness token that lets clients discover the server. The `crona` binary
+//! that starts it (`crona serve`) is crona-cli.
 //!
-//! Zenoh's callbacks only enqueue requests; a pool of worker threads decodes, steps and
-//! replies, so a long step or a scene build never blocks the Zenoh runtime. Every request
-//! gets exactly one reply — its result or a typed error — and nothing a client sends can
-//! crash the server.
+//! One server process hosts many sessions. Zenoh's callbacks only enqueue requests; a pool of
+//! worker threads decodes, steps and replies, so a long step or a scene build never blocks the
+//! Zenoh runtime. Every request gets exactly one reply — its result or a typed error — and
+//! nothing a client sends can crash the server.
 
 pub mod eval;
 mod handlers;

@@ -16,7 +16,7 @@ use super::eval::{EvalState, SharedSink};
 const REMEMBER_CLOSED: usize = 4096;
 
 /// One session: its owner, its secret, its envs.
-pub(crate) struct Entry {
+pub(crate) struct Session {
     pub token: String,
     pub client: String,
     pub num_envs: usize,
@@ -34,7 +34,7 @@ pub(crate) struct SessionEnv {
     pub eval: Option<EvalState>,
 }
 
-impl Entry {
+impl Session {
     /// The env, unless an earlier request broke it.
     pub fn lock(&self) -> Result<MutexGuard<'_, SessionEnv>, WireError> {
         self.env.lock().map_err(|_| {
@@ -48,7 +48,7 @@ impl Entry {
 
 #[derive(Default)]
 struct Table {
-    open: HashMap<String, Arc<Entry>>,
+    open: HashMap<String, Arc<Session>>,
     closed: HashMap<String, &'static str>,
     closed_order: VecDeque<String>,
     /// Sessions and envs held, including makes still building.
@@ -64,7 +64,7 @@ impl Table {
         self.envs -= envs;
     }
 
-    fn forget(&mut self, id: &str, entry: &Entry, why: &'static str) {
+    fn forget(&mut self, id: &str, entry: &Session, why: &'static str) {
         self.unreserve(entry.num_envs);
         self.closed.insert(id.to_string(), why);
         self.closed_order.push_back(id.to_string());
@@ -223,7 +223,7 @@ impl Sessions {
 
     /// Opens a session on a reservation; returns its id and token. If the client's lease
     /// ended while the env was being built, the session is dropped at once.
-    pub fn insert(&self, r: Reservation, entry: Entry) -> Result<(String, String), WireError> {
+    pub fn insert(&self, r: Reservation, entry: Session) -> Result<(String, String), WireError> {
         let token = format!("{:032x}", rand::random::<u128>());
         let id = format!("s{:016x}", rand::random::<u64>());
         let mut entry = entry;
@@ -242,7 +242,7 @@ impl Sessions {
     }
 
     /// The session `id` if `token` owns it.
-    pub fn get(&self, id: &str, token: &str) -> Result<Arc<Entry>, WireError> {
+    pub fn get(&self, id: &str, token: &str) -> Result<Arc<Session>, WireError> {
         let t = self.table();
         match t.open.get(id) {
             Some(e) if e.token == token => Ok(e.clone()),
@@ -267,7 +267,12 @@ impl Sessions {
     /// unknown or closed sessions and wrong tokens first (as [`Sessions::get`]), then
     /// `NOT_OWNER`. A token alone is not enough: it must come with the id of the lease that
     /// made the session.
-    pub fn get_owned(&self, id: &str, token: &str, client: &str) -> Result<Arc<Entry>, WireError> {
+    pub fn get_owned(
+        &self,
+        id: &str,
+        token: &str,
+        client: &str,
+    ) -> Result<Arc<Session>, WireError> {
         let entry = self.get(id, token)?;
         if client != entry.client {
             let got = if client.is_empty() {
@@ -314,7 +319,7 @@ impl Sessions {
     /// Closes every session (server shutdown).
     pub fn close_all(&self) {
         let mut t = self.table();
-        let all: Vec<(String, Arc<Entry>)> = t.open.drain().collect();
+        let all: Vec<(String, Arc<Session>)> = t.open.drain().collect();
         for (id, e) in all {
             t.forget(&id, &e, "closed when the server stopped");
         }

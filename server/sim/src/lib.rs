@@ -12,7 +12,6 @@ pub mod footprint;
 pub mod geometry;
 pub mod grid;
 pub mod policy;
-pub mod render;
 pub mod rng;
 pub mod scene;
 pub mod sensors;

@@ -1,13 +1,10 @@
 //! The `crona` command line end to end: outputs, pictures, audio, and clear errors.
 #![allow(clippy::unwrap_used)]
 
-use std::process::{Command, Output};
+use std::process::Output;
 
 fn crona(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_crona"))
-        .args(args)
-        .output()
-        .expect("run crona")
+    crona_e2e::crona().args(args).output().expect("run crona")
 }
 
 fn ok(args: &[&str]) -> String {
@@ -390,7 +387,7 @@ fn leaderboard_shows_teams_coverage_budgets_and_one_protocol_version() {
 #[test]
 fn instructions_list_into_a_closed_pipe_ends_quietly() {
     use std::io::Read;
-    let mut child = Command::new(env!("CARGO_BIN_EXE_crona"))
+    let mut child = crona_e2e::crona()
         .args(["instructions", "list"])
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())
@@ -464,7 +461,7 @@ fn a_failing_crona_train_is_reported_once_with_its_own_exit_status() {
     )
     .unwrap();
     std::fs::set_permissions(&fake, std::fs::Permissions::from_mode(0o755)).unwrap();
-    let out = Command::new(env!("CARGO_BIN_EXE_crona"))
+    let out = crona_e2e::crona()
         .args(["train", "--config", "nope.toml"])
         .env("CRONA_TRAIN_BIN", &fake)
         .output()

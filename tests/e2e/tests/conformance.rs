@@ -4,15 +4,13 @@
 //! process) check the file, fail on a changed digest and rewrite goldens only when told.
 #![allow(clippy::unwrap_used)]
 
-mod common;
-
 use std::path::PathBuf;
-use std::process::{Child, Command, Output, Stdio};
+use std::process::{Child, Output, Stdio};
 use std::time::Duration;
 
-use common::{connect, connect_when_up, free_endpoint, server};
 use crona_client::RemoteVecEnv;
-use crona_server::server::Limits;
+use crona_e2e::{connect, connect_when_up, free_endpoint, server};
+use crona_server::Limits;
 use crona_sim::env::rollout::{GoldenFile, rollout};
 
 fn golden_path() -> PathBuf {
@@ -67,10 +65,7 @@ impl Drop for Proc {
 }
 
 fn crona(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_crona"))
-        .args(args)
-        .output()
-        .unwrap()
+    crona_e2e::crona().args(args).output().unwrap()
 }
 
 fn text(out: &Output) -> String {
@@ -97,7 +92,7 @@ fn the_commands_check_goldens_fail_on_a_changed_digest_and_rewrite_only_when_tol
     let endpoint = free_endpoint();
     let store = std::env::temp_dir().join(format!("crona-kit-{}.sqlite", std::process::id()));
     let _serve = Proc(
-        Command::new(env!("CARGO_BIN_EXE_crona"))
+        crona_e2e::crona()
             .args(["serve", "--listen", &endpoint, "--id", "kit-cli"])
             .arg("--store")
             .arg(&store)

@@ -4,17 +4,14 @@
 //! the server can drift alone.
 #![allow(clippy::unwrap_used)]
 
-mod common;
-
 use std::collections::{BTreeMap, BTreeSet};
 use std::time::Duration;
 
-use common::{connect, server};
-use crona_client::Connection;
+use crona_e2e::{Raw, connect, make_error, server, step_error, tensor};
 use crona_protocol::keys::{self, SessionOp};
 use crona_protocol::pb::{self, ErrorCode};
-use crona_protocol::{SCHEMA_VERSION, env_config_to_pb};
-use crona_server::server::Limits;
+use crona_protocol::{close_request, env_config_to_pb, render_request, reset_request};
+use crona_server::Limits;
 use crona_sim::env::EnvConfig;
 use crona_sim::sensors::TeamPreset;
 use prost::Message;
@@ -67,97 +64,6 @@ fn table() -> BTreeMap<String, Row> {
     rows
 }
 
-/// A client that sends hand-made requests to one server.
-struct Raw {
-    conn: std::sync::Arc<Connection>,
-    server: String,
-}
-
-impl Raw {
-    fn send(&self, key: &str, payload: Vec<u8>) -> bytes::Bytes {
-        self.conn
-            .request_raw(&self.server, key, payload, "raw", Duration::from_secs(60))
-            .unwrap()
-    }
-
-    fn make(&self, request: pb::MakeRequest) -> pb::MakeReply {
-        self.make_at(&keys::make(&self.server), request)
-    }
-
-    fn make_at(&self, key: &str, request: pb::MakeRequest) -> pb::MakeReply {
-        pb::MakeReply::decode(self.send(key, request.encode_to_vec())).unwrap()
-    }
-
-    fn request(&self, config: pb::EnvConfig) -> pb::MakeRequest {
-        pb::MakeRequest {
-            schema_version: SCHEMA_VERSION,
-            client_id: self.conn.client_id().to_string(),
-            config: Some(config),
-            ..Default::default()
-        }
-    }
-
-    /// Makes a session; returns its id and token.
-    fn session(&self, config: pb::EnvConfig) -> (String, String) {
-        match self.make(self.request(config)).result {
-            Some(pb::make_reply::Result::Session(s)) => (s.session_id, s.token),
-            other => panic!("make failed: {other:?}"),
-        }
-    }
-
-    fn op(&self, session: &str, op: SessionOp, payload: Vec<u8>) -> bytes::Bytes {
-        self.send(&keys::session(&self.server, session, op), payload)
-    }
-
-    fn step(&self, session: &str, request: pb::StepRequest) -> pb::Error {
-        step_error(self.op(session, SessionOp::Step, request.encode_to_vec()))
-    }
-
-    fn step_request(&self, token: &str, actions: Option<pb::Tensor>) -> pb::StepRequest {
-        pb::StepRequest {
-            schema_version: SCHEMA_VERSION,
-            token: token.to_string(),
-            client_id: self.conn.client_id().to_string(),
-            actions,
-            hold: None,
-        }
-    }
-
-    fn reset(&self, session: &str, token: &str) -> pb::StepReply {
-        let r = pb::ResetRequest {
-            schema_version: SCHEMA_VERSION,
-            token: token.to_string(),
-            client_id: self.conn.client_id().to_string(),
-            seed: None,
-        };
-        pb::StepReply::decode(self.op(session, SessionOp::Reset, r.encode_to_vec())).unwrap()
-    }
-}
-
-fn make_error(r: pb::MakeReply) -> pb::Error {
-    match r.result {
-        Some(pb::make_reply::Result::Error(e)) => e,
-        other => panic!("expected an error, got {other:?}"),
-    }
-}
-
-fn step_error(bytes: bytes::Bytes) -> pb::Error {
-    match pb::StepReply::decode(bytes).unwrap().result {
-        Some(pb::step_reply::Result::Error(e)) => e,
-        Some(pb::step_reply::Result::Batch(_)) => panic!("expected an error, got a batch"),
-        None => panic!("empty reply"),
-    }
-}
-
-fn tensor(shape: Vec<u32>, data: Vec<u8>) -> pb::Tensor {
-    pb::Tensor {
-        name: "actions".into(),
-        dtype: pb::DType::DtypeU8 as i32,
-        shape,
-        data: data.into(),
-    }
-}
-
 fn config(scene: &str, n: u32, team: &str) -> pb::EnvConfig {
     let mut c = env_config_to_pb(&EnvConfig::new(scene, n as usize, TeamPreset::Vla.agents()));
     c.team = team.to_string();
@@ -181,10 +87,8 @@ fn the_schema_error_table_is_what_the_server_answers() {
         .wait_for_servers(1, Duration::from_secs(10))
         .unwrap()
         .remove(0);
-    let raw = Raw {
-        conn: conn.clone(),
-        server: id.clone(),
-    };
+    let raw = Raw::new(&conn, &id);
+    let step = |session: &str, request| step_error(raw.step_with(session, request));
     let (session, token) = raw.session(config("studio", 2, "vla"));
     let me = conn.client_id().to_string();
     let other = connect(&[&endpoint], Duration::from_secs(60));
@@ -192,23 +96,21 @@ fn the_schema_error_table_is_what_the_server_answers() {
     let mut got: BTreeMap<&str, pb::Error> = BTreeMap::new();
     got.insert(
         "malformed",
-        make_error(
-            pb::MakeReply::decode(raw.send(&keys::make(&id), vec![0xff, 0xff, 0xff])).unwrap(),
-        ),
+        make_error(raw.send(&keys::make(&id), vec![0xff, 0xff, 0xff])),
     );
     got.insert("version", {
         let mut r = raw.request(config("studio", 2, "vla"));
         r.schema_version = 2;
-        make_error(raw.make(r))
+        make_error(raw.make_with(r))
     });
     got.insert(
         "out-of-range",
-        make_error(raw.make(raw.request(config("studio", 0, "vla")))),
+        make_error(raw.make(config("studio", 0, "vla"))),
     );
     got.insert("bad-client-id", {
         let mut r = raw.request(config("studio", 2, "vla"));
         r.client_id = "Not An Id!".into();
-        make_error(raw.make(r))
+        make_error(raw.make_with(r))
     });
     got.insert(
         "bad-op",
@@ -218,13 +120,7 @@ fn the_schema_error_table_is_what_the_server_answers() {
         )),
     );
     got.insert("render-env", {
-        let r = pb::RenderRequest {
-            schema_version: SCHEMA_VERSION,
-            token: token.clone(),
-            client_id: me.clone(),
-            env: 7,
-            pixels_per_m: None,
-        };
+        let r = render_request(&token, &me, 7, None);
         match pb::RenderReply::decode(raw.op(&session, SessionOp::Render, r.encode_to_vec()))
             .unwrap()
             .result
@@ -235,47 +131,43 @@ fn the_schema_error_table_is_what_the_server_answers() {
     });
     got.insert(
         "unknown-scene",
-        make_error(raw.make(raw.request(config("mars", 2, "vla")))),
+        make_error(raw.make(config("mars", 2, "vla"))),
     );
     got.insert(
         "unknown-team",
-        make_error(raw.make(raw.request(config("studio", 2, "quartet")))),
+        make_error(raw.make(config("studio", 2, "quartet"))),
     );
     got.insert(
         "unknown-sensor",
-        make_error(raw.make(raw.request(config("studio", 2, "depth+smell,pose")))),
+        make_error(raw.make(config("studio", 2, "depth+smell,pose"))),
     );
     got.insert(
         "unknown-session",
-        raw.step("not-a-session", raw.step_request(&token, None)),
+        step("not-a-session", raw.step_request(&token, None)),
     );
     got.insert(
         "wrong-token",
-        raw.step(&session, raw.step_request("0000", None)),
+        step(&session, raw.step_request("0000", None)),
     );
     got.insert("closed", {
         let (s, t) = raw.session(config("studio", 1, "vla"));
-        let close = pb::CloseRequest {
-            schema_version: SCHEMA_VERSION,
-            token: t.clone(),
-            client_id: me.clone(),
-        };
+        let close = close_request(&t, &me);
         raw.op(&s, SessionOp::Close, close.encode_to_vec());
-        raw.step(&s, raw.step_request(&t, None))
+        step(&s, raw.step_request(&t, None))
     });
     got.insert("not-owner", {
         let mut r = raw.step_request(&token, None);
         r.client_id = other.client_id().to_string();
-        raw.step(&session, r)
+        step(&session, r)
     });
     got.insert("no-client-id", {
         let mut r = raw.step_request(&token, None);
         r.client_id.clear();
-        raw.step(&session, r)
+        step(&session, r)
     });
     got.insert(
         "not-reset",
-        raw.step(
+        step(
             &session,
             raw.step_request(&token, Some(tensor(vec![2, 2], vec![1; 4]))),
         ),
@@ -286,25 +178,22 @@ fn the_schema_error_table_is_what_the_server_answers() {
     ));
     got.insert(
         "action-value",
-        raw.step(
+        step(
             &session,
             raw.step_request(&token, Some(tensor(vec![2, 2], vec![1, 1, 9, 1]))),
         ),
     );
-    got.insert(
-        "no-actions",
-        raw.step(&session, raw.step_request(&token, None)),
-    );
+    got.insert("no-actions", step(&session, raw.step_request(&token, None)));
     got.insert(
         "action-shape",
-        raw.step(
+        step(
             &session,
             raw.step_request(&token, Some(tensor(vec![4], vec![1; 4]))),
         ),
     );
     got.insert(
         "action-bytes",
-        raw.step(
+        step(
             &session,
             raw.step_request(&token, Some(tensor(vec![2, 2], vec![1; 3]))),
         ),
@@ -312,11 +201,11 @@ fn the_schema_error_table_is_what_the_server_answers() {
     got.insert("bad-hold", {
         let mut r = raw.step_request(&token, Some(tensor(vec![2, 2], vec![1; 4])));
         r.hold = Some(tensor(vec![2], vec![0, 2]));
-        raw.step(&session, r)
+        step(&session, r)
     });
     got.insert(
         "limit-envs",
-        make_error(raw.make(raw.request(config("studio", 9, "vla")))),
+        make_error(raw.make(config("studio", 9, "vla"))),
     );
     got.insert("limit-reply", {
         let mut c = config("studio", 8, "depth+pose,depth+pose");
@@ -324,17 +213,17 @@ fn the_schema_error_table_is_what_the_server_answers() {
             resolution: Some(128),
             ..Default::default()
         });
-        make_error(raw.make(raw.request(c)))
+        make_error(raw.make(c))
     });
     got.insert("payload", {
         let mut r = raw.request(config("studio", 2, "vla"));
         r.config.as_mut().unwrap().scene = "x".repeat(5000);
-        make_error(raw.make(r))
+        make_error(raw.make_with(r))
     });
     got.insert("no-lease", {
         let mut r = raw.request(config("studio", 2, "vla"));
         r.client_id = "nobody".into();
-        make_error(raw.make(r))
+        make_error(raw.make_with(r))
     });
     got.insert("forbidden", {
         let mut c = config("studio", 2, "vla");
@@ -345,17 +234,15 @@ fn the_schema_error_table_is_what_the_server_answers() {
             method: "table".into(),
             ..Default::default()
         });
-        let s = match raw.make(r).result {
+        let s = match raw.make_with(r).result {
             Some(pb::make_reply::Result::Session(s)) => s,
             other => panic!("eval make failed: {other:?}"),
         };
-        let reseed = pb::ResetRequest {
-            schema_version: SCHEMA_VERSION,
-            token: s.token,
-            client_id: me.clone(),
-            seed: Some(1),
-        };
-        step_error(raw.op(&s.session_id, SessionOp::Reset, reseed.encode_to_vec()))
+        let reseed = reset_request(&s.token, &me, Some(1));
+        step_error(
+            pb::StepReply::decode(raw.op(&s.session_id, SessionOp::Reset, reseed.encode_to_vec()))
+                .unwrap(),
+        )
     });
     got.insert(
         "wildcard",

@@ -3,18 +3,16 @@
 //! a typed error.
 #![allow(clippy::unwrap_used)]
 
-mod common;
-
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-use common::{connect, free_endpoint};
 use crona_client::{ClientError, RemoteVecEnv};
+use crona_e2e::{connect, free_endpoint};
 use crona_eval::{EvalEnv, EvalRecord, PolicyMode, Submission};
 use crona_protocol::keys;
 use crona_protocol::pb::{self, ErrorCode};
 use crona_protocol::{SCHEMA_VERSION, env_config_to_pb};
-use crona_server::server::{ResultSink, RunningServer, ServerConfig};
+use crona_server::{ResultSink, RunningServer, ServerConfig};
 use crona_sim::env::{EnvConfig, EnvError, VecEnv};
 use crona_sim::policy::RandomPolicy;
 use crona_sim::sensors::TeamPreset;
@@ -82,12 +80,12 @@ fn remote_evaluation_records_every_episode_as_in_process() {
     let mut policy = RandomPolicy::new(11);
     let mut actions = vec![0u8; n];
     let b = remote.reset(None).unwrap().clone();
-    common::assert_same_batch(&b, local.reset(None).unwrap(), "reset");
+    crona_e2e::assert_same_batch(&b, local.reset(None).unwrap(), "reset");
     let mut steps = 0;
     loop {
         policy.act(&mut actions);
         let b = remote.step(&actions).unwrap().clone();
-        common::assert_same_batch(&b, local.step(&actions).unwrap(), &format!("step {steps}"));
+        crona_e2e::assert_same_batch(&b, local.step(&actions).unwrap(), &format!("step {steps}"));
         steps += 1;
         let p = remote.eval_progress().unwrap().clone();
         assert_eq!(p.episodes_done as usize, local.progress().done);

@@ -3,15 +3,13 @@
 //! a restarted one serves new sessions; a router joins two server processes into one fabric.
 #![allow(clippy::unwrap_used)]
 
-mod common;
-
 use std::io::{BufRead, BufReader};
-use std::process::{Child, Command, Stdio};
+use std::process::{Child, Stdio};
 use std::time::{Duration, Instant};
 
-use common::{assert_same_batch, connect_when_up, eventually, free_endpoint, server};
 use crona_client::RemoteVecEnv;
-use crona_server::server::Limits;
+use crona_e2e::{assert_same_batch, connect_when_up, eventually, free_endpoint, same_step, server};
+use crona_server::Limits;
 use crona_sim::env::{EnvConfig, SimVecEnv, VecEnv};
 use crona_sim::policy::RandomPolicy;
 use crona_sim::sensors::TeamPreset;
@@ -28,7 +26,7 @@ impl Drop for Proc {
 
 fn crona(args: &[&str]) -> Proc {
     Proc(
-        Command::new(env!("CARGO_BIN_EXE_crona"))
+        crona_e2e::crona()
             .args(args)
             .stdout(Stdio::piped())
             .stderr(Stdio::inherit())
@@ -171,8 +169,7 @@ fn a_router_joins_two_server_processes_into_one_fabric() {
     let mut actions = vec![0u8; 12];
     for t in 0..40 {
         policy.act(&mut actions);
-        let r = remote.step(&actions).unwrap().clone();
-        assert_same_batch(&r, local.step(&actions).unwrap(), &format!("step {t}"));
+        same_step(&mut remote, &mut local, &actions, &format!("step {t}"));
     }
     for s in &servers {
         assert_eq!(conn.info(s).unwrap().envs, 3);

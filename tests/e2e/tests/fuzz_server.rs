@@ -10,9 +10,7 @@
 //! run; a failure prints the seed, the key, the input's index and its hex.
 #![allow(clippy::unwrap_used)]
 
-mod common;
-
-#[path = "../../protocol/tests/fuzzing/mutate.rs"]
+#[path = "../../../server/protocol/tests/fuzzing/mutate.rs"]
 mod mutate;
 
 use std::collections::BTreeMap;
@@ -21,7 +19,7 @@ use std::time::{Duration, Instant};
 use crona_protocol::keys::{self, SessionOp};
 use crona_protocol::pb::{self, ErrorCode};
 use crona_protocol::{SCHEMA_VERSION, env_config_to_pb};
-use crona_server::server::Limits;
+use crona_server::Limits;
 use crona_sim::env::{EnvConfig, EpisodeOrder};
 use crona_sim::sensors::TeamPreset;
 use crona_sim::task::Split;
@@ -102,8 +100,8 @@ fn mutated_requests_each_get_one_reply_of_their_type_and_the_server_keeps_servin
         max_total_envs: 64,
         ..Limits::default()
     };
-    let (server, endpoint) = common::server("fuzz", limits);
-    let conn = common::connect(&[&endpoint], Duration::from_secs(30));
+    let (server, endpoint) = crona_e2e::server("fuzz", limits);
+    let conn = crona_e2e::connect(&[&endpoint], Duration::from_secs(30));
     let id = conn
         .wait_for_servers(1, Duration::from_secs(10))
         .unwrap()

@@ -20,8 +20,6 @@
 //! and replays other clients' requests, lists their ids, keeps their leases, poses as a server).
 #![allow(clippy::unwrap_used)]
 
-mod common;
-
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -29,10 +27,10 @@ use std::sync::mpsc::{Receiver, RecvTimeoutError, channel};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use common::{assert_same_batch, eventually};
 use crona_client::{ClientError, Connection, NetConfig, RemoteVecEnv, Timeouts};
+use crona_e2e::{Raw, assert_same_batch, eventually, free_port, same_step};
 use crona_protocol::keys::{self, SessionOp};
-use crona_protocol::{SCHEMA_VERSION, env_config_to_pb, pb};
+use crona_protocol::{close_request, env_config_to_pb, pb};
 use crona_sim::env::{EnvConfig, SimVecEnv, VecEnv};
 use crona_sim::policy::RandomPolicy;
 use crona_sim::sensors::TeamPreset;
@@ -52,7 +50,7 @@ struct Proc {
 
 impl Proc {
     fn start(name: &'static str, args: &[&str]) -> Proc {
-        let mut child = Command::new(env!("CARGO_BIN_EXE_crona"))
+        let mut child = crona_e2e::crona()
             .args(args)
             .stdout(Stdio::null())
             .stderr(Stdio::piped())
@@ -128,14 +126,6 @@ fn script(name: &str, args: &[&str]) {
     );
 }
 
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
-
 /// A client's network settings: the rendered config file only.
 fn from_file(file: &Path) -> NetConfig {
     NetConfig {
@@ -198,32 +188,12 @@ fn refused_at_open(what: &str, net: &NetConfig) -> String {
     e.to_string()
 }
 
-fn make_request(client_id: &str, config: &EnvConfig) -> Vec<u8> {
-    pb::MakeRequest {
-        schema_version: SCHEMA_VERSION,
-        client_id: client_id.to_string(),
-        config: Some(env_config_to_pb(config)),
-        ..Default::default()
-    }
-    .encode_to_vec()
-}
-
-/// A make request under `client_id`, from `conn`.
-fn raw_make(conn: &Connection, client_id: &str, config: &EnvConfig) -> pb::make_reply::Result {
-    let bytes = conn
-        .request_raw(
-            SERVER,
-            &keys::make(SERVER),
-            make_request(client_id, config),
-            "make",
-            conn.timeouts.make,
-        )
-        .unwrap();
-    pb::MakeReply::decode(bytes).unwrap().result.unwrap()
-}
-
-fn raw_close(conn: &Connection, session: &str, token: &str, client_id: &str) {
-    raw_close_on(conn, SERVER, session, token, client_id);
+/// A make request of `config` under `client_id`, from `conn`.
+fn raw_make(conn: &Arc<Connection>, client_id: &str, config: &EnvConfig) -> pb::make_reply::Result {
+    let raw = Raw::new(conn, SERVER);
+    raw.make_as(client_id, env_config_to_pb(config))
+        .result
+        .unwrap()
 }
 
 /// Replies to a plain Zenoh query on `key` (the query's own end, however it ends).
@@ -319,8 +289,7 @@ fn the_secure_deployment_serves_trainers_and_refuses_the_rest() {
     let mut actions = vec![0u8; 4];
     for t in 0..20 {
         policy.act(&mut actions);
-        let r = remote.step(&actions).unwrap().clone();
-        assert_same_batch(&r, local.step(&actions).unwrap(), &format!("step {t}"));
+        same_step(&mut remote, &mut local, &actions, &format!("step {t}"));
     }
     assert_eq!(sessions_on_server(&trainer), 1);
     eprintln!("trainer made, reset and stepped: {:?}", t0.elapsed());
@@ -381,11 +350,7 @@ fn the_secure_deployment_serves_trainers_and_refuses_the_rest() {
         panic!("the trainer's make")
     };
     assert_eq!(sessions_on_server(&trainer), 2);
-    let stolen = pb::CloseRequest {
-        schema_version: SCHEMA_VERSION,
-        token: own.token.clone(),
-        client_id: trainer.client_id().to_string(),
-    };
+    let stolen = close_request(&own.token, trainer.client_id());
     let start = Instant::now();
     let e = guest
         .request_raw(
@@ -404,7 +369,7 @@ fn the_secure_deployment_serves_trainers_and_refuses_the_rest() {
     );
     assert_eq!(sessions_on_server(&trainer), 2, "the guest closed nothing");
     // The same request from the trainer reaches the server and closes it.
-    raw_close(&trainer, &own.session_id, &own.token, trainer.client_id());
+    Raw::new(&trainer, SERVER).close_as(trainer.client_id(), &own.session_id, &own.token);
     assert_eq!(sessions_on_server(&trainer), 1);
     // Any key beyond info: no reply at all (Zenoh ends the query at once).
     let (n, took) = replies_to(&guest, &format!("crona/v1/server/{SERVER}/**"));
@@ -499,7 +464,7 @@ fn the_secure_deployment_serves_trainers_and_refuses_the_rest() {
 
     // The command line, on the same files: the guest's info works, its run is refused clearly.
     let cli = |user: &str, args: &[&str]| {
-        Command::new(env!("CARGO_BIN_EXE_crona"))
+        crona_e2e::crona()
             .arg("client")
             .args(args)
             .args(["--zenoh-config", file(user).to_str().unwrap()])
@@ -525,8 +490,7 @@ fn the_secure_deployment_serves_trainers_and_refuses_the_rest() {
 
     // The trainer's env was never disturbed; closing it leaves the server empty.
     policy.act(&mut actions);
-    let r = remote.step(&actions).unwrap().clone();
-    assert_same_batch(&r, local.step(&actions).unwrap(), "step after the refusals");
+    same_step(&mut remote, &mut local, &actions, "step after the refusals");
 
     // What the policy trusts a `server` user with: serving any server's keys. One more process
     // with server.json5 receives the trainer's requests, token included.
@@ -546,10 +510,10 @@ fn the_secure_deployment_serves_trainers_and_refuses_the_rest() {
         .unwrap();
     let intercepted = eventually(Duration::from_secs(10), || {
         policy.act(&mut actions);
-        let r = remote.step(&actions).unwrap().clone();
-        assert_same_batch(
-            &r,
-            local.step(&actions).unwrap(),
+        same_step(
+            &mut remote,
+            &mut local,
+            &actions,
             "step beside a second server",
         );
         seen.try_iter()
@@ -573,9 +537,9 @@ fn the_secure_deployment_serves_trainers_and_refuses_the_rest() {
 /// departed client's sessions alive with a token of its id; it poses as a server.
 #[test]
 fn the_default_deployment_trusts_every_peer() {
-    let (server, endpoint) = common::server("plain-a", crona_server::server::Limits::default());
+    let (server, endpoint) = crona_e2e::server("plain-a", crona_server::Limits::default());
     let id = server.id().to_string();
-    let connect = |timeout| common::connect(&[&endpoint], timeout);
+    let connect = |timeout| crona_e2e::connect(&[&endpoint], timeout);
     let trainer = connect(Duration::from_secs(20));
     let rogue = connect(Duration::from_secs(20));
     let config = EnvConfig::new("studio", 1, TeamPreset::Vla.agents());
@@ -610,7 +574,7 @@ fn the_default_deployment_trusts_every_peer() {
         .expect("the rogue saw the step");
     assert_eq!(stolen.client_id, trainer.client_id());
     // Token and client id are all a session asks for: the rogue closes the trainer's session.
-    raw_close_on(&rogue, &id, &session, &stolen.token, &stolen.client_id);
+    Raw::new(&rogue, &id).close_as(&stolen.client_id, &session, &stolen.token);
     let e = remote.step(&[1, 1]).err().unwrap();
     assert!(e.to_string().contains("SESSION_CLOSED"), "{e}");
 
@@ -640,17 +604,7 @@ fn the_default_deployment_trusts_every_peer() {
         .wait()
         .unwrap();
     for client in [leaving.client_id(), second_id.as_str()] {
-        let request = make_request(client, &config);
-        let reply = leaving
-            .request_raw(
-                &id,
-                &keys::make(&id),
-                request,
-                "make",
-                leaving.timeouts.make,
-            )
-            .unwrap();
-        let reply = pb::MakeReply::decode(reply).unwrap();
+        let reply = Raw::new(&leaving, &id).make_as(client, env_config_to_pb(&config));
         assert!(
             matches!(reply.result, Some(pb::make_reply::Result::Session(_))),
             "{reply:?}"
@@ -697,26 +651,4 @@ fn the_default_deployment_trusts_every_peer() {
         trainer.servers().unwrap().contains(&"impostor".to_string())
     }));
     assert_eq!(replies_to(&trainer, &keys::info("impostor")).0, 1);
-}
-
-fn raw_close_on(conn: &Connection, server: &str, session: &str, token: &str, client_id: &str) {
-    let request = pb::CloseRequest {
-        schema_version: SCHEMA_VERSION,
-        token: token.to_string(),
-        client_id: client_id.to_string(),
-    };
-    let bytes = conn
-        .request_raw(
-            server,
-            &keys::session(server, session, SessionOp::Close),
-            request.encode_to_vec(),
-            "close",
-            conn.timeouts.request,
-        )
-        .unwrap();
-    let reply = pb::CloseReply::decode(bytes).unwrap();
-    assert!(
-        matches!(reply.result, Some(pb::close_reply::Result::Closed(_))),
-        "{reply:?}"
-    );
 }

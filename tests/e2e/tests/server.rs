@@ -3,41 +3,23 @@
 //! server keeps serving, and a vanished client's sessions are reclaimed.
 #![allow(clippy::unwrap_used)]
 
-mod common;
-
 use std::time::Duration;
 
-use common::{assert_same_batch, connect, eventually, server};
 use crona_client::{ClientError, RemoteVecEnv};
+use crona_e2e::{
+    Raw, actions, assert_same_batch, connect, eventually, lockstep, make_code, make_error, server,
+    step_code, step_error,
+};
 use crona_protocol::keys::{self, SessionOp};
 use crona_protocol::pb::{self, ErrorCode};
-use crona_protocol::{SCHEMA_VERSION, env_config_to_pb, envs_within, max_step_reply_bytes};
-use crona_server::server::Limits;
+use crona_protocol::{
+    SCHEMA_VERSION, env_config_to_pb, envs_within, info_request, make_request, max_step_reply_bytes,
+};
+use crona_server::Limits;
 use crona_sim::env::{EnvConfig, EnvError, SimVecEnv, VecEnv};
 use crona_sim::policy::RandomPolicy;
 use crona_sim::sensors::TeamPreset;
 use prost::Message;
-
-/// Steps a remote and an in-process env with the same actions; returns finished episodes.
-fn lockstep(remote: &mut dyn VecEnv, local: &mut dyn VecEnv, steps: usize) -> usize {
-    let n = local.spec().num_envs * local.spec().num_agents;
-    let mut policy = RandomPolicy::new(21);
-    let mut actions = vec![0u8; n];
-    let r = remote.reset(None).unwrap().clone();
-    assert_same_batch(&r, local.reset(None).unwrap(), "reset");
-    let mut finished = 0;
-    for t in 0..steps {
-        policy.act(&mut actions);
-        let r = remote.step(&actions).unwrap().clone();
-        let l = local.step(&actions).unwrap();
-        assert_same_batch(&r, l, &format!("step {t}"));
-        finished += (0..l.reward.len()).filter(|&i| l.done(i)).count();
-    }
-    // Reseeding restarts both the same way.
-    let r = remote.reset(Some(5)).unwrap().clone();
-    assert_same_batch(&r, local.reset(Some(5)).unwrap(), "reseeded reset");
-    finished
-}
 
 #[test]
 fn remote_env_equals_the_in_process_env_bit_for_bit() {
@@ -65,9 +47,9 @@ fn remote_env_equals_the_in_process_env_bit_for_bit() {
 fn replies_through_shared_memory_equal_the_in_process_env_bit_for_bit() {
     // Replies of 3 KB and more go through the server's pool where this process may lock it
     // (else over the socket, as Zenoh falls back): either way, the same bytes.
-    let (mut config, endpoint) = common::server_config("shm", Limits::default());
+    let (mut config, endpoint) = crona_e2e::server_config("shm", Limits::default());
     config.net.shared_memory_mb = Some(8);
-    let _server = crona_server::server::RunningServer::start(config).unwrap();
+    let _server = crona_server::RunningServer::start(config).unwrap();
     let conn = connect(&[&endpoint], Duration::from_secs(60));
     let id = conn
         .wait_for_servers(1, Duration::from_secs(10))
@@ -104,7 +86,7 @@ fn envs_spread_over_two_servers_equal_one_in_process_env() {
         policy.act(&mut actions);
         let hold: Vec<bool> = (0..5).map(|i| (i + t) % 3 == 0).collect();
         let r = remote.step_holding(&actions, &hold).unwrap().clone();
-        let l = local.step_holding(&actions, &hold, None).unwrap();
+        let l = local.step_holding(&actions, &hold).unwrap();
         assert_same_batch(&r, l, &format!("held step {t}"));
     }
     // Client-side checks: a bad batch reaches no server.
@@ -140,7 +122,7 @@ fn compact_batches_refresh_every_started_envs_instruction() {
         policy.act(&mut actions);
         let hold: Vec<bool> = (0..9).map(|i| (i + t) % 4 == 0).collect();
         let r = remote.step_holding(&actions, &hold).unwrap().clone();
-        let l = local.step_holding(&actions, &hold, None).unwrap();
+        let l = local.step_holding(&actions, &hold).unwrap();
         assert_same_batch(&r, l, &format!("held step {t}"));
     }
     // Full batches (a client that does not ask for compact ones): the same batches.
@@ -157,10 +139,7 @@ fn only_a_compact_session_leaves_per_episode_rows_out() {
         .wait_for_servers(1, Duration::from_secs(10))
         .unwrap()
         .remove(0);
-    let raw = Raw {
-        conn: conn.clone(),
-        server: id.clone(),
-    };
+    let raw = Raw::new(&conn, &id);
     let config = env_config_to_pb(&EnvConfig::new("studio", 3, TeamPreset::Vla.agents()));
     let session = |reply: pb::MakeReply| match reply.result {
         Some(pb::make_reply::Result::Session(s)) => s,
@@ -214,104 +193,6 @@ fn only_a_compact_session_leaves_per_episode_rows_out() {
     assert!(b.started.is_none() && b.per_episode.is_empty());
 }
 
-struct Raw {
-    conn: std::sync::Arc<crona_client::Connection>,
-    server: String,
-}
-
-impl Raw {
-    fn send<R: Message + Default>(&self, key: &str, payload: Vec<u8>) -> R {
-        let bytes = self
-            .conn
-            .request_raw(&self.server, key, payload, "raw", Duration::from_secs(30))
-            .unwrap();
-        R::decode(bytes).unwrap()
-    }
-
-    fn make(&self, config: pb::EnvConfig) -> pb::MakeReply {
-        self.make_as(self.conn.client_id(), config)
-    }
-
-    fn make_as(&self, client: &str, config: pb::EnvConfig) -> pb::MakeReply {
-        let request = pb::MakeRequest {
-            schema_version: SCHEMA_VERSION,
-            client_id: client.to_string(),
-            config: Some(config),
-            eval: None,
-            ..Default::default()
-        };
-        self.send(&keys::make(&self.server), request.encode_to_vec())
-    }
-
-    fn step(&self, session: &str, token: &str, actions: pb::Tensor) -> pb::StepReply {
-        self.step_as(self.conn.client_id(), session, token, actions)
-    }
-
-    /// A step from this connection that says it comes from client `client`.
-    fn step_as(
-        &self,
-        client: &str,
-        session: &str,
-        token: &str,
-        actions: pb::Tensor,
-    ) -> pb::StepReply {
-        let request = pb::StepRequest {
-            schema_version: SCHEMA_VERSION,
-            token: token.to_string(),
-            client_id: client.to_string(),
-            actions: Some(actions),
-            hold: None,
-        };
-        self.send(
-            &keys::session(&self.server, session, SessionOp::Step),
-            request.encode_to_vec(),
-        )
-    }
-
-    fn reset(&self, session: &str, token: &str) -> pb::StepReply {
-        let request = pb::ResetRequest {
-            schema_version: SCHEMA_VERSION,
-            token: token.to_string(),
-            client_id: self.conn.client_id().to_string(),
-            seed: None,
-        };
-        self.send(
-            &keys::session(&self.server, session, SessionOp::Reset),
-            request.encode_to_vec(),
-        )
-    }
-}
-
-fn make_code(r: &pb::MakeReply) -> ErrorCode {
-    match &r.result {
-        Some(pb::make_reply::Result::Error(e)) => {
-            assert!(!e.message.is_empty());
-            ErrorCode::try_from(e.code).unwrap()
-        }
-        other => panic!("expected an error, got {other:?}"),
-    }
-}
-
-fn step_code(r: &pb::StepReply) -> ErrorCode {
-    match &r.result {
-        Some(pb::step_reply::Result::Error(e)) => {
-            assert!(!e.message.is_empty());
-            ErrorCode::try_from(e.code).unwrap()
-        }
-        Some(pb::step_reply::Result::Batch(_)) => panic!("expected an error, got a batch"),
-        None => panic!("empty reply"),
-    }
-}
-
-fn actions(n: u32, a: u32, value: u8) -> pb::Tensor {
-    pb::Tensor {
-        name: "actions".into(),
-        dtype: pb::DType::DtypeU8 as i32,
-        shape: vec![n, a],
-        data: vec![value; (n * a) as usize].into(),
-    }
-}
-
 #[test]
 fn every_bad_request_gets_a_typed_error_and_the_server_keeps_serving() {
     let limits = Limits {
@@ -327,10 +208,7 @@ fn every_bad_request_gets_a_typed_error_and_the_server_keeps_serving() {
         .wait_for_servers(1, Duration::from_secs(10))
         .unwrap()
         .remove(0);
-    let raw = Raw {
-        conn: conn.clone(),
-        server: id.clone(),
-    };
+    let raw = Raw::new(&conn, &id);
     let config = |scene: &str, n: u32, team: &str| {
         let mut c = env_config_to_pb(&EnvConfig::new(scene, n as usize, TeamPreset::Vla.agents()));
         c.team = team.to_string();
@@ -548,10 +426,7 @@ fn a_vanished_clients_sessions_are_reclaimed() {
         .unwrap()
         .remove(0);
     // A session made and never closed: only the end of the lease can reclaim it.
-    let raw = Raw {
-        conn: conn.clone(),
-        server: id,
-    };
+    let raw = Raw::new(&conn, &id);
     let made = raw.make(env_config_to_pb(&EnvConfig::new(
         "studio",
         3,
@@ -637,21 +512,18 @@ fn wire_error<R: Message + Default>(
 
 #[test]
 fn wildcard_queries_in_a_fabric_of_two_servers_behind_a_router() {
-    let router = common::free_endpoint();
-    let _router = common::crona_router(&router);
-    let a = common::server_behind("fab-a", &router, Limits::default());
-    let b = common::server_behind("fab-b", &router, Limits::default());
-    let conn = common::connect_when_up(&router, Duration::from_secs(30));
+    let router = crona_e2e::free_endpoint();
+    let _router = crona_e2e::crona_router(&router);
+    let a = crona_e2e::server_behind("fab-a", &router, Limits::default());
+    let b = crona_e2e::server_behind("fab-b", &router, Limits::default());
+    let conn = crona_e2e::connect_when_up(&router, Duration::from_secs(30));
     assert_eq!(
         conn.wait_for_servers(2, Duration::from_secs(30)).unwrap(),
         ["fab-a", "fab-b"]
     );
 
     // info on every server: one reply each, on its own key, with the default consolidation.
-    let info = pb::InfoRequest {
-        schema_version: SCHEMA_VERSION,
-    }
-    .encode_to_vec();
+    let info = info_request().encode_to_vec();
     let got = replies(&conn, keys::ALL_INFO, info);
     let on: Vec<&str> = got.iter().map(|(k, _)| k.as_str()).collect();
     assert_eq!(on, [keys::info("fab-a"), keys::info("fab-b")]);
@@ -664,30 +536,10 @@ fn wildcard_queries_in_a_fabric_of_two_servers_behind_a_router() {
     assert_eq!(ids, ["fab-a", "fab-b"]);
 
     // make on a wildcard: refused by each server, on its own key, and nothing is made.
-    let make = pb::MakeRequest {
-        schema_version: SCHEMA_VERSION,
-        client_id: conn.client_id().into(),
-        config: Some(env_config_to_pb(&EnvConfig::new(
-            "studio",
-            2,
-            TeamPreset::Vla.agents(),
-        ))),
-        eval: None,
-        compact_batches: false,
-    }
-    .encode_to_vec();
-    let make_error = |bytes: &[u8]| {
-        wire_error(bytes, |r: pb::MakeReply| match r.result {
-            Some(pb::make_reply::Result::Error(e)) => Some(e),
-            _ => None,
-        })
-    };
-    let step_error = |bytes: &[u8]| {
-        wire_error(bytes, |r: pb::StepReply| match r.result {
-            Some(pb::step_reply::Result::Error(e)) => Some(e),
-            _ => None,
-        })
-    };
+    let studio = EnvConfig::new("studio", 2, TeamPreset::Vla.agents());
+    let make = make_request(conn.client_id(), &studio, None, false).encode_to_vec();
+    let make_error = |bytes: &[u8]| make_error(pb::MakeReply::decode(bytes).unwrap());
+    let step_error = |bytes: &[u8]| step_error(pb::StepReply::decode(bytes).unwrap());
     for key in ["crona/v1/server/*/make", "crona/v1/server/fab-$*/make"] {
         let got = replies(&conn, key, make.clone());
         let on: Vec<&str> = got.iter().map(|(k, _)| k.as_str()).collect();
@@ -741,10 +593,7 @@ fn wildcard_queries_in_a_fabric_of_two_servers_behind_a_router() {
     }
 
     // Session operations on a wildcard are refused too, and touch no session.
-    let raw = Raw {
-        conn: conn.clone(),
-        server: "fab-a".into(),
-    };
+    let raw = Raw::new(&conn, "fab-a");
     let Some(pb::make_reply::Result::Session(s)) = raw
         .make(env_config_to_pb(&EnvConfig::new(
             "studio",
@@ -806,10 +655,7 @@ fn a_session_whose_replies_would_not_fit_is_refused_at_make() {
         .remove(0);
     let info = conn.info(&id).unwrap();
     assert_eq!(info.limits.unwrap().max_reply_bytes, limit as u64);
-    let raw = Raw {
-        conn: conn.clone(),
-        server: id,
-    };
+    let raw = Raw::new(&conn, &id);
     // CRONA's team hears: ~14 KB of spectrogram per env, twice (current and final rows).
     let mut config = EnvConfig::new("studio", 64, TeamPreset::Crona.agents());
     config.horizon = Some(1);
@@ -867,15 +713,13 @@ fn a_session_whose_replies_would_not_fit_is_refused_at_make() {
     // The issue's case, within every other default limit: Studio, two depth agents at 256 px,
     // 2048 envs (2 GiB a step) is refused under the default max_reply_bytes, and nothing is
     // built (refused in well under the time building it would take).
-    let (server, endpoint) = common::server("reply-default", Limits::default());
+    let (server, endpoint) = crona_e2e::server("reply-default", Limits::default());
     let conn = connect(&[&endpoint], Duration::from_secs(60));
-    let raw = Raw {
-        conn: conn.clone(),
-        server: conn
-            .wait_for_servers(1, Duration::from_secs(10))
-            .unwrap()
-            .remove(0),
-    };
+    let id = conn
+        .wait_for_servers(1, Duration::from_secs(10))
+        .unwrap()
+        .remove(0);
+    let raw = Raw::new(&conn, &id);
     let mut big = EnvConfig::new(
         "studio",
         2048,
@@ -905,9 +749,9 @@ fn a_session_whose_replies_would_not_fit_is_refused_at_make() {
 
 #[test]
 fn max_reply_bytes_must_fit_the_transport() {
-    use crona_server::server::{RunningServer, ServerError};
+    use crona_server::{RunningServer, ServerError};
     let start = |reply: usize, config_file: Option<std::path::PathBuf>| {
-        let (mut config, _) = common::server_config("reply-limits", Limits::default());
+        let (mut config, _) = crona_e2e::server_config("reply-limits", Limits::default());
         config.limits.max_reply_bytes = reply;
         config.net.config_file = config_file;
         RunningServer::start(config)
@@ -946,14 +790,8 @@ fn session_operations_come_only_from_the_lease_that_made_the_session() {
         .wait_for_servers(1, Duration::from_secs(10))
         .unwrap()
         .remove(0);
-    let mine = Raw {
-        conn: victim.clone(),
-        server: id.clone(),
-    };
-    let theirs = Raw {
-        conn: attacker.clone(),
-        server: id.clone(),
-    };
+    let mine = Raw::new(&victim, &id);
+    let theirs = Raw::new(&attacker, &id);
     let Some(pb::make_reply::Result::Session(s)) = mine
         .make(env_config_to_pb(&EnvConfig::new(
             "studio",
@@ -1042,8 +880,8 @@ fn session_operations_come_only_from_the_lease_that_made_the_session() {
 #[test]
 fn crona_serve_takes_max_reply_bytes_and_reports_it() {
     use std::io::Read;
-    let endpoint = common::free_endpoint();
-    let _serve = common::crona_process(&[
+    let endpoint = crona_e2e::free_endpoint();
+    let _serve = crona_e2e::crona_process(&[
         "serve",
         "--no-store",
         "--listen",
@@ -1053,7 +891,7 @@ fn crona_serve_takes_max_reply_bytes_and_reports_it() {
         "--max-reply-bytes",
         "1048576",
     ]);
-    let conn = common::connect_when_up(&endpoint, Duration::from_secs(30));
+    let conn = crona_e2e::connect_when_up(&endpoint, Duration::from_secs(30));
     let id = conn
         .wait_for_servers(1, Duration::from_secs(30))
         .unwrap()
@@ -1076,11 +914,11 @@ fn crona_serve_takes_max_reply_bytes_and_reports_it() {
     );
     assert!(err.to_string().contains("max_reply_bytes 1048576"), "{err}");
     // Over what the transport carries: the server does not start, and says what to change.
-    let mut over = common::crona_process(&[
+    let mut over = crona_e2e::crona_process(&[
         "serve",
         "--no-store",
         "--listen",
-        &common::free_endpoint(),
+        &crona_e2e::free_endpoint(),
         "--max-reply-bytes",
         "1073741824",
     ]);
