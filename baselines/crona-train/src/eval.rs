@@ -12,7 +12,6 @@ use crona_eval::test_set::{self, EvalPlan};
 use crona_eval::{EvalEnv, EvalRecord, PolicyMode, Submission};
 use crona_sim::env::{Batch, EnvSpec, SimVecEnv, VecEnv};
 use crona_sim::scene::benchmark::BENCHMARK_SCENES;
-use serde::{Deserialize, Serialize};
 use tch::{Device, Kind, nn};
 
 use crate::actor::{ActionChoice, Actor, agent_kinds};
@@ -23,12 +22,8 @@ use crate::model::TeamNet;
 /// Default number of envs of an evaluation (fewer when a scene has fewer episodes).
 pub const DEFAULT_ENVS: usize = 16;
 
-/// What `crona-train eval` writes: who was evaluated and one record per scene.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Evaluation {
-    pub submission: Submission,
-    pub records: Vec<EvalRecord>,
-}
+/// What `crona-train eval` writes (crona-eval's type: `crona eval` reads it back).
+pub use crona_eval::Evaluation;
 
 /// The method name of a config: its name without the scene (`studio-crona` → `crona`,
 /// `crona-studio-small` → `crona-small`).

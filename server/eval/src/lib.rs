@@ -19,7 +19,9 @@ pub mod store;
 pub mod test_set;
 
 pub use leaderboard::{EvalInput, Leaderboard, LeaderboardError, LeaderboardOptions};
-pub use record::{EpisodeRecord, EvalRecord, PolicyMode, Submission, TrainBudget, params_mib};
+pub use record::{
+    EpisodeRecord, EvalRecord, Evaluation, PolicyMode, Submission, TrainBudget, params_mib,
+};
 pub use session::{EvalEnv, EvalTracker, Progress};
 pub use stats::BootstrapConfig;
 #[cfg(feature = "store")]

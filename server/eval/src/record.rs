@@ -109,6 +109,14 @@ pub struct CurvePoint {
     pub ret: f64,
 }
 
+/// What an evaluation of one submission reports: who was evaluated and one record per scene.
+/// `crona-train eval` writes it as JSON and `crona eval --checkpoint` reads it back.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Evaluation {
+    pub submission: Submission,
+    pub records: Vec<EvalRecord>,
+}
+
 /// Who and what was evaluated.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Submission {
