@@ -5,12 +5,12 @@
 //! walls and a table per room.
 
 use std::hint::black_box;
-use std::sync::Arc;
 
 use criterion::{Criterion, criterion_group, criterion_main};
+use crona_acoustics::dsp::{HalfSpectrum, write_binaural_products};
 use crona_acoustics::{
-    BinauralRenderer, HalfSpectrum, PropagationParams, RenderParams, Sound, SourceStream,
-    SourceTrace, Spectrogrammer, mix_step_into, write_binaural_products,
+    BinauralRenderer, DEFAULT_IR_CACHE_MB, Ears, PropagationParams, RenderParams, Sound, Sounding,
+    Soundscape, SourceTrace, Spectrogrammer,
 };
 
 #[path = "support/grid_scene.rs"]
@@ -101,35 +101,32 @@ fn audio(c: &mut Criterion) {
                 .expect("same lengths")
         })
     });
-    let mut streams: Vec<SourceStream> =
-        [Sound::DraggingChair, Sound::Silverware, Sound::DrawerPull]
-            .iter()
-            .zip(&responses)
-            .map(|(s, r)| {
-                let mut stream = SourceStream::new(Arc::new(s.synthesize(0)), renderer.ir_len())
-                    .expect("stream");
-                stream
-                    .set_ir(&renderer.render(r, 0.0).expect("renders"))
-                    .expect("fits");
-                stream
-            })
-            .collect();
-    let spectrogrammer = Spectrogrammer::new();
-    let mut step = 0u64;
-    let mut block = [vec![0.0f32; 16_000], vec![0.0f32; 16_000]];
-    let mut wave = vec![0.0f32; 32_000];
-    let mut observation = vec![0.0f32; crona_acoustics::SPECTROGRAM_LEN];
-    group.bench_function("step_3_sources_convolve_and_spectrogram", |b| {
+    // One observation of three sources with their IRs cached (the observation cache
+    // bypassed, as for an agent that also carries `audio_wave`).
+    let clips =
+        [Sound::DraggingChair, Sound::Silverware, Sound::DrawerPull].map(|s| s.synthesize(0));
+    let scape = Soundscape::new(
+        responses.iter().map(|r| vec![r.clone()]).collect(),
+        &clips,
+        DEFAULT_IR_CACHE_MB,
+    )
+    .expect("soundscape");
+    let mut ears = Ears::default();
+    let mut step = 0u32;
+    group.bench_function("observation_3_sources_irs_cached", |b| {
         b.iter(|| {
             step += 1;
-            mix_step_into(&mut streams, step, &mut block).expect("mixes");
-            wave[..16_000].copy_from_slice(&block[0]);
-            wave[16_000..].copy_from_slice(&block[1]);
-            spectrogrammer
-                .compute_into(&wave, &mut observation)
-                .expect("spectrogram");
+            let sounding: Vec<Sounding> = (0..3)
+                .map(|source| Sounding {
+                    source,
+                    second: step % scape.seconds(source as usize) as u32,
+                })
+                .collect();
+            ears.hear_wave(&scape, 0, 0, black_box(&sounding))
+                .expect("hears");
         })
     });
+    let spectrogrammer = Spectrogrammer::new();
     let wave = vec![0.1f32; 32_000];
     group.bench_function("spectrogram_only", |b| {
         b.iter(|| {

@@ -1,15 +1,13 @@
-//! One audio observation end to end, as crona-sim will do it: boxes → scene → responses (cached)
-//! → binaural IRs for the listener's heading → one step of streaming convolution of two sources
-//! → spectrogram; writes the wave (WAV), the spectrogram (PNG) and the binaural IR (WAV).
+//! Audio observations end to end, as crona-sim makes them: boxes → scene → responses (cached)
+//! → a soundscape of two sources → what a listener facing +y hears in steps 0..3; writes each
+//! step's wave (WAV) and spectrogram (PNG), and the binaural IR of the first source (WAV).
 //!
 //! `cargo run -p crona-acoustics --example observation -- OUT_DIR`
 
-use std::sync::Arc;
-
 use crona_acoustics::{
-    AcousticBox, AcousticGeometry, AcousticScene, BinauralRenderer, Materials, PropagationParams,
-    RenderParams, ResponseCache, Sound, SourceStream, build_responses, mix_step, spectrogram,
-    write_spectrogram_png, write_wav,
+    AcousticBox, AcousticGeometry, AcousticScene, BinauralRenderer, DEFAULT_IR_CACHE_MB, Ears,
+    Materials, PropagationParams, RenderParams, ResponseCache, Sound, Sounding, Soundscape,
+    build_responses, write_spectrogram_png, write_wav,
 };
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -52,25 +50,25 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     )?;
 
     let renderer = BinauralRenderer::new(RenderParams::default())?;
-    let mut streams = Vec::new();
-    for (sound, per_receiver) in [Sound::Silverware, Sound::DrippingSink]
-        .into_iter()
-        .zip(&responses)
-    {
-        let ir = renderer.render(&per_receiver[0], heading_rad)?;
-        if streams.is_empty() {
-            write_wav(out.join("ir.wav"), &ir.channels())?;
-        }
-        let mut stream = SourceStream::new(Arc::new(sound.synthesize(0)), renderer.ir_len())?;
-        stream.set_ir(&ir)?;
-        streams.push(stream);
-    }
-    for step in 0..3 {
-        let block = mix_step(&mut streams, step)?;
-        let wave: Vec<f32> = block.iter().flatten().copied().collect();
-        let spec = spectrogram(&wave)?;
-        write_wav(out.join(format!("step{step}.wav")), &[&block[0], &block[1]])?;
-        write_spectrogram_png(out.join(format!("step{step}.png")), &spec, 6)?;
+    let ir = renderer.render(&responses[0][0], heading_rad)?;
+    write_wav(out.join("ir.wav"), &ir.channels())?;
+
+    let clips = [Sound::Silverware, Sound::DrippingSink].map(|s| s.synthesize(0));
+    let scape = Soundscape::new(responses, &clips, DEFAULT_IR_CACHE_MB)?;
+    let mut ears = Ears::default();
+    for step in 0..3u32 {
+        // Each source plays second `step` of its looped clip.
+        let sounding: Vec<Sounding> = (0..2)
+            .map(|source| Sounding {
+                source,
+                second: step % scape.seconds(source as usize) as u32,
+            })
+            .collect();
+        // Receiver 0 (the one listener), heading 1 (a quarter turn: facing +y).
+        ears.hear_wave(&scape, 0, 1, &sounding)?;
+        let (left, right) = ears.waveform().split_at(crona_acoustics::BLOCK_LEN);
+        write_wav(out.join(format!("step{step}.wav")), &[left, right])?;
+        write_spectrogram_png(out.join(format!("step{step}.png")), ears.spectrogram(), 6)?;
     }
     println!("wrote {}", out.display());
     Ok(())

@@ -33,16 +33,13 @@ use rand_chacha::ChaCha8Rng;
 use realfft::num_complex::Complex32;
 use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
 
-use crate::convolve::BLOCK_LEN;
+use crate::dsp::pair_fft::{PairBuffers, PairFft};
+use crate::dsp::split_spectrum::{ProductSum, SplitSpectrum, add_product_sums};
 use crate::error::{AcousticsError, Result};
 use crate::hrtf::HrirTable;
 use crate::materials::{BAND_CENTRES_HZ, BAND_COUNT, Bands};
-use crate::pair_fft::{PairBuffers, PairFft};
 use crate::propagate::response::{LATE_AZIMUTH_BINS, Response, late_azimuth_bin_centre_rad};
-use crate::split_spectrum::{ProductSum, SplitSpectrum, add_product_sums};
-
-/// Sample rate of everything this crate renders, Hz.
-pub const SAMPLE_RATE_HZ: u32 = 16_000;
+use crate::signal::{BLOCK_LEN, SAMPLE_RATE_HZ};
 
 const SHORT_FFT: usize = 512;
 /// Samples an arrival's zero-phase band filter may ring before its delay.

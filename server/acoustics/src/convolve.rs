@@ -1,17 +1,20 @@
 //! Streaming FFT convolution of a mono source with a binaural IR, one block (1 s) at a time,
 //! carrying the tail of earlier blocks (overlap-add), and the per-step mix of several sources.
+//!
+//! This is not the observation agents hear (that is [`crate::observation`]): it plays a clip
+//! once through IRs rendered in the time domain, at single precision, which is what writing
+//! listenable audio wants (`crona audio render`), and it shares none of the observation's
+//! code, which makes it the tests' oracle of the observation.
 
 use std::sync::Arc;
 
 use realfft::num_complex::Complex32;
 use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
 
-use crate::binaural::{BinauralIr, SAMPLE_RATE_HZ};
+use crate::binaural::BinauralIr;
 use crate::error::{AcousticsError, Result};
+use crate::signal::BLOCK_LEN;
 use crate::sounds::SoundClip;
-
-/// Samples per step: one second at [`SAMPLE_RATE_HZ`].
-pub const BLOCK_LEN: usize = SAMPLE_RATE_HZ as usize;
 
 /// One second of binaural audio, `[left, right]`, each [`BLOCK_LEN`] samples.
 pub type BinauralBlock = [Vec<f32>; 2];

@@ -18,8 +18,8 @@ use std::sync::{Arc, OnceLock};
 use rustfft::num_complex::Complex32;
 use rustfft::{Fft, FftPlanner};
 
-use crate::convolve::BLOCK_LEN;
 use crate::error::{AcousticsError, Result};
+use crate::signal::BLOCK_LEN;
 
 /// FFT length.
 pub const N_FFT: usize = 512;

@@ -1,13 +1,13 @@
-//! One rendered observation end to end: scene → responses (cached) → binaural IRs → streaming
-//! convolution of two sources → spectrogram, checked for shape, determinism, a golden checksum,
-//! and the cache's behaviour.
+//! One observation end to end: scene → responses (cached) → soundscape → what a listener
+//! hears of two sources, checked for shape, determinism, a golden checksum, the caches'
+//! behaviour, and against the streaming convolver (`convolve`, the independent oracle).
 
 use std::sync::Arc;
 
 use crona_acoustics::{
-    AcousticBox, AcousticGeometry, AcousticScene, BinauralRenderer, CacheKey, Materials,
-    PropagationParams, RenderParams, ResponseCache, SPECTROGRAM_SHAPE, Sound, SourceStream,
-    build_responses, mix_step, spectrogram,
+    AcousticBox, AcousticGeometry, AcousticScene, BinauralRenderer, CacheKey, DEFAULT_IR_CACHE_MB,
+    Ears, Materials, PropagationParams, RenderParams, Response, ResponseCache, SPECTROGRAM_SHAPE,
+    Sound, Sounding, Soundscape, SourceStream, build_responses, mix_step, spectrogram,
 };
 
 fn room() -> (AcousticScene, [u8; 32]) {
@@ -29,9 +29,12 @@ fn room() -> (AcousticScene, [u8; 32]) {
     (AcousticScene::new(&geometry, m).expect("valid"), hash)
 }
 
-/// Renders steps 0..3 for two sources heard at (1, 1, 1.25) facing +y; returns the last
-/// step's wave and spectrogram.
-fn observe(cache: Option<&ResponseCache>) -> (Vec<f32>, Vec<f32>) {
+const SOUNDS: [Sound; 2] = [Sound::Silverware, Sound::DrippingSink];
+/// The third step: by then the tail of the earlier seconds is in, as in the steady state.
+const STEP: u64 = 2;
+
+/// Responses of the two sources at the one listener, (1, 1, 1.25).
+fn responses(cache: Option<&ResponseCache>) -> Vec<Vec<Response>> {
     let (scene, hash) = room();
     let params = PropagationParams {
         rays: 500,
@@ -40,17 +43,41 @@ fn observe(cache: Option<&ResponseCache>) -> (Vec<f32>, Vec<f32>) {
     };
     let sources = [[3.5, 1.0, 0.85], [4.2, 3.3, 1.0]];
     let listener = [1.0, 1.0, 1.25];
-    let responses = build_responses(&scene, &hash, &sources, &[listener], &params, cache, false)
-        .expect("responses");
+    build_responses(&scene, &hash, &sources, &[listener], &params, cache, false).expect("responses")
+}
+
+/// What the listener hears facing +y (heading 1) at step [`STEP`]: wave and spectrogram.
+fn observe(cache: Option<&ResponseCache>) -> (Vec<f32>, Vec<f32>) {
+    let clips = SOUNDS.map(|s| s.synthesize(5));
+    let scape = Soundscape::new(responses(cache), &clips, DEFAULT_IR_CACHE_MB).expect("builds");
+    let sounding: Vec<Sounding> = (0..2)
+        .map(|source| Sounding {
+            source,
+            second: (STEP % scape.seconds(source as usize) as u64) as u32,
+        })
+        .collect();
+    let mut ears = Ears::default();
+    ears.hear_wave(&scape, 0, 1, &sounding).expect("hears");
+    let heard = (ears.waveform().to_vec(), ears.spectrogram().to_vec());
+    // Again, from the observation cache, in another order: the same bytes.
+    let reversed: Vec<Sounding> = sounding.iter().rev().copied().collect();
+    ears.hear(&scape, 0, 5, &reversed).expect("hears");
+    assert_eq!(ears.spectrogram(), &heard.1[..]);
+    assert_eq!(scape.cache_lookups().observation_hits, 1);
+    heard
+}
+
+/// The same by the streaming convolver: steps 0..=STEP of both clips through the IRs rendered
+/// in the time domain, at single precision.
+fn observe_by_streaming(cache: Option<&ResponseCache>) -> (Vec<f32>, Vec<f32>) {
     let renderer = BinauralRenderer::new(RenderParams::default()).expect("renderer");
     let heading = std::f32::consts::FRAC_PI_2;
-    let clips = [Sound::Silverware, Sound::DrippingSink].map(|s| Arc::new(s.synthesize(5)));
-    let mut streams: Vec<SourceStream> = clips
+    let mut streams: Vec<SourceStream> = SOUNDS
         .iter()
-        .zip(&responses)
-        .map(|(clip, per_receiver)| {
-            let mut stream =
-                SourceStream::new(Arc::clone(clip), renderer.ir_len()).expect("stream");
+        .zip(&responses(cache))
+        .map(|(sound, per_receiver)| {
+            let mut stream = SourceStream::new(Arc::new(sound.synthesize(5)), renderer.ir_len())
+                .expect("stream");
             stream
                 .set_ir(&renderer.render(&per_receiver[0], heading).expect("renders"))
                 .expect("fits");
@@ -58,7 +85,7 @@ fn observe(cache: Option<&ResponseCache>) -> (Vec<f32>, Vec<f32>) {
         })
         .collect();
     let mut last = None;
-    for step in 0..3 {
+    for step in 0..=STEP {
         last = Some(mix_step(&mut streams, step).expect("mixes"));
     }
     let block = last.expect("three steps");
@@ -84,12 +111,39 @@ fn observation_shape_determinism_and_golden_checksum() {
     assert_eq!(spec, spec2);
     println!("wave {} spectrogram {}", checksum(&wave), checksum(&spec));
     // Golden: regenerate deliberately when the output changes (and bump
-    // PROPAGATION_MODEL_VERSION when the propagation model does). Last re-blessed when the
-    // renderer's real FFTs became pair FFTs (the same spectra to rounding; responses unchanged).
+    // PROPAGATION_MODEL_VERSION when the propagation model does).
     assert_eq!(checksum(&spec), GOLDEN_SPECTROGRAM);
+    // The oracle's own golden, so that it cannot drift with what it checks. Last re-blessed
+    // when the renderer's real FFTs became pair FFTs (the same spectra to rounding).
+    assert_eq!(
+        checksum(&observe_by_streaming(None).1),
+        GOLDEN_STREAMING_SPECTROGRAM
+    );
 }
 
-const GOLDEN_SPECTROGRAM: &str = "f7634817bf2e3c75";
+const GOLDEN_SPECTROGRAM: &str = "1fec8da9ebb25a20";
+const GOLDEN_STREAMING_SPECTROGRAM: &str = "f7634817bf2e3c75";
+
+#[test]
+fn the_observation_equals_streaming_convolution() {
+    let (wave, spec) = observe(None);
+    let (theirs_wave, theirs) = observe_by_streaming(None);
+    let largest = |a: &[f32], b: &[f32]| {
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0f32, f32::max)
+    };
+    // The observation hears through IR spectra at half precision (2⁻¹¹ relative per bin);
+    // the streaming convolver through single-precision IRs rendered in the time domain.
+    let peak = theirs_wave.iter().fold(0.0f32, |m, v| m.max(v.abs()));
+    assert!(largest(&wave, &theirs_wave) < 2e-3 * peak.max(1e-6));
+    assert!(
+        largest(&spec, &theirs) < 3e-3,
+        "{}",
+        largest(&spec, &theirs)
+    );
+}
 
 #[test]
 fn the_cache_returns_what_was_built_and_rejects_damaged_files() {
@@ -163,5 +217,7 @@ fn shared_types_are_send_and_sync() {
     shared::<BinauralRenderer>();
     shared::<crona_acoustics::Spectrogrammer>();
     shared::<crona_acoustics::Response>();
+    shared::<Soundscape>();
+    owned::<Ears>();
     owned::<SourceStream>();
 }

@@ -1,17 +1,16 @@
 //! The spectra of two real signals from one complex FFT.
 //!
 //! With z = a + i·b and Z its FFT, A[k] = (Z[k] + conj Z[N−k]) / 2 and
-//! B[k] = (Z[k] − conj Z[N−k]) / 2i, for k = 0 (Z[N] is Z[0]) and 1..=N/2. At the renderer's
-//! 32 768 points one complex FFT costs about 1.4 real ones (realfft's own pre/post-processing
-//! pass is not vectorised), so a pair costs about 70 % of two real FFTs. Rounding leaks between
-//! the two only at the level of the larger one's last bits.
+//! B[k] = (Z[k] − conj Z[N−k]) / 2i, for k = 0 (Z[N] is Z[0]) and 1..=N/2: one complex FFT
+//! instead of two real ones (`cargo bench -p crona-acoustics` measures the renderer that uses
+//! it). Rounding leaks between the two only at the level of the larger one's last bits.
 
 use std::sync::Arc;
 
 use rustfft::num_complex::Complex32;
 use rustfft::{Fft, FftPlanner};
 
-use crate::split_spectrum::SplitSpectrum;
+use super::split_spectrum::SplitSpectrum;
 
 /// A forward FFT of `len` points for pairs of real signals.
 pub(crate) struct PairFft {

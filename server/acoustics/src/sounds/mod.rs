@@ -14,9 +14,8 @@
 mod procedural;
 mod wav;
 
-use crate::binaural::SAMPLE_RATE_HZ;
-use crate::convolve::BLOCK_LEN;
 use crate::error::{AcousticsError, Result};
+use crate::signal::{BLOCK_LEN, SAMPLE_RATE_HZ};
 
 pub use wav::write_wav;
 

@@ -6,7 +6,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use super::Sound;
-use crate::binaural::SAMPLE_RATE_HZ;
+use crate::signal::SAMPLE_RATE_HZ;
 
 const FS: f32 = SAMPLE_RATE_HZ as f32;
 const NYQUIST_GUARD_HZ: f32 = 7600.0;

@@ -5,8 +5,8 @@ use std::path::Path;
 use rubato::audioadapter_buffers::direct::InterleavedSlice;
 use rubato::{Async, FixedAsync, Resampler, SincInterpolationParameters, WindowFunction};
 
-use crate::binaural::SAMPLE_RATE_HZ;
 use crate::error::{AcousticsError, Result};
+use crate::signal::SAMPLE_RATE_HZ;
 
 pub(crate) fn read_mono_16k(path: &Path) -> Result<Vec<f32>> {
     let wav_err = |reason: String| AcousticsError::Wav {

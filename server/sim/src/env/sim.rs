@@ -275,17 +275,7 @@ impl SimVecEnv {
                 instructions: [None; MAX_AGENTS],
                 texts: std::array::from_fn(|_| empty.clone()),
                 final_poses: [AgentPose::default(); MAX_AGENTS],
-                listeners: config
-                    .agents
-                    .iter()
-                    .map(|a| {
-                        if a.has_hearing() {
-                            Listener::default()
-                        } else {
-                            Listener::empty()
-                        }
-                    })
-                    .collect(),
+                listeners: config.agents.iter().map(|_| Listener::default()).collect(),
             })
             .collect();
         let pool = match config.threads {
