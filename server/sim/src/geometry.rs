@@ -8,6 +8,7 @@ use parry3d::math::{Pose, Rot3, Vector};
 use parry3d::query::{Ray, intersection_test};
 use parry3d::shape::{CompositeShapeRef, Compound, Cuboid, Cylinder, SharedShape};
 
+pub use crate::scene::footprint::wall_solid_intervals;
 use crate::scene::{Category, Material, SceneFile};
 
 /// Thickness of the floor and ceiling slabs, metres.
@@ -179,32 +180,6 @@ fn compound_of<'a>(parts: impl Iterator<Item = &'a PartInfo>) -> Compound {
         })
         .collect();
     Compound::new(shapes)
-}
-
-/// Solid intervals `[start, end]` along a wall of `length_m` (metres from `from_m`, extended
-/// by `extend_m` at both ends), with the door gaps removed.
-pub fn wall_solid_intervals(
-    length_m: f32,
-    extend_m: f32,
-    doors: &[crate::scene::Door],
-) -> Vec<[f32; 2]> {
-    let mut gaps: Vec<[f32; 2]> = doors
-        .iter()
-        .map(|d| [d.offset_m - d.width_m / 2.0, d.offset_m + d.width_m / 2.0])
-        .collect();
-    gaps.sort_by(|a, b| a[0].total_cmp(&b[0]));
-    let mut solid = Vec::new();
-    let mut start = -extend_m;
-    for gap in gaps {
-        if gap[0] > start {
-            solid.push([start, gap[0]]);
-        }
-        start = start.max(gap[1]);
-    }
-    if length_m + extend_m > start {
-        solid.push([start, length_m + extend_m]);
-    }
-    solid
 }
 
 fn push_walls(scene: &SceneFile, parts: &mut Vec<PartInfo>) {

@@ -11,13 +11,7 @@ use rayon::prelude::*;
 use crate::geometry::SceneGeometry;
 use crate::scene::SceneFile;
 
-/// Agent (cylinder) radius, metres. Habitat's default is 0.1 m; 0.2 m keeps agents from
-/// squeezing between furniture legs that a 2.5-D box model fills in.
-pub const AGENT_RADIUS_M: f32 = 0.2;
-/// Agent height, metres.
-pub const AGENT_HEIGHT_M: f32 = 1.5;
-/// Obstacles lower than this are stepped over, metres.
-pub const STEP_HEIGHT_M: f32 = 0.1;
+pub use crate::body::{AGENT_HEIGHT_M, AGENT_RADIUS_M, STEP_HEIGHT_M};
 /// Lattice spacing, metres.
 pub const GRID_SPACING_M: f32 = 1.0;
 /// Marks "no node" in [`NavGrid::neighbour`] tables and "unreachable" in distances.

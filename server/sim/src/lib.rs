@@ -7,8 +7,8 @@
 //! library: no network, no Python, no async.
 
 pub mod acoustic;
+pub mod body;
 pub mod env;
-pub mod footprint;
 pub mod geometry;
 pub mod grid;
 pub mod policy;
@@ -17,6 +17,9 @@ pub mod scene;
 pub mod sensors;
 pub mod task;
 pub mod world;
+
+/// The floor-plane shapes, at their old path (they live in [`scene::footprint`]).
+pub use scene::footprint;
 
 pub use env::{Batch, EnvConfig, EnvError, EnvSpec, SimVecEnv, VecEnv};
 pub use world::World;

@@ -2,9 +2,9 @@
 //! nodes from which it counts as found, the geodesic distance field to them, and the
 //! geodesic distance to the object itself.
 
-use crate::footprint::Footprint;
 use crate::geometry::SceneGeometry;
 use crate::grid::{NavGrid, UNREACHABLE};
+use crate::scene::footprint::Footprint;
 use crate::scene::{Category, Scene, SceneError};
 
 /// An agent that calls STOP within this distance of a target object finds it, metres.
@@ -165,8 +165,8 @@ impl World {
         let blockers: Vec<Footprint> = file
             .objects
             .iter()
-            .filter(|o| o.center_m[2] - o.size_m[2] / 2.0 < crate::grid::AGENT_HEIGHT_M)
-            .filter(|o| o.center_m[2] + o.size_m[2] / 2.0 > crate::grid::STEP_HEIGHT_M)
+            .filter(|o| o.center_m[2] - o.size_m[2] / 2.0 < crate::body::AGENT_HEIGHT_M)
+            .filter(|o| o.center_m[2] + o.size_m[2] / 2.0 > crate::body::STEP_HEIGHT_M)
             .map(Footprint::of)
             .collect();
         let step = 0.1;

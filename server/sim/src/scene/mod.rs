@@ -2,6 +2,7 @@
 
 pub mod benchmark;
 mod error;
+pub mod footprint;
 mod format;
 pub mod generate;
 mod validate;

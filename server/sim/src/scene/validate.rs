@@ -3,11 +3,10 @@
 //! Checks that need the navigation grid (a navigable point exists, targets are reachable)
 //! are made by [`crate::world::World::build`].
 
-use crate::footprint::Footprint;
-use crate::geometry::wall_solid_intervals;
-use crate::grid::AGENT_HEIGHT_M;
+use crate::body::AGENT_HEIGHT_M;
 
 use super::error::SceneError;
+use super::footprint::{Footprint, wall_solid_intervals};
 use super::format::{SCENE_FORMAT, SCENE_FORMAT_VERSION, SceneFile, Wall};
 use super::vocab::{Category, TARGET_CATEGORIES};
 

@@ -3,7 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::runner::{MAX_AGENTS, MAX_TARGETS};
+use super::limits::{MAX_AGENTS, MAX_TARGETS};
 
 /// Metric names, in [`EpisodeMetrics::values`] order (the names of [`METRICS`]).
 pub const METRIC_NAMES: [&str; 8] = [

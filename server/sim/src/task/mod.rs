@@ -3,6 +3,7 @@
 
 pub mod dataset;
 pub mod episode;
+mod limits;
 pub mod metrics;
 pub mod reward;
 pub mod runner;
@@ -11,6 +12,7 @@ use std::sync::{Arc, OnceLock};
 
 pub use dataset::{DatasetSpec, Range, paper_dataset};
 pub use episode::{EpisodeError, EpisodeSet, ResolvedEpisode, Split};
+pub use limits::{MAX_AGENTS, MAX_TARGETS};
 pub use metrics::{
     EpisodeMetrics, METRIC_NAMES, METRICS, MetricBound, MetricDef, metric, metric_definitions,
 };

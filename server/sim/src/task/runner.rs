@@ -26,10 +26,7 @@ pub const MOVE_FORWARD: u8 = 1;
 pub const TURN_LEFT: u8 = 2;
 /// TURN_RIGHT (−90°).
 pub const TURN_RIGHT: u8 = 3;
-/// Most agents per env.
-pub const MAX_AGENTS: usize = 4;
-/// Most targets per episode.
-pub const MAX_TARGETS: usize = 3;
+pub use super::limits::{MAX_AGENTS, MAX_TARGETS};
 
 /// An agent's pose on the grid.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]

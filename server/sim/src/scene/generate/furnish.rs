@@ -9,8 +9,8 @@
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
-use crate::footprint::Footprint;
-use crate::grid::{AGENT_HEIGHT_M, AGENT_RADIUS_M, STEP_HEIGHT_M};
+use crate::body::{AGENT_HEIGHT_M, AGENT_RADIUS_M, STEP_HEIGHT_M};
+use crate::scene::footprint::Footprint;
 use crate::scene::{Category, Object, RoomKind};
 
 use super::plan::{Layout, Plan, WALL_THICKNESS_M};

@@ -1,4 +1,5 @@
-//! Oriented rectangles on the floor plane: object footprints and their distances.
+//! Shapes on the floor plane: oriented rectangles (object footprints and their distances) and
+//! the solid pieces of a wall between its doors.
 
 /// An oriented rectangle on the floor plane (metres, yaw in radians counter-clockwise).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -10,7 +11,7 @@ pub struct Footprint {
 
 impl Footprint {
     /// The footprint of a scene object.
-    pub fn of(object: &crate::scene::Object) -> Footprint {
+    pub fn of(object: &super::Object) -> Footprint {
         Footprint {
             center_m: [object.center_m[0], object.center_m[1]],
             half_m: [object.size_m[0] / 2.0, object.size_m[1] / 2.0],
@@ -72,6 +73,28 @@ impl Footprint {
         }
         true
     }
+}
+
+/// Solid intervals `[start, end]` along a wall of `length_m` (metres from `from_m`, extended
+/// by `extend_m` at both ends), with the door gaps removed.
+pub fn wall_solid_intervals(length_m: f32, extend_m: f32, doors: &[super::Door]) -> Vec<[f32; 2]> {
+    let mut gaps: Vec<[f32; 2]> = doors
+        .iter()
+        .map(|d| [d.offset_m - d.width_m / 2.0, d.offset_m + d.width_m / 2.0])
+        .collect();
+    gaps.sort_by(|a, b| a[0].total_cmp(&b[0]));
+    let mut solid = Vec::new();
+    let mut start = -extend_m;
+    for gap in gaps {
+        if gap[0] > start {
+            solid.push([start, gap[0]]);
+        }
+        start = start.max(gap[1]);
+    }
+    if length_m + extend_m > start {
+        solid.push([start, length_m + extend_m]);
+    }
+    solid
 }
 
 #[cfg(test)]
