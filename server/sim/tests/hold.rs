@@ -1,4 +1,4 @@
-//! `SimVecEnv::step_holding`: a held env stands still (its rows, audio streams and episode as
+//! `VecEnv::step_holding`: a held env stands still (its rows, audio streams and episode as
 //! they were, reward and flags zero) and then goes on exactly as if that step had not
 //! happened; the other envs step as without the hold.
 #![allow(clippy::unwrap_used)]
@@ -58,7 +58,7 @@ fn a_held_env_stands_still_and_then_goes_on_as_if_unheld() {
     for step in 0..60 {
         policy.act(&mut actions);
         let hold = [step % 4 == 2, false, false];
-        let batch = held.step_holding(&actions, &hold, None).unwrap().clone();
+        let batch = held.step_holding(&actions, &hold).unwrap().clone();
         if hold[0] {
             holds += 1;
             // Standing still: what it showed, with reward, flags and collisions zero.
@@ -90,11 +90,11 @@ fn a_hold_mask_of_the_wrong_length_is_a_typed_error() {
     let mut env = SimVecEnv::new(&config(3)).unwrap();
     let actions = vec![1u8; 6];
     assert!(matches!(
-        env.step_holding(&actions, &[false; 3], None),
+        env.step_holding(&actions, &[false; 3]),
         Err(EnvError::NotReset)
     ));
     env.reset(None).unwrap();
-    let e = env.step_holding(&actions, &[false; 2], None).unwrap_err();
+    let e = env.step_holding(&actions, &[false; 2]).unwrap_err();
     assert!(
         e.to_string().contains("hold") && e.to_string().contains("3"),
         "{e}"

@@ -151,7 +151,7 @@ fn stepping_into_caller_buffers_equals_the_batch_and_paths_can_alternate() {
             }
             assert_eq!(batch.state, expected.state, "step {step}");
         } else {
-            let batch = env.step_into(&actions, buffers.out()).unwrap();
+            let batch = env.step_into(&actions, None, buffers.out()).unwrap();
             assert_same_scalars(batch, expected, step);
             assert_same(&buffers, expected, step);
         }
@@ -175,7 +175,7 @@ fn buffers_that_do_not_fit_the_spec_are_a_typed_error() {
 
     let mut out = buffers.out();
     out.observations.pop();
-    let m = message(env.step_into(&actions, out).unwrap_err());
+    let m = message(env.step_into(&actions, None, out).unwrap_err());
     assert!(m.contains("observations") && m.contains("expected"), "{m}");
 
     let mut out = buffers.out();
@@ -183,26 +183,26 @@ fn buffers_that_do_not_fit_the_spec_are_a_typed_error() {
         let len = v.len();
         *v = &mut std::mem::take(v)[..len - 1];
     }
-    let m = message(env.step_into(&actions, out).unwrap_err());
+    let m = message(env.step_into(&actions, None, out).unwrap_err());
     assert!(m.contains("final_observations `"), "{m}");
 
     let mut bytes = vec![0u8; 4];
     let mut out = buffers.out();
     out.observations[0] = TensorMut::U8(&mut bytes);
-    let m = message(env.step_into(&actions, out).unwrap_err());
+    let m = message(env.step_into(&actions, None, out).unwrap_err());
     assert!(m.contains("u8") && m.contains("f32"), "{m}");
 
     // Refused before anything moved: the env steps on as its twin does.
     let mut twin = SimVecEnv::new(&config).unwrap();
     twin.reset(None).unwrap();
     let expected = twin.step(&actions).unwrap();
-    let batch = env.step_into(&actions, buffers.out()).unwrap();
+    let batch = env.step_into(&actions, None, buffers.out()).unwrap();
     assert_same_scalars(batch, expected, 1);
     assert_same(&buffers, expected, 1);
 
     let mut fresh = SimVecEnv::new(&config).unwrap();
     assert!(matches!(
-        fresh.step_into(&actions, buffers.out()),
+        fresh.step_into(&actions, None, buffers.out()),
         Err(EnvError::NotReset)
     ));
 }

@@ -38,9 +38,10 @@ impl Op {
         match (self, out) {
             (Op::Reset(seed), None) => env.reset(seed),
             (Op::Reset(seed), Some(out)) => env.reset_into(seed, out),
-            (Op::Step { hold: true }, out) => env.step_holding(actions, hold, out),
+            (Op::Step { hold: true }, None) => env.step_holding(actions, hold),
+            (Op::Step { hold: true }, Some(out)) => env.step_into(actions, Some(hold), out),
             (Op::Step { hold: false }, None) => env.step(actions),
-            (Op::Step { hold: false }, Some(out)) => env.step_into(actions, out),
+            (Op::Step { hold: false }, Some(out)) => env.step_into(actions, None, out),
         }
     }
 }

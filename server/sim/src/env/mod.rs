@@ -7,22 +7,27 @@
 //! batch then holds the new episode's first observation, and beside it the finished
 //! episode's final observation and metrics (valid where `terminated | truncated`).
 
+mod build;
+mod checks;
 mod config;
 mod error;
 mod observe;
 mod parallel;
 pub mod rollout;
+mod schedule;
 mod sim;
+mod slot;
 mod tensor;
 
 use std::sync::Arc;
 
+pub use checks::{check_actions, check_hold};
 pub use config::{EnvConfig, EpisodeOrder, MAX_ENVS};
 pub use error::EnvError;
 /// The tensor layout a config gives, without building the env (what [`SimVecEnv::new`] puts in
 /// its spec): a server sizes a session's replies from it before making anything.
 pub use observe::{observation_specs, state_specs};
-pub use sim::{SimVecEnv, check_actions, check_hold};
+pub use sim::SimVecEnv;
 pub use tensor::{DType, ObservationsMut, Tensor, TensorData, TensorMut, TensorSpec};
 
 use crate::sensors::SensorSet;
@@ -103,4 +108,21 @@ pub trait VecEnv {
 
     /// Steps every env with one action per (env, agent), `actions[env * num_agents + agent]`.
     fn step(&mut self, actions: &[u8]) -> Result<&Batch, EnvError>;
+
+    /// Steps like [`VecEnv::step`], except that the envs with `hold[env]` set do not move:
+    /// their episode, clock and audio stay where they are, their observation rows keep what
+    /// they hold, and their reward, flags and collisions read zero. Gymnasium's NEXT_STEP
+    /// autoreset is this: one step after an episode ended, the env shows its next episode's
+    /// first observation (made on the step the last one ended) while the others step
+    /// (`StepRequest.hold` on the wire). The action of a held env is checked and ignored;
+    /// `hold` is checked with [`check_hold`].
+    ///
+    /// Every backend should hold envs; the default refuses (`EnvError::Forbidden`), for
+    /// wrappers that have not said what holding means for them.
+    fn step_holding(&mut self, actions: &[u8], hold: &[bool]) -> Result<&Batch, EnvError> {
+        let _ = (actions, hold);
+        Err(EnvError::Forbidden(
+            "this env cannot hold envs still for a step; use step".into(),
+        ))
+    }
 }

@@ -159,15 +159,15 @@ pub fn state_specs(num_envs: usize, agents: usize) -> Vec<TensorSpec> {
     ]
 }
 
-/// What the observation writers read of one env.
-pub struct View<'a> {
+/// What the observation writers read of one env at this step.
+pub struct Snapshot<'a> {
     pub poses: &'a [AgentPose],
     pub t: u32,
     pub instructions: &'a [Option<&'static Embedding>],
 }
 
 /// Writes the pose rows `(x, y, θ, t)` of `agents`.
-pub fn write_pose(runner: &EpisodeRunner, view: &View<'_>, agents: &[usize], out: &mut [f32]) {
+pub fn write_pose(runner: &EpisodeRunner, view: &Snapshot<'_>, agents: &[usize], out: &mut [f32]) {
     for (row, &a) in out.chunks_exact_mut(4).zip(agents) {
         let pose = view.poses[a];
         let [x, y] = runner.world().grid().position_m(pose.node);
@@ -178,7 +178,7 @@ pub fn write_pose(runner: &EpisodeRunner, view: &View<'_>, agents: &[usize], out
 /// Writes cached camera images of `agents`.
 pub fn write_images<T: Copy>(
     cache: &ImageCache<T>,
-    view: &View<'_>,
+    view: &Snapshot<'_>,
     agents: &[usize],
     out: &mut [T],
 ) {
@@ -189,7 +189,7 @@ pub fn write_images<T: Copy>(
 }
 
 /// Writes instruction embeddings of `agents`.
-pub fn write_instructions(view: &View<'_>, agents: &[usize], out: &mut [f32]) {
+pub fn write_instructions(view: &Snapshot<'_>, agents: &[usize], out: &mut [f32]) {
     for (row, &a) in out.chunks_exact_mut(INSTRUCTION_DIM).zip(agents) {
         match view.instructions[a] {
             Some(e) => row.copy_from_slice(e),

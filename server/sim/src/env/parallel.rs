@@ -11,17 +11,17 @@ use crate::sensors::audio::AudioWorld;
 use crate::sensors::depth::ImageCache;
 use crate::task::EpisodeMetrics;
 
-use super::observe::{self, View};
-use super::sim::{ResetContext, Slot};
+use super::observe::{self, Snapshot};
+use super::slot::{ResetContext, Slot};
 use super::tensor::{ObservationsMut, TensorData, TensorMut};
 use super::{Batch, EnvSpec};
 
 const SENSORS: usize = Sensor::ALL.len();
 const STATE_KEYS: usize = 8;
 
-/// What does not change from step to step: which agents carry which sensor, row sizes,
-/// camera caches.
-pub struct Layout {
+/// What every pass writes, and from what (the same on every step): which agents carry which
+/// sensor, row sizes, the camera caches and the soundscape.
+pub struct Outputs {
     pub agents: usize,
     /// Per sensor (in [`Sensor::ALL`] order): the carrying agents, or `None` if no agent does.
     pub carriers: [Option<Vec<usize>>; SENSORS],
@@ -37,7 +37,7 @@ pub struct Layout {
 }
 
 /// Every output buffer's rows for a run of envs.
-pub struct Out<'a> {
+pub struct Rows<'a> {
     obs: [Option<TensorMut<'a>>; SENSORS],
     finals: [Option<TensorMut<'a>>; SENSORS],
     state: [Option<&'a mut [f32]>; STATE_KEYS],
@@ -54,7 +54,7 @@ pub struct Out<'a> {
     instructions_every_step: bool,
 }
 
-impl<'a> Out<'a> {
+impl<'a> Rows<'a> {
     /// The batch's scalar buffers, and for the tensors `buffers` when given, else the
     /// batch's own. `instructions_every_step`: see the field.
     pub fn new(
@@ -62,7 +62,7 @@ impl<'a> Out<'a> {
         buffers: Option<ObservationsMut<'a>>,
         spec: &EnvSpec,
         instructions_every_step: bool,
-    ) -> Out<'a> {
+    ) -> Rows<'a> {
         let Batch {
             observations,
             final_observations,
@@ -114,7 +114,7 @@ impl<'a> Out<'a> {
                 }
             }
         }
-        Out {
+        Rows {
             obs,
             finals,
             state: state_rows,
@@ -139,20 +139,20 @@ impl<'a> Out<'a> {
     }
 
     /// Splits after `k` envs.
-    fn split_at(self, k: usize, layout: &Layout) -> (Out<'a>, Out<'a>) {
-        let a = layout.agents;
+    fn split_at(self, k: usize, outputs: &Outputs) -> (Rows<'a>, Rows<'a>) {
+        let a = outputs.agents;
         let mut left_obs: [Option<TensorMut<'a>>; SENSORS] = std::array::from_fn(|_| None);
         let mut right_obs: [Option<TensorMut<'a>>; SENSORS] = std::array::from_fn(|_| None);
         let mut left_finals: [Option<TensorMut<'a>>; SENSORS] = std::array::from_fn(|_| None);
         let mut right_finals: [Option<TensorMut<'a>>; SENSORS] = std::array::from_fn(|_| None);
         for (s, (rows, finals)) in self.obs.into_iter().zip(self.finals).enumerate() {
             if let Some(rows) = rows {
-                let (l, r) = rows.split_at(k * layout.per_env[s]);
+                let (l, r) = rows.split_at(k * outputs.per_env[s]);
                 left_obs[s] = Some(l);
                 right_obs[s] = Some(r);
             }
             if let Some(rows) = finals {
-                let (l, r) = rows.split_at(k * layout.per_env[s]);
+                let (l, r) = rows.split_at(k * outputs.per_env[s]);
                 left_finals[s] = Some(l);
                 right_finals[s] = Some(r);
             }
@@ -161,7 +161,7 @@ impl<'a> Out<'a> {
         let mut right_state: [Option<&'a mut [f32]>; STATE_KEYS] = std::array::from_fn(|_| None);
         for (i, rows) in self.state.into_iter().enumerate() {
             if let Some(rows) = rows {
-                let (l, r) = rows.split_at_mut(k * layout.state_per_env[i]);
+                let (l, r) = rows.split_at_mut(k * outputs.state_per_env[i]);
                 left_state[i] = Some(l);
                 right_state[i] = Some(r);
             }
@@ -175,7 +175,7 @@ impl<'a> Out<'a> {
         let (f0, f1) = self.final_episode_id.split_at_mut(k);
         let (x0, x1) = self.texts.split_at_mut(k * a);
         (
-            Out {
+            Rows {
                 obs: left_obs,
                 finals: left_finals,
                 state: left_state,
@@ -189,7 +189,7 @@ impl<'a> Out<'a> {
                 texts: x0,
                 instructions_every_step: self.instructions_every_step,
             },
-            Out {
+            Rows {
                 obs: right_obs,
                 finals: right_finals,
                 state: right_state,
@@ -211,7 +211,7 @@ impl<'a> Out<'a> {
 #[derive(Clone, Copy)]
 pub enum Pass<'a> {
     /// Step with these actions (`[env, agent]`, validated), resetting finished envs; envs
-    /// whose `hold` flag is set do not move (see `SimVecEnv::step_holding`).
+    /// whose `hold` flag is set do not move (see `VecEnv::step_holding`).
     Step {
         actions: &'a [u8],
         hold: Option<&'a [bool]>,
@@ -227,26 +227,26 @@ pub fn run(
     pass: Pass<'_>,
     slots: &mut [Slot],
     first: usize,
-    out: Out<'_>,
-    layout: &Layout,
+    out: Rows<'_>,
+    outputs: &Outputs,
     ctx: &ResetContext<'_>,
     leaf: usize,
     spent: &AtomicU64,
 ) {
     if slots.len() > leaf {
         let mid = slots.len() / 2;
-        let (left, right) = out.split_at(mid, layout);
+        let (left, right) = out.split_at(mid, outputs);
         let (sl, sr) = slots.split_at_mut(mid);
         rayon::join(
-            || run(pass, sl, first, left, layout, ctx, leaf, spent),
-            || run(pass, sr, first + mid, right, layout, ctx, leaf, spent),
+            || run(pass, sl, first, left, outputs, ctx, leaf, spent),
+            || run(pass, sr, first + mid, right, outputs, ctx, leaf, spent),
         );
         return;
     }
     let start = Instant::now();
     let mut out = out;
     for (k, slot) in slots.iter_mut().enumerate() {
-        process(pass, slot, first + k, k, &mut out, layout, ctx);
+        process(pass, slot, first + k, k, &mut out, outputs, ctx);
     }
     spent.fetch_add(start.elapsed().as_nanos() as u64, Ordering::Relaxed);
 }
@@ -256,11 +256,11 @@ fn process(
     slot: &mut Slot,
     env: usize,
     k: usize,
-    out: &mut Out<'_>,
-    layout: &Layout,
+    out: &mut Rows<'_>,
+    outputs: &Outputs,
     ctx: &ResetContext<'_>,
 ) {
-    let a = layout.agents;
+    let a = outputs.agents;
     let ended = match pass {
         Pass::Step {
             hold: Some(hold), ..
@@ -279,7 +279,7 @@ fn process(
             if result.done() {
                 out.metrics[k] = slot.runner.metrics();
                 out.final_episode_id[k] = slot.episode_id;
-                write_rows(&mut out.finals, k, slot, layout, true);
+                write_rows(&mut out.finals, k, slot, outputs, true);
                 let poses = slot.runner.poses();
                 slot.final_poses[..poses.len()].copy_from_slice(poses);
                 ctx.reset(slot);
@@ -303,14 +303,14 @@ fn process(
         &mut out.obs,
         k,
         slot,
-        layout,
+        outputs,
         ended || out.instructions_every_step,
     );
-    if !layout.state_per_env.is_empty() {
+    if !outputs.state_per_env.is_empty() {
         let mut rows: [&mut [f32]; STATE_KEYS] = std::array::from_fn(|_| &mut [][..]);
         for (i, (row, buf)) in rows.iter_mut().zip(out.state.iter_mut()).enumerate() {
             if let Some(buf) = buf {
-                let per = layout.state_per_env[i];
+                let per = outputs.state_per_env[i];
                 *row = &mut buf[k * per..(k + 1) * per];
             }
         }
@@ -324,7 +324,7 @@ fn write_rows(
     tensors: &mut [Option<TensorMut<'_>>; SENSORS],
     k: usize,
     slot: &mut Slot,
-    layout: &Layout,
+    outputs: &Outputs,
     fresh: bool,
 ) {
     let Slot {
@@ -333,50 +333,44 @@ fn write_rows(
         listeners,
         ..
     } = slot;
-    let view = View {
+    let now = Snapshot {
         poses: runner.poses(),
         t: runner.t(),
         instructions,
     };
     // Hearing first: once per step and hearing agent, feeding both audio keys.
-    if let Some(audio) = &layout.audio {
+    if let Some(audio) = &outputs.audio {
         let mut found = [false; crate::task::runner::MAX_TARGETS];
         for (f, (_, done)) in found.iter_mut().zip(runner.targets()) {
             *f = done;
         }
-        let wave_agents = layout.carriers[Sensor::AudioWave as usize]
+        let wave_agents = outputs.carriers[Sensor::AudioWave as usize]
             .as_deref()
             .unwrap_or(&[]);
         for (a, listener) in listeners.iter_mut().enumerate() {
-            if layout.hearing[a] {
-                listener.step(
-                    audio,
-                    view.poses[a],
-                    view.t,
-                    &found,
-                    wave_agents.contains(&a),
-                );
+            if outputs.hearing[a] {
+                listener.step(audio, now.poses[a], now.t, &found, wave_agents.contains(&a));
             }
         }
     }
     for (s, rows) in tensors.iter_mut().enumerate() {
-        let (Some(rows), Some(carriers)) = (rows.as_mut(), layout.carriers[s].as_deref()) else {
+        let (Some(rows), Some(carriers)) = (rows.as_mut(), outputs.carriers[s].as_deref()) else {
             continue;
         };
-        let per = layout.per_env[s];
+        let per = outputs.per_env[s];
         let range = k * per..(k + 1) * per;
         match (Sensor::ALL[s], rows) {
             (Sensor::Pose, TensorMut::F32(v)) => {
-                observe::write_pose(runner, &view, carriers, &mut v[range])
+                observe::write_pose(runner, &now, carriers, &mut v[range])
             }
             (Sensor::Depth, TensorMut::F32(v)) => {
-                if let Some(cache) = &layout.depth {
-                    observe::write_images(cache, &view, carriers, &mut v[range]);
+                if let Some(cache) = &outputs.depth {
+                    observe::write_images(cache, &now, carriers, &mut v[range]);
                 }
             }
             (Sensor::Rgb, TensorMut::U8(v)) => {
-                if let Some(cache) = &layout.rgb {
-                    observe::write_images(cache, &view, carriers, &mut v[range]);
+                if let Some(cache) = &outputs.rgb {
+                    observe::write_images(cache, &now, carriers, &mut v[range]);
                 }
             }
             (Sensor::Audio, TensorMut::F32(v)) => {
@@ -392,7 +386,7 @@ fn write_rows(
                 }
             }
             (Sensor::Instruction, TensorMut::F32(v)) if fresh => {
-                observe::write_instructions(&view, carriers, &mut v[range]);
+                observe::write_instructions(&now, carriers, &mut v[range]);
             }
             _ => {}
         }
