@@ -13,7 +13,7 @@ use crate::body::{AGENT_HEIGHT_M, AGENT_RADIUS_M, STEP_HEIGHT_M};
 use crate::scene::footprint::Footprint;
 use crate::scene::{Category, Object, RoomKind};
 
-use super::plan::{Layout, Plan, WALL_THICKNESS_M};
+use super::plan::{Plan, WALL_THICKNESS_M, Walls};
 
 /// Margin added to the agent radius when the generator decides what an object blocks, metres.
 const BLOCK_MARGIN_M: f32 = 0.03;
@@ -177,7 +177,7 @@ fn catalogue(kind: RoomKind) -> &'static [Item] {
 
 /// Cell model of the scene's floor, used to keep placements from disconnecting it.
 struct Floor<'a> {
-    layout: &'a Layout,
+    walls: &'a Walls,
     /// Lattice cells of every room (cell (i, j) has its centre at (i + 0.5, j + 0.5)).
     cells: Vec<[i32; 2]>,
     blocked: Vec<bool>,
@@ -185,7 +185,7 @@ struct Floor<'a> {
 }
 
 impl<'a> Floor<'a> {
-    fn new(plan: &'a Plan, layout: &'a Layout) -> Floor<'a> {
+    fn new(plan: &'a Plan, walls: &'a Walls) -> Floor<'a> {
         let mut cells = Vec::new();
         for room in &plan.rooms {
             let [x0, y0, x1, y1] = room.rect;
@@ -197,11 +197,11 @@ impl<'a> Floor<'a> {
         }
         cells.sort_by_key(|c| (c[1], c[0]));
         cells.dedup();
-        let door_cells = layout.door_cells();
+        let door_cells = walls.door_cells();
         let protected = cells.iter().map(|c| door_cells.contains(c)).collect();
         let blocked = vec![false; cells.len()];
         Floor {
-            layout,
+            walls,
             cells,
             blocked,
             protected,
@@ -234,7 +234,7 @@ impl<'a> Floor<'a> {
     }
 
     fn edge_free(&self, a: [i32; 2], b: [i32; 2], objects: &[Footprint]) -> bool {
-        if self.layout.wall_between_cells(a, b) {
+        if self.walls.wall_between_cells(a, b) {
             return false;
         }
         let (pa, pb) = (Self::centre(a), Self::centre(b));
@@ -277,7 +277,7 @@ impl<'a> Floor<'a> {
     /// Whether the room's walls are solid along `[a0, a1]` of a side.
     fn solid_side(&self, vertical: bool, k: i32, a0: f32, a1: f32) -> bool {
         let (first, last) = (a0.floor() as i32, (a1.ceil() as i32) - 1);
-        (first..=last).all(|a| self.layout.is_wall(vertical, k, a))
+        (first..=last).all(|a| self.walls.is_wall(vertical, k, a))
     }
 }
 
@@ -288,8 +288,8 @@ fn blocks_agent(object: &Object) -> bool {
 }
 
 /// Places furniture in every room of the plan.
-pub fn furnish(plan: &Plan, layout: &Layout, rng: &mut ChaCha8Rng) -> Vec<Object> {
-    let mut floor = Floor::new(plan, layout);
+pub fn furnish(plan: &Plan, walls: &Walls, rng: &mut ChaCha8Rng) -> Vec<Object> {
+    let mut floor = Floor::new(plan, walls);
     let mut objects: Vec<Object> = Vec::new();
     let mut blockers: Vec<Footprint> = Vec::new();
     let mut footprints: Vec<Footprint> = Vec::new();

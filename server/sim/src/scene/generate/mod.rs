@@ -70,8 +70,8 @@ pub fn layout(name: &str) -> Option<&'static LayoutSpec> {
 pub fn generate(spec: &LayoutSpec, seed: u64) -> SceneFile {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let plan = (spec.plan)(&mut rng);
-    let layout = plan.layout(&mut rng);
-    let objects = furnish::furnish(&plan, &layout, &mut rng);
+    let walls = plan.build_walls(&mut rng);
+    let objects = furnish::furnish(&plan, &walls, &mut rng);
     SceneFile {
         format: SCENE_FORMAT.to_string(),
         version: SCENE_FORMAT_VERSION,
@@ -83,7 +83,7 @@ pub fn generate(spec: &LayoutSpec, seed: u64) -> SceneFile {
         grid_origin_m: [0.5, 0.5],
         targets: spec.targets.to_vec(),
         rooms: plan.scene_rooms(),
-        walls: layout.walls,
+        walls: walls.walls,
         objects,
         sound_sources: Vec::new(),
         provenance: Some(Provenance {

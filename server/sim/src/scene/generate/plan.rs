@@ -102,7 +102,7 @@ impl Plan {
 
     /// Builds the walls. Doors are placed by `rng` on the shared boundary, away from corners
     /// where the boundary allows. Panics if two joined rooms share no boundary (a plan bug).
-    pub fn layout(&self, rng: &mut ChaCha8Rng) -> Layout {
+    pub fn build_walls(&self, rng: &mut ChaCha8Rng) -> Walls {
         let mut units: BTreeSet<Unit> = BTreeSet::new();
         for room in &self.rooms {
             units.extend(boundary(room.rect));
@@ -146,7 +146,7 @@ impl Plan {
         }
         let mut all = units.clone();
         all.extend(doors.iter().copied());
-        Layout {
+        Walls {
             walls: merge(&all, &doors),
             wall_units: units,
             door_units: doors,
@@ -156,13 +156,13 @@ impl Plan {
 
 /// The walls of a plan, and which unit segments are solid wall or door.
 #[derive(Clone, Debug)]
-pub struct Layout {
+pub struct Walls {
     pub walls: Vec<Wall>,
     pub(crate) wall_units: BTreeSet<Unit>,
     pub(crate) door_units: BTreeSet<Unit>,
 }
 
-impl Layout {
+impl Walls {
     /// Whether the unit boundary between lattice cells `a` and `b` (4-neighbours, integer cell
     /// corners: cell (i, j) spans [i, i+1] × [j, j+1]) is solid wall.
     pub(crate) fn wall_between_cells(&self, a: [i32; 2], b: [i32; 2]) -> bool {
