@@ -100,3 +100,27 @@ fn a_hold_mask_of_the_wrong_length_is_a_typed_error() {
         "{e}"
     );
 }
+
+/// A wrapper that has not said what holding means gets the trait's refusal, before anything
+/// moves.
+#[test]
+fn a_backend_without_holding_refuses_it() {
+    struct Plain(SimVecEnv);
+    impl VecEnv for Plain {
+        fn spec(&self) -> &crona_sim::env::EnvSpec {
+            self.0.spec()
+        }
+        fn reset(&mut self, seed: Option<u64>) -> Result<&Batch, EnvError> {
+            self.0.reset(seed)
+        }
+        fn step(&mut self, actions: &[u8]) -> Result<&Batch, EnvError> {
+            self.0.step(actions)
+        }
+    }
+    let mut env = Plain(SimVecEnv::new(&config(2)).unwrap());
+    env.reset(None).unwrap();
+    let dynamic: &mut dyn VecEnv = &mut env;
+    let e = dynamic.step_holding(&[1; 4], &[false; 2]).unwrap_err();
+    assert!(matches!(e, EnvError::Forbidden(_)), "{e}");
+    assert_eq!(env.0.runner(0).t(), 0, "nothing moved");
+}
