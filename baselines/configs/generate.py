@@ -4,6 +4,7 @@
 Every value not written here is crona-train's default, which is the paper's (see
 baselines/crona-train/README.md). Re-run after changing the grid: python3 generate.py
 """
+
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
@@ -27,7 +28,14 @@ METHODS = {"single": "single", "vla-collab": "vla", "ala-collab": "ala", "avla-c
 
 
 def write(path, name, scene, team, model=None, env=None, comment=""):
-    lines = [f"# {comment}" if comment else None, f'name = "{name}"', "", "[env]", f'scene = "{scene}"', f'team = "{team}"']
+    lines = [
+        f"# {comment}" if comment else None,
+        f'name = "{name}"',
+        "",
+        "[env]",
+        f'scene = "{scene}"',
+        f'team = "{team}"',
+    ]
     for k, v in (env or {}).items():
         lines.append(f"{k} = {v}")
     if model:
@@ -35,28 +43,43 @@ def write(path, name, scene, team, model=None, env=None, comment=""):
         for k, v in model.items():
             lines.append(f"{k} = {str(v).lower() if isinstance(v, bool) else v}")
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text("\n".join(l for l in lines if l is not None) + "\n")
+    path.write_text("\n".join(line for line in lines if line is not None) + "\n")
 
 
 for scene in SCENES:
     for method, team in METHODS.items():
         single = method == "single"
-        write(HERE / "main" / f"{scene}-{method}.toml", f"{method}", scene, team,
-              model=SINGLE_MODEL if single else None,
-              comment=f"Table 'scene results': {method} on {scene} (paper defaults"
-                      + ("; the monolithic model: every width of one agent doubled)." if single else ")."))
+        write(
+            HERE / "main" / f"{scene}-{method}.toml",
+            f"{method}",
+            scene,
+            team,
+            model=SINGLE_MODEL if single else None,
+            comment=f"Table 'scene results': {method} on {scene} (paper defaults"
+            + ("; the monolithic model: every width of one agent doubled)." if single else ")."),
+        )
 
 for size in [60, 100, 140, 180]:
     for method in ["avla-collab", "crona"]:
-        write(HERE / "ablation-embedding" / f"ranch-{method}-e{size}.toml", f"{method}-e{size}", "ranch",
-              METHODS[method], model={"embed_size": size},
-              comment=f"Ablation (a): embedding size {size} ({'pivot' if size == 100 else 'vs pivot 100'}).")
+        write(
+            HERE / "ablation-embedding" / f"ranch-{method}-e{size}.toml",
+            f"{method}-e{size}",
+            "ranch",
+            METHODS[method],
+            model={"embed_size": size},
+            comment=f"Ablation (a): embedding size {size} ({'pivot' if size == 100 else 'vs pivot 100'}).",
+        )
 
 for res in [4, 8, 16, 32]:
     for method in ["vla-collab", "avla-collab", "crona"]:
-        write(HERE / "ablation-resolution" / f"ranch-{method}-r{res}.toml", f"{method}-r{res}", "ranch",
-              METHODS[method], env={"depth_resolution": res},
-              comment=f"Ablation (b): depth resolution {res}x{res} (resized to 64x64 by the encoder).")
+        write(
+            HERE / "ablation-resolution" / f"ranch-{method}-r{res}.toml",
+            f"{method}-r{res}",
+            "ranch",
+            METHODS[method],
+            env={"depth_resolution": res},
+            comment=f"Ablation (b): depth resolution {res}x{res} (resized to 64x64 by the encoder).",
+        )
 
 COMPONENTS = {
     "no-category-belief": {"category_belief": False},
@@ -67,5 +90,11 @@ COMPONENTS = {
 }
 for comp, model in COMPONENTS.items():
     for method in ["avla-collab", "crona"]:
-        write(HERE / "ablation-components" / f"ranch-{method}-{comp}.toml", f"{method}-{comp}", "ranch",
-              METHODS[method], model=model, comment=f"Ablation (c): {comp}.")
+        write(
+            HERE / "ablation-components" / f"ranch-{method}-{comp}.toml",
+            f"{method}-{comp}",
+            "ranch",
+            METHODS[method],
+            model=model,
+            comment=f"Ablation (c): {comp}.",
+        )

@@ -6,7 +6,7 @@ rollout and the same weights, in one run; and the env's share of a rollout's wal
         --config baselines/configs/main/studio-crona.toml --iters 3 [--device cuda] [--threads N]
 
 (from the repository root; the binary is $CRONA_TRAIN_BIN, else
-baselines/crona-train/target/release/crona-train)
+target/release/crona-train)
 
 A train step is one full PPO optimizer step on the whole rollout (num_envs × rollout_steps
 samples): losses, backward, global grad-norm clip, Adam. Prints one JSON object.
@@ -41,14 +41,26 @@ def main():
     ap.add_argument("--reuse", action="store_true", help="reuse --out's dump (skip collecting the rollout)")
     ap.add_argument("--rounds", type=int, default=2, help="alternate Rust and PyTorch timing this many times")
     args = ap.parse_args()
-    binary = os.environ.get("CRONA_TRAIN_BIN", str(ROOT / "baselines/crona-train/target/release/crona-train"))
+    binary = os.environ.get("CRONA_TRAIN_BIN", str(ROOT / "target/release/crona-train"))
     out = Path(args.out or tempfile.mkdtemp(prefix="crona-bench-"))
     if args.threads:
         torch.set_num_threads(args.threads)
     if not args.reuse:
         subprocess.run(
-            [binary, "dump-step", "--config", args.config, "--out", str(out), "--device", args.device,
-             "--warmup", str(args.warmup), "--iters", str(args.iters)],
+            [
+                binary,
+                "dump-step",
+                "--config",
+                args.config,
+                "--out",
+                str(out),
+                "--device",
+                args.device,
+                "--warmup",
+                str(args.warmup),
+                "--iters",
+                str(args.iters),
+            ],
             check=True,
         )
     step = json.loads((out / "step.json").read_text())
@@ -62,6 +74,7 @@ def main():
     opt = torch.optim.Adam(
         [{"params": actor, "lr": p["actor_lr"]}, {"params": critic, "lr": p["critic_lr"]}], eps=p["adam_eps"]
     )
+
     def torch_steps(k):
         out = []
         for _ in range(k):
@@ -78,9 +91,21 @@ def main():
 
     def rust_steps(k):
         r = subprocess.run(
-            [binary, "time-steps", "--config", args.config, "--dump", str(out), "--device", args.device,
-             "--iters", str(k)],
-            check=True, capture_output=True, text=True,
+            [
+                binary,
+                "time-steps",
+                "--config",
+                args.config,
+                "--dump",
+                str(out),
+                "--device",
+                args.device,
+                "--iters",
+                str(k),
+            ],
+            check=True,
+            capture_output=True,
+            text=True,
         )
         return json.loads(r.stdout.strip().splitlines()[-1])["step_ms"]
 
@@ -94,22 +119,27 @@ def main():
     rust = rust_all[len(rust_all) // 2]
     torch_ms = times[len(times) // 2]
     n, t = ro["adv"].shape
-    print(json.dumps({
-        "config": args.config,
-        "device": args.device,
-        "torch_threads": torch.get_num_threads(),
-        "rust_threads": step["threads"],
-        "samples_per_step": n * t,
-        "rust_step_ms": rust,
-        "rust_step_ms_all": rust_all,
-        "dump_step_ms": step["step_ms"],
-        "torch_step_ms": torch_ms,
-        "torch_step_ms_all": times,
-        "ratio_rust_over_torch": rust / torch_ms,
-        "ratio_of_minima": rust_all[0] / times[0],
-        "rollout_s": step["rollout_s"],
-        "rollout_env_share": step["rollout_env_s"] / step["rollout_s"],
-    }, indent=1))
+    print(
+        json.dumps(
+            {
+                "config": args.config,
+                "device": args.device,
+                "torch_threads": torch.get_num_threads(),
+                "rust_threads": step["threads"],
+                "samples_per_step": n * t,
+                "rust_step_ms": rust,
+                "rust_step_ms_all": rust_all,
+                "dump_step_ms": step["step_ms"],
+                "torch_step_ms": torch_ms,
+                "torch_step_ms_all": times,
+                "ratio_rust_over_torch": rust / torch_ms,
+                "ratio_of_minima": rust_all[0] / times[0],
+                "rollout_s": step["rollout_s"],
+                "rollout_env_share": step["rollout_env_s"] / step["rollout_s"],
+            },
+            indent=1,
+        )
+    )
 
 
 if __name__ == "__main__":

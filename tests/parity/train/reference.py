@@ -229,17 +229,17 @@ class AgentNet(nn.Module):
         return self.fuse2(F.relu(self.fuse1(torch.cat(parts, -1))))
 
     def history(self, tokens, ep, t, window):
-        b, l, _ = tokens.shape
-        pos = torch.arange(l, device=tokens.device)
+        b, seq_len, _ = tokens.shape
+        pos = torch.arange(seq_len, device=tokens.device)
         mask = history_mask(pos, pos, ep, ep, window)
         if not self.torch_layers:
             enc = self.encoder(tokens, tokens, mask)
-            q = tokens[:, l - t :]
-            return self.decoder(q, tokens, enc, mask[:, l - t :])
+            q = tokens[:, seq_len - t :]
+            return self.decoder(q, tokens, enc, mask[:, seq_len - t :])
         mask = mask.repeat_interleave(self.heads, 0)
         enc = self.encoder(tokens, src_mask=mask)
         dec = self.decoder(tokens, enc, tgt_mask=mask, memory_mask=mask)
-        return dec[:, l - t :]
+        return dec[:, seq_len - t :]
 
     def logits(self, zh, belief):
         if self.belief_dim > 0:
@@ -331,7 +331,7 @@ def losses(net, ro, m, p, window):
     agents = len(net.agent_net)
     for a in range(agents):
         an = net.agent(a)
-        g = lambda k: ro.get(f"a{a}.{k}")
+        g = lambda k, a=a: ro.get(f"a{a}.{k}")
         fl = lambda x: None if x is None else x.flatten(0, 1)
         tok = an.embed_obs(fl(g("depth")), fl(g("audio")), fl(g("instruction")), fl(g("pose")), fl(g("prev_action")))
         tok = (tok + step_encoding(fl(g("steps")), m["d_model"])).view(n, t, -1)

@@ -80,11 +80,15 @@ def test_training_pass_reproduces_rollout(parity):
         zhs, bs = [], []
         for a in range(len(net.agent_net)):
             an = net.agent(a)
-            g = lambda k: ro.get(f"a{a}.{k}")
+            g = lambda k, a=a: ro.get(f"a{a}.{k}")
             fl = lambda x: None if x is None else x.flatten(0, 1)
-            tok = an.embed_obs(fl(g("depth")), fl(g("audio")), fl(g("instruction")), fl(g("pose")), fl(g("prev_action")))
+            tok = an.embed_obs(
+                fl(g("depth")), fl(g("audio")), fl(g("instruction")), fl(g("pose")), fl(g("prev_action"))
+            )
             tok = (tok + reference.step_encoding(fl(g("steps")), m["d_model"])).view(n, t, -1)
-            zh = an.history(torch.cat([g("prefix"), tok], 1), torch.cat([ro["prefix_ep"], ro["ep"]], 1), t, m["cache_len"])
+            zh = an.history(
+                torch.cat([g("prefix"), tok], 1), torch.cat([ro["prefix_ep"], ro["ep"]], 1), t, m["cache_len"]
+            )
             logp = an.logits(zh, g("belief")).log_softmax(-1).gather(-1, g("action").unsqueeze(-1)).squeeze(-1)
             torch.testing.assert_close(logp, g("logp"), atol=1e-4, rtol=1e-4)
             zhs.append(zh)

@@ -25,7 +25,7 @@ AUDIO_HW = (65, 26)  # spectrogram 2 x 65 x 26
 
 
 def mib(p):
-    return p * 4 / 2 ** 20
+    return p * 4 / 2**20
 
 
 # ----------------------------------------------------------------------------- primitives
@@ -100,8 +100,11 @@ def count(team, E, r):
             if r["belief"]:
                 p += resnet(2) + lin(BELIEF_FLAT, 2)  # location head
                 ch = r["cat_hidden"]
-                p += lin(BELIEF_FLAT, NUM_CATEGORIES) if ch is None else (
-                    lin(BELIEF_FLAT, v(ch)) + lin(v(ch), NUM_CATEGORIES))
+                p += (
+                    lin(BELIEF_FLAT, NUM_CATEGORIES)
+                    if ch is None
+                    else (lin(BELIEF_FLAT, v(ch)) + lin(v(ch), NUM_CATEGORIES))
+                )
                 b = 2 + NUM_CATEGORIES
                 if r["belief_in_token"]:
                     d_in += b
@@ -140,12 +143,29 @@ E_ = lambda E: E  # noqa: E731
 CEIL8 = lambda E: 8 * math.ceil(E / 8)  # noqa: E731  8 heads of width ceil(E/8)
 
 DEFAULTS = dict(
-    depth_out=64, audio_out=128, belief=True, cat_hidden=None, belief_in_token=False,
-    instr_out=24, pose_out=16, action_out=16,
-    d_model=256, fusion_hidden=256, fusion_out=256, attn_inner=None, ff_enc=256, ff_dec=256,
-    final_norms=False, history_out=None, belief_policy=True, policy_hidden=None,
-    belief_critic=True, critic_state=True, critic_hidden=(),
-    history_copies=1, belief_goal_params=0,
+    depth_out=64,
+    audio_out=128,
+    belief=True,
+    cat_hidden=None,
+    belief_in_token=False,
+    instr_out=24,
+    pose_out=16,
+    action_out=16,
+    d_model=256,
+    fusion_hidden=256,
+    fusion_out=256,
+    attn_inner=None,
+    ff_enc=256,
+    ff_dec=256,
+    final_norms=False,
+    history_out=None,
+    belief_policy=True,
+    policy_hidden=None,
+    belief_critic=True,
+    critic_state=True,
+    critic_hidden=(),
+    history_copies=1,
+    belief_goal_params=0,
 )
 
 
@@ -156,33 +176,55 @@ def reading(**kw):
 
 
 READINGS = [
-    ("crona v1 (model.rs before protocol 2): d_model = fusion = E, heads 8 x ceil(E/8), FF 256, critic 256",
-     reading(d_model=E_, fusion_hidden=E_, fusion_out=E_, attn_inner=CEIL8, ff_enc=256, ff_dec=256,
-             critic_hidden=(256,))),
-    ("appendix literal (SAVi SMT): d_model = FF = fusion = 256, E used nowhere",
-     reading()),
-    ("FF = E: nn.Transformer(d_model 256, dim_feedforward=E)",
-     reading(ff_enc=E_, ff_dec=E_)),
-    ("E = fused obs embedding: fusion 256->E, Linear(E,256) into d_model 256, FF 2048 (torch default)",
-     reading(fusion_out=E_, ff_enc=2048, ff_dec=2048)),
-    ("E = per-modality encoder outputs (depth fc, audio fc -> E), rest literal",
-     reading(depth_out=E_, audio_out=E_)),
-    ("E = obs and history embeddings (z_o, z_h) + FF = E, policy MLP 256, critic 1024",
-     reading(fusion_out=E_, ff_enc=E_, ff_dec=E_, history_out=E_, policy_hidden=256, critic_hidden=(1024,))),
-    ("attention width E exactly (no rounding; 7.5-wide heads at E=60: not buildable), FF 2048",
-     reading(attn_inner=E_, ff_enc=2048, ff_dec=2048)),
-    ("BEST: d_model 256, attention q/k/v width 8*ceil(E/8), FF 2048, belief in token, nn.Transformer norms",
-     reading(attn_inner=CEIL8, ff_enc=2048, ff_dec=2048, belief_in_token=True, final_norms=True)),
-    ("BEST, but belief not in the token and no final norms",
-     reading(attn_inner=CEIL8, ff_enc=2048, ff_dec=2048)),
-    ("BEST + critic MLP hidden 256 (as crona-train today)",
-     reading(attn_inner=CEIL8, ff_enc=2048, ff_dec=2048, belief_in_token=True, final_norms=True,
-             critic_hidden=(256,))),
-    ("over-fit example found by brute force: fusion hidden 512, cat MLP 4608-16-7, FF=E, separate actor "
-     "and critic transformers, z_h=E, policy MLP 256, critic 512-512 (fits, but nothing supports it)",
-     reading(belief_in_token=True, cat_hidden=16, fusion_hidden=512, ff_enc=E_, ff_dec=E_, final_norms=True,
-             history_copies=2, belief_goal_params=lin(9, 256), history_out=E_, policy_hidden=256,
-             critic_hidden=(512, 512))),
+    (
+        "crona v1 (model.rs before protocol 2): d_model = fusion = E, heads 8 x ceil(E/8), FF 256, critic 256",
+        reading(
+            d_model=E_, fusion_hidden=E_, fusion_out=E_, attn_inner=CEIL8, ff_enc=256, ff_dec=256, critic_hidden=(256,)
+        ),
+    ),
+    ("appendix literal (SAVi SMT): d_model = FF = fusion = 256, E used nowhere", reading()),
+    ("FF = E: nn.Transformer(d_model 256, dim_feedforward=E)", reading(ff_enc=E_, ff_dec=E_)),
+    (
+        "E = fused obs embedding: fusion 256->E, Linear(E,256) into d_model 256, FF 2048 (torch default)",
+        reading(fusion_out=E_, ff_enc=2048, ff_dec=2048),
+    ),
+    ("E = per-modality encoder outputs (depth fc, audio fc -> E), rest literal", reading(depth_out=E_, audio_out=E_)),
+    (
+        "E = obs and history embeddings (z_o, z_h) + FF = E, policy MLP 256, critic 1024",
+        reading(fusion_out=E_, ff_enc=E_, ff_dec=E_, history_out=E_, policy_hidden=256, critic_hidden=(1024,)),
+    ),
+    (
+        "attention width E exactly (no rounding; 7.5-wide heads at E=60: not buildable), FF 2048",
+        reading(attn_inner=E_, ff_enc=2048, ff_dec=2048),
+    ),
+    (
+        "BEST: d_model 256, attention q/k/v width 8*ceil(E/8), FF 2048, belief in token, nn.Transformer norms",
+        reading(attn_inner=CEIL8, ff_enc=2048, ff_dec=2048, belief_in_token=True, final_norms=True),
+    ),
+    ("BEST, but belief not in the token and no final norms", reading(attn_inner=CEIL8, ff_enc=2048, ff_dec=2048)),
+    (
+        "BEST + critic MLP hidden 256 (as crona-train today)",
+        reading(
+            attn_inner=CEIL8, ff_enc=2048, ff_dec=2048, belief_in_token=True, final_norms=True, critic_hidden=(256,)
+        ),
+    ),
+    (
+        "over-fit example found by brute force: fusion hidden 512, cat MLP 4608-16-7, FF=E, separate actor "
+        "and critic transformers, z_h=E, policy MLP 256, critic 512-512 (fits, but nothing supports it)",
+        reading(
+            belief_in_token=True,
+            cat_hidden=16,
+            fusion_hidden=512,
+            ff_enc=E_,
+            ff_dec=E_,
+            final_norms=True,
+            history_copies=2,
+            belief_goal_params=lin(9, 256),
+            history_out=E_,
+            policy_hidden=256,
+            critic_hidden=(512, 512),
+        ),
+    ),
 ]
 
 
@@ -191,7 +233,7 @@ def rows_of(r):
 
 
 def max_err(rows):
-    return max(abs(mib(p) / ref - 1) for t in TEAMS for p, ref in zip(rows[t], PAPER[t]))
+    return max(abs(mib(p) / ref - 1) for t in TEAMS for p, ref in zip(rows[t], PAPER[t], strict=True))
 
 
 def table():
@@ -209,26 +251,31 @@ def analysis():
     # What the table itself says (least squares over each team's 4 points).
     def fit(ys):
         xm, ym = sum(ES) / 4, sum(ys) / 4
-        s = sum((x - xm) * (y - ym) for x, y in zip(ES, ys)) / sum((x - xm) ** 2 for x in ES)
+        s = sum((x - xm) * (y - ym) for x, y in zip(ES, ys, strict=True)) / sum((x - xm) ** 2 for x in ES)
         return ym - s * xm, s
+
     print("\n## What Table 2a implies")
     for t in TEAMS:
         a, s = fit(PAPER[t])
-        print(f"- {t}: intercept(E=0) {a:.3f} MiB = {a * 2**18:,.0f} params; slope {s:.6f} MiB/E = "
-              f"{s * 2**18:,.0f} params per unit E (team); second differences "
-              f"{[round(PAPER[t][i + 2] - 2 * PAPER[t][i + 1] + PAPER[t][i], 2) for i in range(2)]} MiB -> no E^2 term")
+        print(
+            f"- {t}: intercept(E=0) {a:.3f} MiB = {a * 2**18:,.0f} params; slope {s:.6f} MiB/E = "
+            f"{s * 2**18:,.0f} params per unit E (team); second differences "
+            f"{[round(PAPER[t][i + 2] - 2 * PAPER[t][i + 1] + PAPER[t][i], 2) for i in range(2)]} MiB -> no E^2 term"
+        )
     ac, _ = fit(PAPER["crona"])
     aa, _ = fit(PAPER["avla"])
-    gap = (aa - ac) * 2 ** 18
+    gap = (aa - ac) * 2**18
     d = resnet(1) + lin(8192, 64)
     au = AUDIO_CNN + lin(audio_flat(), 128)
     be = resnet(2) + lin(BELIEF_FLAT, 2) + lin(BELIEF_FLAT, NUM_CATEGORIES)
     fus = (64 + 128) * 256
     lit = d + au + be + fus
-    print(f"- AVLA - CRONA = {gap:,.0f} params (+-~2.6k from rounding). AVLA has one more depth branch "
-          f"({d:,}), audio branch ({au:,}), belief predictor ({be:,}) and 192 more fusion inputs x 256 ({fus:,}) "
-          f"= {lit:,}: the appendix's modules leave {gap - lit:,.0f} params ({mib(gap - lit):.2f} MiB) unexplained. "
-          f"Any reading that keeps the appendix's encoders is therefore at best ~1.1% off (CRONA high, AVLA low).")
+    print(
+        f"- AVLA - CRONA = {gap:,.0f} params (+-~2.6k from rounding). AVLA has one more depth branch "
+        f"({d:,}), audio branch ({au:,}), belief predictor ({be:,}) and 192 more fusion inputs x 256 ({fus:,}) "
+        f"= {lit:,}: the appendix's modules leave {gap - lit:,.0f} params ({mib(gap - lit):.2f} MiB) unexplained. "
+        f"Any reading that keeps the appendix's encoders is therefore at best ~1.1% off (CRONA high, AVLA low)."
+    )
 
 
 # ----------------------------------------------------------------------------- torch check
@@ -271,8 +318,15 @@ def verify():
             m.depth, m.depth_fc = resnet_t(1), nn.Linear(8192, 64)
             d_in += 64
         if "audio" in kind:
-            m.audio = nn.Sequential(nn.Conv2d(2, 32, 5, 2), nn.ReLU(), nn.Conv2d(32, 64, 3, 2), nn.ReLU(),
-                                    nn.Conv2d(64, 64, 3, 1), nn.Flatten(), nn.Linear(2496, 128))
+            m.audio = nn.Sequential(
+                nn.Conv2d(2, 32, 5, 2),
+                nn.ReLU(),
+                nn.Conv2d(32, 64, 3, 2),
+                nn.ReLU(),
+                nn.Conv2d(64, 64, 3, 1),
+                nn.Flatten(),
+                nn.Linear(2496, 128),
+            )
             m.belief, m.loc, m.cat = resnet_t(2), nn.Linear(4608, 2), nn.Linear(4608, 7)
             d_in += 128 + 9
             b = 9
@@ -309,12 +363,23 @@ def breakdown(E=100):
         ("audio Linear(2496, 128)", lin(2496, 128), "hearing agents"),
         ("belief ResNet (2->16..128)", resnet(2), "hearing agents"),
         ("belief location Linear(4608, 2) + category Linear(4608, 7)", lin(4608, 2) + lin(4608, 7), "hearing agents"),
-        ("instruction Linear(384,24) + pose Linear(5,16) + action Linear(4,16)", lin(384, 24) + lin(5, 16) + lin(4, 16), "every agent"),
-        ("fusion Linear(d_in,256)+ReLU+Linear(256,256); d_in = 56 (+64 depth) (+128 audio +9 belief)",
-         None, "every agent"),
+        (
+            "instruction Linear(384,24) + pose Linear(5,16) + action Linear(4,16)",
+            lin(384, 24) + lin(5, 16) + lin(4, 16),
+            "every agent",
+        ),
+        (
+            "fusion Linear(d_in,256)+ReLU+Linear(256,256); d_in = 56 (+64 depth) (+128 audio +9 belief)",
+            None,
+            "every agent",
+        ),
         (f"encoder self-attn: q,k,v Linear(256,{A}) x3 + out Linear({A},256)", mha(256, A), "every agent"),
-        (f"decoder self-attn + cross-attn (same shapes)", 2 * mha(256, A), "every agent"),
-        ("FF Linear(256,2048)+ReLU+Linear(2048,256), encoder and decoder", 2 * (lin(256, 2048) + lin(2048, 256)), "every agent"),
+        ("decoder self-attn + cross-attn (same shapes)", 2 * mha(256, A), "every agent"),
+        (
+            "FF Linear(256,2048)+ReLU+Linear(2048,256), encoder and decoder",
+            2 * (lin(256, 2048) + lin(2048, 256)),
+            "every agent",
+        ),
         ("LayerNorm(256) x (2 enc + 3 dec + 2 final)", 7 * 512, "every agent"),
         ("policy Linear(256 (+9 belief), 4)", None, "every agent"),
         ("critic Linear(256+256 + beliefs + 42 state, 1)", None, "team"),
