@@ -153,7 +153,7 @@ fn run_trainer_eval(dir: &Path, args: &EvalArgs, scratch: &Path) -> Result<EvalO
     let Some(trainer) = find_trainer() else {
         bail!(
             "`crona eval` of a checkpoint runs the crona-train binary (it needs libtorch, so the default crona build leaves it out), \
-             and none was found (looked at $CRONA_TRAIN_BIN, beside this executable, baselines/crona-train/target/release, PATH). \
+             and none was found (looked at $CRONA_TRAIN_BIN, beside this executable, target/release (scripts/build-train), PATH). \
              Build it with `scripts/build-train`"
         );
     };

@@ -1,11 +1,11 @@
 //! `crona train` and `crona plot`: hand over to the `crona-train` binary (baselines/crona-train,
-//! built on libtorch), so the default `crona` build needs no torch.
+//! built on libtorch by `scripts/build-train`), so the default `crona` build needs no torch.
 
 use std::path::PathBuf;
 use std::process::Command;
 
-/// Where `crona-train` may be: `$CRONA_TRAIN_BIN`, beside this executable, the crate's own
-/// release build in this checkout, then `PATH`.
+/// Where `crona-train` may be: `$CRONA_TRAIN_BIN`, beside this executable, the workspace's
+/// release build in this checkout (`scripts/build-train`), then `PATH`.
 pub(crate) fn find_trainer() -> Option<PathBuf> {
     if let Some(p) = std::env::var_os("CRONA_TRAIN_BIN") {
         return Some(PathBuf::from(p));
@@ -13,8 +13,8 @@ pub(crate) fn find_trainer() -> Option<PathBuf> {
     let beside = std::env::current_exe()
         .ok()
         .and_then(|e| e.parent().map(|d| d.join("crona-train")));
-    let checkout = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../baselines/crona-train/target/release/crona-train");
+    let checkout =
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../target/release/crona-train");
     let on_path = std::env::var_os("PATH").and_then(|paths| {
         std::env::split_paths(&paths)
             .map(|d| d.join("crona-train"))
@@ -43,7 +43,7 @@ pub fn hand_over(subcommand: &str, args: &[String]) -> anyhow::Result<()> {
     let Some(trainer) = find_trainer() else {
         anyhow::bail!(
             "`crona {subcommand}` runs the crona-train binary (it needs libtorch, so the default crona build leaves it out), \
-             and none was found (looked at $CRONA_TRAIN_BIN, beside this executable, baselines/crona-train/target/release, PATH). \
+             and none was found (looked at $CRONA_TRAIN_BIN, beside this executable, target/release (scripts/build-train), PATH). \
              Build it with `scripts/build-train` (creates the venv with torch==2.11.0 and runs cargo build --release in baselines/crona-train)"
         );
     };
