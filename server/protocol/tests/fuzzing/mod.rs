@@ -29,9 +29,9 @@ use std::time::{Duration, Instant};
 
 use crona_protocol::pb::{self, ErrorCode};
 use crona_protocol::{
-    BatchReceiver, METRIC_NAMES, SCHEMA_VERSION, WireError, check_version, decode_request,
-    dtype_to_pb, encode_step_reply, env_config_from_pb, env_config_to_pb, env_spec_from_pb,
-    env_spec_to_pb, keys,
+    BatchReceiver, METRIC_NAMES, SCHEMA_VERSION, WireError, batch_difference, check_version,
+    decode_request, dtype_to_pb, encode_step_reply, env_config_from_pb, env_config_to_pb,
+    env_spec_from_pb, env_spec_to_pb, keys,
 };
 use crona_sim::env::{Batch, DType, EnvConfig, EnvSpec, SimVecEnv, TensorSpec, VecEnv};
 use crona_sim::policy::RandomPolicy;
@@ -280,27 +280,8 @@ fn receivers(spec: &EnvSpec) -> [BatchReceiver; 2] {
 
 /// Where a client's batch differs from the env's.
 fn same_batch(a: &Batch, b: &Batch) -> Result<(), String> {
-    let parts = [
-        ("observations", a.observations == b.observations),
-        (
-            "final observations",
-            a.final_observations == b.final_observations,
-        ),
-        ("reward", a.reward == b.reward),
-        ("terminated", a.terminated == b.terminated),
-        ("truncated", a.truncated == b.truncated),
-        ("collided", a.collided == b.collided),
-        ("metrics", a.metrics == b.metrics),
-        ("episode ids", a.episode_id == b.episode_id),
-        (
-            "final episode ids",
-            a.final_episode_id == b.final_episode_id,
-        ),
-        ("instructions", a.instruction_text == b.instruction_text),
-        ("state", a.state == b.state),
-    ];
-    match parts.iter().find(|(_, same)| !same) {
-        Some((what, _)) => Err(format!("the client's batch differs from the env's: {what}")),
+    match batch_difference(a, b) {
+        Some(what) => Err(format!("the client's batch differs from the env's: {what}")),
         None => Ok(()),
     }
 }
