@@ -57,6 +57,16 @@ pub fn connect(endpoints: &[&str], request_timeout: Duration) -> Arc<Connection>
     Connection::open_with(&NetConfig::connect_to(endpoints), timeouts).unwrap()
 }
 
+/// [`connect`] to one server's endpoint, and that server's id once it is live.
+pub fn connect_to_one(endpoint: &str, request_timeout: Duration) -> (Arc<Connection>, String) {
+    let conn = connect(&[endpoint], request_timeout);
+    let id = conn
+        .wait_for_servers(1, Duration::from_secs(10))
+        .unwrap()
+        .remove(0);
+    (conn, id)
+}
+
 /// [`connect`], retrying while the server process starts.
 pub fn connect_when_up(endpoint: &str, request_timeout: Duration) -> Arc<Connection> {
     let timeouts = Timeouts {

@@ -7,7 +7,7 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::time::Duration;
 
-use crona_e2e::{Raw, connect, make_error, server, step_error, tensor};
+use crona_e2e::{Raw, connect, connect_to_one, make_error, server, step_error, tensor};
 use crona_protocol::keys::{self, SessionOp};
 use crona_protocol::pb::{self, ErrorCode};
 use crona_protocol::{close_request, env_config_to_pb, render_request, reset_request};
@@ -82,11 +82,7 @@ fn the_schema_error_table_is_what_the_server_answers() {
         ..Limits::default()
     };
     let (_server, endpoint) = server("errtable", limits);
-    let conn = connect(&[&endpoint], Duration::from_secs(60));
-    let id = conn
-        .wait_for_servers(1, Duration::from_secs(10))
-        .unwrap()
-        .remove(0);
+    let (conn, id) = connect_to_one(&endpoint, Duration::from_secs(60));
     let raw = Raw::new(&conn, &id);
     let step = |session: &str, request| step_error(raw.step_with(session, request));
     let (session, token) = raw.session(config("studio", 2, "vla"));

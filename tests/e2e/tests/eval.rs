@@ -7,7 +7,7 @@ use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use crona_client::{ClientError, RemoteVecEnv};
-use crona_e2e::{connect, free_endpoint};
+use crona_e2e::{connect_to_one, free_endpoint};
 use crona_eval::{EvalEnv, EvalRecord, PolicyMode, Submission};
 use crona_protocol::keys;
 use crona_protocol::pb::{self, ErrorCode};
@@ -63,11 +63,7 @@ fn code(e: &EnvError) -> Option<ErrorCode> {
 #[test]
 fn remote_evaluation_records_every_episode_as_in_process() {
     let (server, endpoint, sink) = eval_server("eval-equal");
-    let conn = connect(&[&endpoint], Duration::from_secs(60));
-    let id = conn
-        .wait_for_servers(1, Duration::from_secs(10))
-        .unwrap()
-        .remove(0);
+    let (conn, id) = connect_to_one(&endpoint, Duration::from_secs(60));
     let config = EnvConfig::new("studio", 5, TeamPreset::Vla.agents());
     let mut remote = RemoteVecEnv::make_eval(&conn, &id, &config, request("walker")).unwrap();
     let mut local = EvalEnv::open("studio", TeamPreset::Vla.agents(), 5).unwrap();
@@ -147,11 +143,7 @@ type Change = dyn Fn(&mut pb::EnvConfig);
 #[test]
 fn evaluation_sessions_refuse_what_the_protocol_forbids() {
     let (server, endpoint, sink) = eval_server("eval-forbid");
-    let conn = connect(&[&endpoint], Duration::from_secs(60));
-    let id = conn
-        .wait_for_servers(1, Duration::from_secs(10))
-        .unwrap()
-        .remove(0);
+    let (conn, id) = connect_to_one(&endpoint, Duration::from_secs(60));
     let base = env_config_to_pb(&EnvConfig::new("studio", 2, TeamPreset::Vla.agents()));
     let with = |f: &dyn Fn(&mut pb::EnvConfig)| {
         let mut c = base.clone();

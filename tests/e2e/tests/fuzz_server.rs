@@ -101,11 +101,7 @@ fn mutated_requests_each_get_one_reply_of_their_type_and_the_server_keeps_servin
         ..Limits::default()
     };
     let (server, endpoint) = crona_e2e::server("fuzz", limits);
-    let conn = crona_e2e::connect(&[&endpoint], Duration::from_secs(30));
-    let id = conn
-        .wait_for_servers(1, Duration::from_secs(10))
-        .unwrap()
-        .remove(0);
+    let (conn, id) = crona_e2e::connect_to_one(&endpoint, Duration::from_secs(30));
     let client = conn.client_id().to_string();
     let config = EnvConfig::new("studio", 2, TeamPreset::Vla.agents());
     let make = pb::MakeRequest {

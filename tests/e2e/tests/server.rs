@@ -7,8 +7,8 @@ use std::time::Duration;
 
 use crona_client::{ClientError, RemoteVecEnv};
 use crona_e2e::{
-    Raw, actions, assert_same_batch, connect, eventually, lockstep, make_code, make_error, server,
-    step_code, step_error,
+    Raw, actions, assert_same_batch, connect, connect_to_one, eventually, lockstep, make_code,
+    make_error, server, step_code, step_error,
 };
 use crona_protocol::keys::{self, SessionOp};
 use crona_protocol::pb::{self, ErrorCode};
@@ -24,11 +24,7 @@ use prost::Message;
 #[test]
 fn remote_env_equals_the_in_process_env_bit_for_bit() {
     let (_server, endpoint) = server("bits", Limits::default());
-    let conn = connect(&[&endpoint], Duration::from_secs(60));
-    let id = conn
-        .wait_for_servers(1, Duration::from_secs(10))
-        .unwrap()
-        .remove(0);
+    let (conn, id) = connect_to_one(&endpoint, Duration::from_secs(60));
     assert_eq!(id, "bits");
     // CRONA's team: audio, depth, pose and instructions all cross the wire; with the state group.
     let mut config = EnvConfig::new("studio", 4, TeamPreset::Crona.agents());
@@ -50,11 +46,7 @@ fn replies_through_shared_memory_equal_the_in_process_env_bit_for_bit() {
     let (mut config, endpoint) = crona_e2e::server_config("shm", Limits::default());
     config.net.shared_memory_mb = Some(8);
     let _server = crona_server::RunningServer::start(config).unwrap();
-    let conn = connect(&[&endpoint], Duration::from_secs(60));
-    let id = conn
-        .wait_for_servers(1, Duration::from_secs(10))
-        .unwrap()
-        .remove(0);
+    let (conn, id) = connect_to_one(&endpoint, Duration::from_secs(60));
     let mut config = EnvConfig::new("studio", 8, TeamPreset::Crona.agents());
     config.seed = 3;
     let mut remote = RemoteVecEnv::make(&conn, &id, &config).unwrap();
@@ -103,11 +95,7 @@ fn compact_batches_refresh_every_started_envs_instruction() {
     // a compact reply carries the instruction rows of exactly those envs. A row the client
     // failed to refresh (or refreshed in the wrong env) differs from the in-process batch.
     let (_server, endpoint) = server("compact", Limits::default());
-    let conn = connect(&[&endpoint], Duration::from_secs(60));
-    let id = conn
-        .wait_for_servers(1, Duration::from_secs(10))
-        .unwrap()
-        .remove(0);
+    let (conn, id) = connect_to_one(&endpoint, Duration::from_secs(60));
     let mut config = EnvConfig::new("apartment", 9, TeamPreset::Vla.agents());
     config.seed = 11;
     config.horizon = Some(3);
@@ -134,11 +122,7 @@ fn compact_batches_refresh_every_started_envs_instruction() {
 #[test]
 fn only_a_compact_session_leaves_per_episode_rows_out() {
     let (_server, endpoint) = server("raw-compact", Limits::default());
-    let conn = connect(&[&endpoint], Duration::from_secs(30));
-    let id = conn
-        .wait_for_servers(1, Duration::from_secs(10))
-        .unwrap()
-        .remove(0);
+    let (conn, id) = connect_to_one(&endpoint, Duration::from_secs(30));
     let raw = Raw::new(&conn, &id);
     let config = env_config_to_pb(&EnvConfig::new("studio", 3, TeamPreset::Vla.agents()));
     let session = |reply: pb::MakeReply| match reply.result {
@@ -203,11 +187,7 @@ fn every_bad_request_gets_a_typed_error_and_the_server_keeps_serving() {
         ..Limits::default()
     };
     let (server, endpoint) = server("errors", limits);
-    let conn = connect(&[&endpoint], Duration::from_secs(30));
-    let id = conn
-        .wait_for_servers(1, Duration::from_secs(10))
-        .unwrap()
-        .remove(0);
+    let (conn, id) = connect_to_one(&endpoint, Duration::from_secs(30));
     let raw = Raw::new(&conn, &id);
     let config = |scene: &str, n: u32, team: &str| {
         let mut c = env_config_to_pb(&EnvConfig::new(scene, n as usize, TeamPreset::Vla.agents()));
@@ -420,11 +400,7 @@ fn every_bad_request_gets_a_typed_error_and_the_server_keeps_serving() {
 #[test]
 fn a_vanished_clients_sessions_are_reclaimed() {
     let (server, endpoint) = server("leases", Limits::default());
-    let conn = connect(&[&endpoint], Duration::from_secs(30));
-    let id = conn
-        .wait_for_servers(1, Duration::from_secs(10))
-        .unwrap()
-        .remove(0);
+    let (conn, id) = connect_to_one(&endpoint, Duration::from_secs(30));
     // A session made and never closed: only the end of the lease can reclaim it.
     let raw = Raw::new(&conn, &id);
     let made = raw.make(env_config_to_pb(&EnvConfig::new(
@@ -449,11 +425,7 @@ fn a_vanished_clients_sessions_are_reclaimed() {
 #[test]
 fn a_stopped_server_is_a_typed_error_within_the_timeout() {
     let (mut server, endpoint) = server("gone", Limits::default());
-    let conn = connect(&[&endpoint], Duration::from_secs(3));
-    let id = conn
-        .wait_for_servers(1, Duration::from_secs(10))
-        .unwrap()
-        .remove(0);
+    let (conn, id) = connect_to_one(&endpoint, Duration::from_secs(3));
     let mut env = RemoteVecEnv::make(
         &conn,
         &id,
@@ -648,11 +620,7 @@ fn a_session_whose_replies_would_not_fit_is_refused_at_make() {
         ..Limits::default()
     };
     let (server, endpoint) = server("reply-cap", limits);
-    let conn = connect(&[&endpoint], Duration::from_secs(60));
-    let id = conn
-        .wait_for_servers(1, Duration::from_secs(10))
-        .unwrap()
-        .remove(0);
+    let (conn, id) = connect_to_one(&endpoint, Duration::from_secs(60));
     let info = conn.info(&id).unwrap();
     assert_eq!(info.limits.unwrap().max_reply_bytes, limit as u64);
     let raw = Raw::new(&conn, &id);
@@ -714,11 +682,7 @@ fn a_session_whose_replies_would_not_fit_is_refused_at_make() {
     // 2048 envs (2 GiB a step) is refused under the default max_reply_bytes, and nothing is
     // built (refused in well under the time building it would take).
     let (server, endpoint) = crona_e2e::server("reply-default", Limits::default());
-    let conn = connect(&[&endpoint], Duration::from_secs(60));
-    let id = conn
-        .wait_for_servers(1, Duration::from_secs(10))
-        .unwrap()
-        .remove(0);
+    let (conn, id) = connect_to_one(&endpoint, Duration::from_secs(60));
     let raw = Raw::new(&conn, &id);
     let mut big = EnvConfig::new(
         "studio",
