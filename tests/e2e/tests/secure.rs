@@ -650,5 +650,8 @@ fn the_default_deployment_trusts_every_peer() {
     assert!(eventually(Duration::from_secs(10), || {
         trainer.servers().unwrap().contains(&"impostor".to_string())
     }));
-    assert_eq!(replies_to(&trainer, &keys::info("impostor")).0, 1);
+    // Its liveliness token can arrive before its queryable's route: wait for the reply too.
+    assert!(eventually(Duration::from_secs(10), || {
+        replies_to(&trainer, &keys::info("impostor")).0 == 1
+    }));
 }
