@@ -136,9 +136,9 @@ fn band_weight(f: f32, lo: f32, hi: f32) -> f32 {
 /// colouration (0.4–1.6).
 #[test]
 fn the_rendered_tail_keeps_the_traced_reverberation_time() {
+    use crona_acoustics::dsp::fft::real_fft_pair;
     use crona_acoustics::propagate::decay::schroeder_rt60_s;
     use crona_acoustics::{AcousticBox, BAND_CENTRES_HZ, BAND_COUNT};
-    use realfft::RealFftPlanner;
 
     let m = Materials::builtin();
     let mut geometry = AcousticGeometry::default();
@@ -165,8 +165,7 @@ fn the_rendered_tail_keeps_the_traced_reverberation_time() {
     let ir = renderer.render(&response, 0.3).expect("renders");
 
     let n = ir.len().next_power_of_two() * 2;
-    let mut planner = RealFftPlanner::<f32>::new();
-    let (fwd, inv) = (planner.plan_fft_forward(n), planner.plan_fft_inverse(n));
+    let (fwd, inv) = real_fft_pair(n);
     let bin = (params.late_bin_s * 16000.0) as usize;
     let mut envelopes = vec![vec![0.0f32; ir.len().div_ceil(bin)]; BAND_COUNT];
     for channel in ir.channels() {
