@@ -7,8 +7,7 @@ use crona_sim::env::{Batch, EnvSpec};
 use crona_sim::sensors::Sensor;
 use tch::{Device, Kind, Tensor};
 
-use crate::config::ModelConfig;
-use crate::model::{self, AgentKind, AgentObs, NUM_ACTIONS, TeamNet};
+use crate::model::{self, AgentKind, AgentObs, KeysValues, NUM_ACTIONS, TeamNet};
 use crate::obs::StepObs;
 
 /// One agent's per-step rollout record.
@@ -24,10 +23,41 @@ pub(crate) struct AgentStep {
     pub(crate) logp: Tensor,
 }
 
-/// Per-agent history cache: step-encoded tokens and encoder outputs.
+/// Per-agent history cache, `[N, capacity, ·]`: the step-encoded tokens, and the keys and
+/// values each attention of the history transformer reads of them — the encoder's and the
+/// decoder's self-attention of the tokens, the decoder's cross-attention of the encoder's
+/// outputs. A step projects only its own token; the rest is read back.
 struct HistoryCache {
     tokens: Tensor,
-    enc: Tensor,
+    encoder_self: KeysValues,
+    decoder_self: KeysValues,
+    decoder_memory: KeysValues,
+}
+
+impl HistoryCache {
+    fn new(net: &model::AgentNet, n: i64, cap: i64, e: i64, device: Device) -> HistoryCache {
+        let kv = |width: i64| KeysValues {
+            keys: Tensor::zeros([n, cap, width], (Kind::Float, device)),
+            values: Tensor::zeros([n, cap, width], (Kind::Float, device)),
+        };
+        HistoryCache {
+            tokens: Tensor::zeros([n, cap, e], (Kind::Float, device)),
+            encoder_self: kv(net.encoder.self_attn.inner()),
+            decoder_self: kv(net.decoder.self_attn.inner()),
+            decoder_memory: kv(net.decoder.multihead_attn.inner()),
+        }
+    }
+
+    /// Projects `tokens [N, L, E]` (step encoding added) and their encoder outputs `[N, L, E]`
+    /// into the cache at positions `at..`.
+    fn write(&self, net: &model::AgentNet, at: i64, tokens: &Tensor, encoded: &Tensor) {
+        self.encoder_self
+            .write(at, &net.encoder.self_attn.keys_values(tokens));
+        self.decoder_self
+            .write(at, &net.decoder.self_attn.keys_values(tokens));
+        self.decoder_memory
+            .write(at, &net.decoder.multihead_attn.keys_values(encoded));
+    }
 }
 
 /// Team agent kinds from the env spec.
@@ -84,23 +114,21 @@ pub(crate) struct ActorState {
 }
 
 impl Actor {
-    /// An actor for `n` envs of `agents` agents whose history cache holds `chunk` steps beyond
-    /// the model's window (training: the rollout length).
+    /// An actor of `net` for `n` envs of `agents` agents whose history cache holds `chunk`
+    /// steps beyond the model's window (training: the rollout length).
     pub fn new(
-        model: &ModelConfig,
+        net: &TeamNet,
         n: usize,
         agents: usize,
         horizon: f64,
         chunk: usize,
         device: Device,
     ) -> Actor {
+        let model = &net.config;
         let e = model.d_model;
         let cap = model.cache_len + chunk as i64 + 1;
         let caches = (0..agents)
-            .map(|_| HistoryCache {
-                tokens: Tensor::zeros([n as i64, cap, e], (Kind::Float, device)),
-                enc: Tensor::zeros([n as i64, cap, e], (Kind::Float, device)),
-            })
+            .map(|a| HistoryCache::new(net.agent(a), n as i64, cap, e, device))
             .collect();
         Actor {
             device,
@@ -210,8 +238,8 @@ impl Actor {
     }
 
     /// Starts a chunk (training: a rollout): shifts the caches so that the last `window`
-    /// tokens are the prefix, and recomputes the encoder outputs of the prefix with the
-    /// current weights.
+    /// tokens are the prefix, and recomputes the prefix's encoder outputs, keys and values with
+    /// the current weights.
     pub fn start_chunk(&mut self, net: &TeamNet) {
         let keep = self.cache_len.min(self.window);
         let from = self.cache_len - keep;
@@ -229,11 +257,11 @@ impl Actor {
                 let pos = Tensor::arange(keep, (Kind::Int64, self.device));
                 let ep = self.cache_ep.narrow(1, 0, keep);
                 let mask = model::history_mask(&pos, &pos, &ep, &ep, self.window);
-                for (a, c) in self.caches.iter_mut().enumerate() {
+                for (a, c) in self.caches.iter().enumerate() {
                     let net = net.agent(a);
                     let tok = c.tokens.narrow(1, 0, keep);
                     let enc = net.encoder.forward(&tok, &tok, &mask);
-                    c.enc.narrow(1, 0, keep).copy_(&enc);
+                    c.write(net, 0, &tok, &enc);
                 }
             });
         }
@@ -288,14 +316,27 @@ impl Actor {
                 prev_action: &prev,
             };
             let x = (net.embed_obs(&o) + model::step_encoding(&t, e)).unsqueeze(1);
-            let c = &mut self.caches[a];
+            // The step's token and its keys and values go into the cache; attention reads the
+            // history's back.
+            let c = &self.caches[a];
             c.tokens.narrow(1, q, 1).copy_(&x);
-            let toks = c.tokens.narrow(1, 0, q + 1);
-            let enc_q = net.encoder.forward(&x, &toks, &mask);
-            c.enc.narrow(1, q, 1).copy_(&enc_q);
+            c.encoder_self
+                .write(q, &net.encoder.self_attn.keys_values(&x));
+            c.decoder_self
+                .write(q, &net.decoder.self_attn.keys_values(&x));
+            let enc_q = net
+                .encoder
+                .forward_projected(&x, &c.encoder_self.prefix(q + 1), &mask);
+            c.decoder_memory
+                .write(q, &net.decoder.multihead_attn.keys_values(&enc_q));
             let zh = net
                 .decoder
-                .forward(&x, &toks, &c.enc.narrow(1, 0, q + 1), &mask)
+                .forward_projected(
+                    &x,
+                    &c.decoder_self.prefix(q + 1),
+                    &c.decoder_memory.prefix(q + 1),
+                    &mask,
+                )
                 .squeeze_dim(1);
             // Beliefs (audio agents): EMA of the instantaneous predictions, reset at episode start.
             let belief = match (&net.belief, audio.as_ref()) {

@@ -220,8 +220,13 @@ pub struct RunSection {
     pub seed: u64,
     /// Updates between checkpoints (0: only at the end).
     pub checkpoint_every: usize,
-    /// Torch intra-op threads (0: torch's default).
+    /// Torch intra-op threads (0: the CPUs this process may use, `crate::host::setup`).
     pub threads: usize,
+    /// Torch inter-op threads (0: one; crona-train forks no tasks).
+    pub interop_threads: usize,
+    /// On a CPU, keep freed large blocks in the process for the next tensors instead of giving
+    /// them back to the kernel at every free (`crate::host::setup`).
+    pub reuse_freed_memory: bool,
 }
 
 impl Default for RunSection {
@@ -232,6 +237,8 @@ impl Default for RunSection {
             seed: 0,
             checkpoint_every: 20,
             threads: 0,
+            interop_threads: 0,
+            reuse_freed_memory: true,
         }
     }
 }

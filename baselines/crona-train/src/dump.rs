@@ -9,6 +9,7 @@ use anyhow::Result;
 use serde_json::json;
 use tch::{Device, Kind, Tensor};
 
+use crate::host;
 use crate::rollout::RolloutTensors;
 use crate::trainer::Trainer;
 
@@ -93,27 +94,84 @@ pub fn dump_step(
     Ok(out)
 }
 
-/// Times `iters` full train steps on a dump's weights and rollout (no env stepping), printing
-/// the step times in ms: the Rust side of the interleaved benchmark.
+/// What [`time_steps`] measured: wall times, and the process's CPU time over the timed part,
+/// split into user and kernel time.
+#[derive(Debug, serde::Serialize)]
+pub struct Timing {
+    /// Full train steps (losses, backward, clip, Adam), in ms each.
+    pub step_ms: Vec<f64>,
+    /// CPU seconds (user, kernel) over the timed train steps.
+    pub step_cpu_s: (f64, f64),
+    /// Acting per env step of each timed rollout, in ms: the rollout's wall time less the
+    /// env's, over its env steps (every agent's forward, the value, the records).
+    pub rollout_step_ms: Vec<f64>,
+    /// The env's share of the timed rollouts' wall time.
+    pub rollout_env_share: f64,
+    /// CPU seconds (user, kernel) over the timed rollouts (the env's included).
+    pub rollout_cpu_s: (f64, f64),
+}
+
+/// Times `iters` full train steps (after `warmup`) on a dump's weights and rollout (no env
+/// stepping), then `rollouts` rollouts of the env with those weights (after one untimed one,
+/// which fills the history cache): the Rust side of the interleaved benchmark.
 pub fn time_steps(
     trainer: &mut Trainer,
     dir: &Path,
     warmup: usize,
     iters: usize,
-) -> Result<Vec<f64>> {
+    rollouts: usize,
+) -> Result<Timing> {
     trainer.vs.load(dir.join("weights.safetensors"))?;
     let named = Tensor::read_safetensors(dir.join("rollout.safetensors"))?;
     let ro = RolloutTensors::from_named(named, trainer.net.agent_net.len(), trainer.device)?;
-    let mut times = Vec::new();
-    for i in 0..warmup + iters {
-        let t = Instant::now();
-        trainer.ppo_update_once(&ro)?;
+    let sync = |trainer: &Trainer| {
         if trainer.device != Device::Cpu {
             tch::Cuda::synchronize(0);
         }
-        if i >= warmup {
-            times.push(t.elapsed().as_secs_f64() * 1e3);
-        }
+    };
+    for _ in 0..warmup {
+        trainer.ppo_update_once(&ro)?;
     }
-    Ok(times)
+    sync(trainer);
+    let mut step_ms = Vec::new();
+    let cpu0 = host::cpu_times_s();
+    for _ in 0..iters {
+        let t = Instant::now();
+        trainer.ppo_update_once(&ro)?;
+        sync(trainer);
+        step_ms.push(t.elapsed().as_secs_f64() * 1e3);
+    }
+    let step_cpu_s = cpu_since(cpu0);
+    // The rollouts act with the dump's weights (the updates above changed them).
+    trainer.vs.load(dir.join("weights.safetensors"))?;
+    let mut rollout_step_ms = Vec::new();
+    let (mut wall_s, mut env_s) = (0.0, 0.0);
+    let mut rollout_cpu_s = (0.0, 0.0);
+    if rollouts > 0 {
+        trainer.collect_rollout()?;
+        let steps = trainer.config.ppo.rollout_steps as f64;
+        let cpu0 = host::cpu_times_s();
+        for _ in 0..rollouts {
+            let t = Instant::now();
+            let (_, env) = trainer.collect_rollout()?;
+            sync(trainer);
+            let wall = t.elapsed().as_secs_f64();
+            rollout_step_ms.push((wall - env) * 1e3 / steps);
+            wall_s += wall;
+            env_s += env;
+        }
+        rollout_cpu_s = cpu_since(cpu0);
+    }
+    Ok(Timing {
+        step_ms,
+        step_cpu_s,
+        rollout_step_ms,
+        rollout_env_share: if wall_s > 0.0 { env_s / wall_s } else { 0.0 },
+        rollout_cpu_s,
+    })
+}
+
+fn cpu_since((user0, sys0): (f64, f64)) -> (f64, f64) {
+    let (user, sys) = host::cpu_times_s();
+    (user - user0, sys - sys0)
 }

@@ -103,7 +103,7 @@ impl Policy {
             .with_context(|| format!("loading {}", checkpoint.weights.display()))?;
         let chunk = cfg.ppo.rollout_steps;
         let actor = Actor::new(
-            &cfg.model,
+            &net,
             spec.num_envs,
             spec.num_agents,
             spec.horizon as f64,

@@ -10,7 +10,7 @@
 //! [`trainer`]; the run loop and its metrics in [`run`]; the run directory in [`checkpoint`];
 //! backends in [`env`]; checkpoint evaluation on the benchmark protocol in [`eval`]; the random
 //! policy in [`random`]; curves in [`plot`]; parameter counts (`crona-train info`) in [`size`];
-//! the PyTorch parity dump in [`dump`].
+//! the PyTorch parity dump in [`dump`]; thread pools and the allocator on a CPU in [`host`].
 
 pub mod actor;
 pub mod checkpoint;
@@ -18,6 +18,7 @@ pub mod config;
 pub mod dump;
 pub mod env;
 pub mod eval;
+pub mod host;
 pub mod loss;
 pub mod model;
 mod obs;

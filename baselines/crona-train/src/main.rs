@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use anyhow::Result;
-use clap::{Parser, Subcommand};
+use clap::{Args, Parser, Subcommand};
 use crona_train::env::Backend;
 use crona_train::{RunOptions, TrainConfig, Trainer};
 
@@ -16,6 +16,35 @@ use crona_train::{RunOptions, TrainConfig, Trainer};
 struct Cli {
     #[command(subcommand)]
     command: Command,
+}
+
+/// Overrides of the config's `[run]` host settings (`crona_train::host`).
+#[derive(Args, Clone, Copy, Debug, Default)]
+struct HostArgs {
+    /// Torch intra-op threads (overrides run.threads; default: the CPUs this process may use).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Torch inter-op threads (overrides run.interop_threads; default 1).
+    #[arg(long)]
+    interop_threads: Option<usize>,
+    /// Give freed large blocks back to the kernel at once, as glibc does by default
+    /// (run.reuse_freed_memory = false).
+    #[arg(long)]
+    system_malloc: bool,
+}
+
+impl HostArgs {
+    fn apply(self, run: &mut crona_train::config::RunSection) {
+        if let Some(t) = self.threads {
+            run.threads = t;
+        }
+        if let Some(t) = self.interop_threads {
+            run.interop_threads = t;
+        }
+        if self.system_malloc {
+            run.reuse_freed_memory = false;
+        }
+    }
 }
 
 #[derive(Subcommand)]
@@ -48,6 +77,8 @@ enum Command {
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
+        #[command(flatten)]
+        host: HostArgs,
     },
     /// Write one real rollout, the weights, losses and gradients (safetensors) and time full
     /// train steps: the input of the PyTorch parity test and benchmark.
@@ -65,8 +96,11 @@ enum Command {
         iters: usize,
         #[arg(long)]
         seed: Option<u64>,
+        #[command(flatten)]
+        host: HostArgs,
     },
-    /// Time full train steps on a dump-step directory's weights and rollout (no env stepping).
+    /// Time full train steps on a dump-step directory's weights and rollout, and rollouts of
+    /// the config's env with those weights; prints one JSON line (times and CPU time).
     #[command(hide = true)]
     TimeSteps {
         #[arg(long)]
@@ -79,6 +113,11 @@ enum Command {
         warmup: usize,
         #[arg(long, default_value_t = 1)]
         iters: usize,
+        /// Rollouts to time after one untimed one (0: none).
+        #[arg(long, default_value_t = 0)]
+        rollouts: usize,
+        #[command(flatten)]
+        host: HostArgs,
     },
     /// Parameter count and fp32 MiB of a config's networks per component and agent, beside the
     /// paper's Table 2a size where the config is one of its cells; and the training budget.
@@ -129,6 +168,8 @@ enum Command {
         /// No progress bar or per-scene summary.
         #[arg(long)]
         quiet: bool,
+        #[command(flatten)]
+        host: HostArgs,
     },
     /// Plot return and success curves against agent-steps into a PNG. Runs with the same label
     /// and the same `trainer` are one line, averaged over seeds; different trainers are never
@@ -162,6 +203,7 @@ fn main() -> Result<()> {
             steps,
             updates,
             quiet,
+            host,
         } => {
             let (mut cfg, out, resume) = match resume {
                 Some(dir) => (TrainConfig::load(&dir.join("config.toml"))?, dir, true),
@@ -189,11 +231,10 @@ fn main() -> Result<()> {
             if let Some(u) = updates {
                 (cfg.run.total_steps, cfg.run.updates) = (None, Some(u));
             }
+            host.apply(&mut cfg.run);
             cfg.validate()?;
-            if cfg.run.threads > 0 {
-                tch::set_num_threads(cfg.run.threads as i32);
-            }
             let device = crona_train::parse_device(&device)?;
+            crona_train::host::setup(&cfg.run, device);
             let env = crona_train::env::open(&cfg.env, backend, cfg.run.seed)?;
             let seed = cfg.run.seed;
             let mut trainer = Trainer::new(cfg, env, device, seed)?;
@@ -222,15 +263,15 @@ fn main() -> Result<()> {
             warmup,
             iters,
             seed,
+            host,
         } => {
             let mut cfg = TrainConfig::load(&config)?;
             if let Some(s) = seed {
                 cfg.run.seed = s;
             }
-            if cfg.run.threads > 0 {
-                tch::set_num_threads(cfg.run.threads as i32);
-            }
+            host.apply(&mut cfg.run);
             let device = crona_train::parse_device(&device)?;
+            crona_train::host::setup(&cfg.run, device);
             let env = crona_train::env::open(&cfg.env, Backend::Local, cfg.run.seed)?;
             let seed = cfg.run.seed;
             let mut trainer = Trainer::new(cfg, env, device, seed)?;
@@ -249,21 +290,21 @@ fn main() -> Result<()> {
             device,
             warmup,
             iters,
+            rollouts,
+            host,
         } => {
-            let cfg = TrainConfig::load(&config)?;
-            if cfg.run.threads > 0 {
-                tch::set_num_threads(cfg.run.threads as i32);
-            }
+            let mut cfg = TrainConfig::load(&config)?;
+            host.apply(&mut cfg.run);
             let device = crona_train::parse_device(&device)?;
+            let host = crona_train::host::setup(&cfg.run, device);
             let env = crona_train::env::open(&cfg.env, Backend::Local, cfg.run.seed)?;
             let seed = cfg.run.seed;
             let mut trainer = Trainer::new(cfg, env, device, seed)?;
-            let times = crona_train::dump::time_steps(&mut trainer, &dump, warmup, iters)?;
+            let timing =
+                crona_train::dump::time_steps(&mut trainer, &dump, warmup, iters, rollouts)?;
             println!(
                 "{}",
-                serde_json::to_string(
-                    &serde_json::json!({ "step_ms": times, "threads": tch::get_num_threads() })
-                )?
+                serde_json::to_string(&serde_json::json!({ "host": host, "timing": timing }))?
             );
             Ok(())
         }
@@ -308,6 +349,7 @@ fn main() -> Result<()> {
             out,
             method,
             quiet,
+            host,
         } => {
             use crona_train::checkpoint::Checkpoint;
             use crona_train::eval::{self, EvalOptions};
@@ -315,15 +357,16 @@ fn main() -> Result<()> {
                 anyhow::bail!("--envs must be at least 1");
             }
             let ckpt = Checkpoint::open(&checkpoint)?;
-            if ckpt.config.run.threads > 0 {
-                tch::set_num_threads(ckpt.config.run.threads as i32);
-            }
+            let device = crona_train::parse_device(&device)?;
+            let mut run = ckpt.config.run.clone();
+            host.apply(&mut run);
+            crona_train::host::setup(&run, device);
             let opts = EvalOptions {
                 scenes: eval::parse_scenes(scenes.as_deref(), &ckpt.config)?,
                 mode,
                 envs,
                 seed,
-                device: crona_train::parse_device(&device)?,
+                device,
                 method,
                 progress: !quiet,
             };

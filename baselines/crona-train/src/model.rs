@@ -293,17 +293,41 @@ impl Attention {
         }
     }
 
+    /// Width of the projected queries, keys and values: heads × head_dim.
+    pub fn inner(&self) -> i64 {
+        self.heads * self.head_dim
+    }
+
     /// `q [B, Q, D]`, `kv [B, K, D]`, additive mask `[B, Q, K]` → `[B, Q, D]`.
     pub fn forward(&self, q: &Tensor, kv: &Tensor, mask: &Tensor) -> Tensor {
+        self.attend(q, &self.keys_values(kv), mask)
+    }
+
+    /// The keys and values of `kv [B, K, D]`, each `[B, K, heads × head_dim]`: what an
+    /// incremental pass keeps per token instead of projecting the whole history every step.
+    pub fn keys_values(&self, kv: &Tensor) -> KeysValues {
         let inner = self.heads * self.head_dim;
-        let w = self.in_proj_weight.split(inner, 0);
-        let b = self.in_proj_bias.split(inner, 0);
+        let w = self.in_proj_weight.narrow(0, inner, 2 * inner);
+        let b = self.in_proj_bias.narrow(0, inner, 2 * inner);
+        KeysValues {
+            keys: kv.linear(&w.narrow(0, 0, inner), Some(&b.narrow(0, 0, inner))),
+            values: kv.linear(&w.narrow(0, inner, inner), Some(&b.narrow(0, inner, inner))),
+        }
+    }
+
+    /// Attention of `q [B, Q, D]` over projected keys and values (`[B, K, ·]`), additive mask
+    /// `[B, Q, K]` → `[B, Q, D]`.
+    pub fn attend(&self, q: &Tensor, kv: &KeysValues, mask: &Tensor) -> Tensor {
+        let inner = self.heads * self.head_dim;
         let (bsz, nq) = (q.size()[0], q.size()[1]);
-        let nk = kv.size()[1];
-        let heads = |x: Tensor, n: i64| x.view([bsz, n, self.heads, self.head_dim]).transpose(1, 2);
-        let qh = heads(q.linear(&w[0], Some(&b[0])), nq);
-        let kh = heads(kv.linear(&w[1], Some(&b[1])), nk);
-        let vh = heads(kv.linear(&w[2], Some(&b[2])), nk);
+        let nk = kv.keys.size()[1];
+        let heads =
+            |x: &Tensor, n: i64| x.view([bsz, n, self.heads, self.head_dim]).transpose(1, 2);
+        let wq = self.in_proj_weight.narrow(0, 0, inner);
+        let bq = self.in_proj_bias.narrow(0, 0, inner);
+        let qh = heads(&q.linear(&wq, Some(&bq)), nq);
+        let kh = heads(&kv.keys, nk);
+        let vh = heads(&kv.values, nk);
         let scores =
             qh.matmul(&kh.transpose(-2, -1)) / (self.head_dim as f64).sqrt() + mask.unsqueeze(1);
         let attn = scores.softmax(-1, Kind::Float);
@@ -312,10 +336,34 @@ impl Attention {
     }
 }
 
+/// Projected keys and values of a sequence, each `[B, K, heads × head_dim]`
+/// ([`Attention::keys_values`]); `narrow` views of a longer cache work as well.
+pub struct KeysValues {
+    pub keys: Tensor,
+    pub values: Tensor,
+}
+
+impl KeysValues {
+    /// The first `len` positions (views).
+    pub fn prefix(&self, len: i64) -> KeysValues {
+        KeysValues {
+            keys: self.keys.narrow(1, 0, len),
+            values: self.values.narrow(1, 0, len),
+        }
+    }
+
+    /// Writes `other` at positions `at..` (in place).
+    pub fn write(&self, at: i64, other: &KeysValues) {
+        let n = other.keys.size()[1];
+        self.keys.narrow(1, at, n).copy_(&other.keys);
+        self.values.narrow(1, at, n).copy_(&other.values);
+    }
+}
+
 /// PyTorch's post-norm `TransformerEncoderLayer` (ReLU), with queries a subset of the keys.
 #[derive(Debug)]
 pub struct EncoderLayer {
-    self_attn: Attention,
+    pub self_attn: Attention,
     linear1: nn::Linear,
     linear2: nn::Linear,
     norm1: nn::LayerNorm,
@@ -335,7 +383,12 @@ impl EncoderLayer {
     }
 
     pub fn forward(&self, q: &Tensor, kv: &Tensor, mask: &Tensor) -> Tensor {
-        let h = (q + self.self_attn.forward(q, kv, mask)).apply(&self.norm1);
+        self.forward_projected(q, &self.self_attn.keys_values(kv), mask)
+    }
+
+    /// [`EncoderLayer::forward`] over keys and values already projected by `self_attn`.
+    pub fn forward_projected(&self, q: &Tensor, kv: &KeysValues, mask: &Tensor) -> Tensor {
+        let h = (q + self.self_attn.attend(q, kv, mask)).apply(&self.norm1);
         (&h + h.apply(&self.linear1).relu().apply(&self.linear2)).apply(&self.norm2)
     }
 }
@@ -343,8 +396,8 @@ impl EncoderLayer {
 /// PyTorch's post-norm `TransformerDecoderLayer` (ReLU), with queries a subset of the targets.
 #[derive(Debug)]
 pub struct DecoderLayer {
-    self_attn: Attention,
-    multihead_attn: Attention,
+    pub self_attn: Attention,
+    pub multihead_attn: Attention,
     linear1: nn::Linear,
     linear2: nn::Linear,
     norm1: nn::LayerNorm,
@@ -367,8 +420,22 @@ impl DecoderLayer {
     }
 
     pub fn forward(&self, q: &Tensor, tgt: &Tensor, memory: &Tensor, mask: &Tensor) -> Tensor {
-        let h = (q + self.self_attn.forward(q, tgt, mask)).apply(&self.norm1);
-        let h = (&h + self.multihead_attn.forward(&h, memory, mask)).apply(&self.norm2);
+        let tgt = self.self_attn.keys_values(tgt);
+        let memory = self.multihead_attn.keys_values(memory);
+        self.forward_projected(q, &tgt, &memory, mask)
+    }
+
+    /// [`DecoderLayer::forward`] over the targets' keys and values projected by `self_attn`
+    /// and the memory's projected by `multihead_attn`.
+    pub fn forward_projected(
+        &self,
+        q: &Tensor,
+        tgt: &KeysValues,
+        memory: &KeysValues,
+        mask: &Tensor,
+    ) -> Tensor {
+        let h = (q + self.self_attn.attend(q, tgt, mask)).apply(&self.norm1);
+        let h = (&h + self.multihead_attn.attend(&h, memory, mask)).apply(&self.norm2);
         (&h + h.apply(&self.linear1).relu().apply(&self.linear2)).apply(&self.norm3)
     }
 }

@@ -81,7 +81,7 @@ impl Trainer {
         let n = spec.num_envs;
         let agents = spec.num_agents;
         let actor = Actor::new(
-            &config.model,
+            &net,
             n,
             agents,
             spec.horizon as f64,

@@ -360,3 +360,131 @@ def losses(net, ro, m, p, window):
     lv = value_loss(v, ro["value"], ro["ret"], p["value_clip"])
     total = -p["mu"] * j + (1 - p["mu"]) / agents * lv + m["belief_coef"] * bel
     return {"total": total, "policy": -j, "value": lv, "belief": bel, "entropy": ent_sum / agents}
+
+
+def _heads(attn):
+    """(heads, head_dim) of crona's Attention or torch's MultiheadAttention."""
+    return (attn.heads, attn.head_dim) if isinstance(attn, Attention) else (attn.num_heads, attn.head_dim)
+
+
+def keys_values(attn, x):
+    """The keys and values `[B, L, heads × head_dim]` that `attn` projects of `x [B, L, D]`."""
+    _, wk, wv = attn.in_proj_weight.chunk(3)
+    _, bk, bv = attn.in_proj_bias.chunk(3)
+    return F.linear(x, wk, bk), F.linear(x, wv, bv)
+
+
+def attend(attn, q, kv, mask):
+    """`attn` of `q [B, Q, D]` over projected keys and values, additive mask `[B, Q, K]`."""
+    heads, hd = _heads(attn)
+    b, nq, _ = q.shape
+    k, v = kv
+    wq = attn.in_proj_weight.chunk(3)[0]
+    bq = attn.in_proj_bias.chunk(3)[0]
+    split = lambda x, n: x.view(b, n, heads, hd).transpose(1, 2)
+    qh, kh, vh = split(F.linear(q, wq, bq), nq), split(k, k.shape[1]), split(v, v.shape[1])
+    scores = qh @ kh.transpose(-2, -1) / math.sqrt(hd) + mask.unsqueeze(1)
+    return attn.out_proj((scores.softmax(-1) @ vh).transpose(1, 2).reshape(b, nq, -1))
+
+
+def encoder_step(layer, q, kv, mask):
+    """A post-norm encoder layer (crona's or torch's) with queries `q` over projected keys."""
+    h = layer.norm1(q + attend(layer.self_attn, q, kv, mask))
+    return layer.norm2(h + layer.linear2(F.relu(layer.linear1(h))))
+
+
+def decoder_step(layer, q, tgt, memory, mask):
+    h = layer.norm1(q + attend(layer.self_attn, q, tgt, mask))
+    h = layer.norm2(h + attend(layer.multihead_attn, h, memory, mask))
+    return layer.norm3(h + layer.linear2(F.relu(layer.linear1(h))))
+
+
+class _KvCache:
+    """Keys and values of one attention, `[N, capacity, width]` each, written in place."""
+
+    def __init__(self, n, cap, width):
+        self.k, self.v = torch.zeros(n, cap, width), torch.zeros(n, cap, width)
+
+    def write(self, at, kv):
+        self.k[:, at : at + kv[0].shape[1]] = kv[0]
+        self.v[:, at : at + kv[1].shape[1]] = kv[1]
+
+    def prefix(self, n):
+        return self.k[:, :n], self.v[:, :n]
+
+
+def act_rollout(net, ro, m, window):
+    """The acting pass of a rollout, as crona-train's Actor runs it: one env step at a time,
+    every agent's observation embedding, one query through the encoder and decoder over the
+    history cache (each attention's keys and values of past tokens kept, the step's own
+    appended in place), the belief predictor and its EMA, the policy's sampled
+    action, then the centralized value. Inputs are the dumped rollout's, so the work per step is
+    the Rust rollout's (which also steps the env, timed apart). Returns the wall time of each
+    step in ms. Call under torch.inference_mode()."""
+    import time
+
+    n, t = ro["adv"].shape
+    agents = len(net.agent_net)
+    e = m["d_model"]
+    prefix = ro["prefix_ep"].shape[1]
+    cap = prefix + t
+    caches, beliefs = [], [None] * agents
+    for a in range(agents):
+        an = net.agent(a)
+        width = _heads(an.encoder.self_attn)[0] * _heads(an.encoder.self_attn)[1]
+        c = [_KvCache(n, cap, width) for _ in range(3)]  # encoder self, decoder self, memory
+        if prefix > 0:
+            pos = torch.arange(prefix)
+            pmask = history_mask(pos, pos, ro["prefix_ep"], ro["prefix_ep"], window)
+            p = ro[f"a{a}.prefix"]
+            c[0].write(0, keys_values(an.encoder.self_attn, p))
+            c[1].write(0, keys_values(an.decoder.self_attn, p))
+            enc = encoder_step(an.encoder, p, c[0].prefix(prefix), pmask)
+            c[2].write(0, keys_values(an.decoder.multihead_attn, enc))
+        caches.append(c)
+    ep_all = torch.cat([ro["prefix_ep"], ro["ep"]], 1)
+    alpha = m["belief_alpha"]
+    times = []
+    for s in range(t):
+        t0 = time.perf_counter()
+        k = prefix + s + 1
+        pos = torch.arange(k)
+        mask = history_mask(pos[-1:], pos, ep_all[:, k - 1 : k], ep_all[:, :k], window)
+        zhs, bs = [], []
+        for a in range(agents):
+            an = net.agent(a)
+            g = lambda key, a=a, s=s: None if f"a{a}.{key}" not in ro else ro[f"a{a}.{key}"][:, s]
+            x = an.embed_obs(g("depth"), g("audio"), g("instruction"), g("pose"), g("prev_action"))
+            x = (x + step_encoding(g("steps"), e)).unsqueeze(1)
+            c = caches[a]
+            c[0].write(k - 1, keys_values(an.encoder.self_attn, x))
+            c[1].write(k - 1, keys_values(an.decoder.self_attn, x))
+            enc = encoder_step(an.encoder, x, c[0].prefix(k), mask)
+            c[2].write(k - 1, keys_values(an.decoder.multihead_attn, enc))
+            zh = decoder_step(an.decoder, x, c[1].prefix(k), c[2].prefix(k), mask).squeeze(1)
+            belief = None
+            if hasattr(an, "belief"):
+                goal, cat = an.belief(g("audio"))
+                pose = g("pose")
+                parts = []
+                if m["location_belief"]:
+                    d = goal - pose[:, :2]
+                    c, sn = pose[:, 2].cos(), pose[:, 2].sin()
+                    parts.append(torch.stack([c * d[:, 0] + sn * d[:, 1], -sn * d[:, 0] + c * d[:, 1]], -1))
+                if m["category_belief"]:
+                    parts.append(cat.sigmoid())
+                inst = torch.cat(parts, 1)
+                if beliefs[a] is not None:
+                    start = (g("steps") == 0).unsqueeze(1)
+                    inst = torch.where(start, inst, inst * alpha + beliefs[a] * (1 - alpha))
+                beliefs[a] = inst
+                belief = inst
+            logp_all = an.logits(zh, belief).log_softmax(-1)
+            action = logp_all.exp().multinomial(1, True)
+            logp_all.gather(1, action)
+            action.squeeze(1).tolist()
+            zhs.append(zh)
+            bs.append(belief)
+        net.value(zhs, bs, ro["state"][:, s])
+        times.append((time.perf_counter() - t0) * 1e3)
+    return times
