@@ -10,7 +10,7 @@ use crona_acoustics::{
     SPECTROGRAM_SHAPE, Sound, SoundClip, SourceStream, mix_step, spectrogram, write_wav,
 };
 use crona_sim::acoustic::{EAR_HEIGHT_M, acoustic_scene};
-use crona_sim::scene::benchmark::benchmark_world;
+use crona_sim::world::benchmark_world;
 
 #[derive(Debug, Subcommand)]
 pub enum AudioCommand {

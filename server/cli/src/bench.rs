@@ -224,7 +224,7 @@ fn audio(args: AudioArgs) -> anyhow::Result<()> {
     use rand::{Rng, SeedableRng};
 
     anyhow::ensure!(args.steps > 0, "--steps must be > 0");
-    let world = crona_sim::scene::benchmark::benchmark_world(&args.scene)?;
+    let world = crona_sim::world::benchmark_world(&args.scene)?;
     let episodes = crona_sim::task::benchmark_episodes(&args.scene)?;
     let episode = &episodes.episodes()[0];
     let objects: Vec<usize> = episode

@@ -4,11 +4,11 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use clap::{Args, Subcommand};
-use crona_sim::scene::benchmark::benchmark_world;
 use crona_sim::task::{
     BENCHMARK_AGENTS, BENCHMARK_EPISODE_SEED, EpisodeSet, Split, benchmark_episodes, episode,
     paper_dataset,
 };
+use crona_sim::world::benchmark_world;
 
 #[derive(Debug, Subcommand)]
 pub enum EpisodesCommand {

@@ -3,11 +3,11 @@
 //! progress bar. Responses are kept on disk (see `crona_sim::sensors::audio`), keyed by scene
 //! content hash and parameters, exactly where the env looks for them.
 
-use crona_sim::scene::benchmark::benchmark_world;
 use crona_sim::sensors::audio::{AudioConfig, audio_world, default_cache_dir};
 use crona_sim::sensors::depth::{DepthConfig, depth_cache};
 use crona_sim::task::benchmark_episodes;
 use crona_sim::task::episode::sounding_objects;
+use crona_sim::world::benchmark_world;
 
 pub fn run(name: &str, rays: u32) -> anyhow::Result<()> {
     let world = benchmark_world(name)?;

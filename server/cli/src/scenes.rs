@@ -5,12 +5,13 @@ use std::path::PathBuf;
 use anyhow::Context;
 use clap::{Args, Subcommand};
 use crona_render::{Overlay, Style};
-use crona_sim::scene::benchmark::{BENCHMARK_SCENES, benchmark_scene, benchmark_world};
+use crona_sim::scene::benchmark::{BENCHMARK_SCENES, benchmark_scene};
 use crona_sim::scene::generate::{generate, layout};
 use crona_sim::scene::{Category, Scene};
 use crona_sim::sensors::depth::{DepthConfig, render_depth};
 use crona_sim::task::benchmark_episodes;
 use crona_sim::world::World;
+use crona_sim::world::benchmark_world;
 use serde::{Deserialize, Serialize};
 
 #[derive(Debug, Subcommand)]

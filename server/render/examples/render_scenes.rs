@@ -11,8 +11,9 @@ use crona_render::{
     ColourMap, Overlay, Style, birds_eye, depth_image_with_colour_bar, heatmap, rgb_image,
     spectrogram_image,
 };
-use crona_sim::scene::benchmark::{BENCHMARK_SCENES, benchmark_world};
+use crona_sim::scene::benchmark::BENCHMARK_SCENES;
 use crona_sim::sensors::depth::{DepthConfig, render_depth, render_rgb};
+use crona_sim::world::benchmark_world;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let out = PathBuf::from(

@@ -21,7 +21,7 @@
 //!
 //! ```no_run
 //! use crona_render::{birds_eye, Overlay, Style};
-//! let world = crona_sim::scene::benchmark::benchmark_world("ranch")?;
+//! let world = crona_sim::world::benchmark_world("ranch")?;
 //! let png = birds_eye(&world, &Overlay::default(), &Style::default())?;
 //! std::fs::write("ranch.png", png)?;
 //! # Ok::<(), Box<dyn std::error::Error>>(())

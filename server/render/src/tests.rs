@@ -3,7 +3,7 @@
 use tiny_skia::Pixmap;
 
 use super::*;
-use crona_sim::scene::benchmark::benchmark_world;
+use crona_sim::world::benchmark_world;
 
 fn decode(png: &[u8]) -> Pixmap {
     Pixmap::decode_png(png).expect("the PNG decodes")

@@ -14,9 +14,10 @@ use crona_protocol::{
 };
 use crona_render::{Overlay, Style};
 use crona_sim::env::{EnvConfig, SimVecEnv, VecEnv};
-use crona_sim::scene::benchmark::{BENCHMARK_SCENES, benchmark_world};
+use crona_sim::scene::benchmark::BENCHMARK_SCENES;
 use crona_sim::sensors::{Sensor, TeamPreset};
 use crona_sim::task::benchmark_episodes;
+use crona_sim::world::benchmark_world;
 use prost::Message;
 use zenoh::Wait;
 use zenoh::query::Query;

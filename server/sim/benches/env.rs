@@ -9,9 +9,9 @@ use crona_sim::env::{EnvConfig, SimVecEnv, VecEnv};
 use crona_sim::geometry::SceneGeometry;
 use crona_sim::grid::NavGrid;
 use crona_sim::policy::RandomPolicy;
-use crona_sim::scene::benchmark::benchmark_world;
 use crona_sim::sensors::depth::{DepthConfig, render_depth};
 use crona_sim::sensors::parse_team;
+use crona_sim::world::benchmark_world;
 
 fn step(c: &mut Criterion) {
     let mut group = c.benchmark_group("step_ranch_depth16");

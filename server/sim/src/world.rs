@@ -1,9 +1,13 @@
 //! A loaded scene ready to simulate: geometry, navigation grid, and per target object the
 //! nodes from which it counts as found, the geodesic distance field to them, and the
-//! geodesic distance to the object itself.
+//! geodesic distance to the object itself; and the benchmark scenes' worlds, built once per
+//! process ([`benchmark_world`]).
+
+use std::sync::{Arc, OnceLock};
 
 use crate::geometry::SceneGeometry;
 use crate::grid::{NavGrid, UNREACHABLE};
+use crate::scene::benchmark::{BENCHMARK_SCENES, benchmark_scene};
 use crate::scene::footprint::Footprint;
 use crate::scene::{Category, Scene, SceneError};
 
@@ -222,4 +226,26 @@ fn object_distances_m(grid: &NavGrid, footprint: &Footprint, goal_nodes: &[u32])
                 .fold(f32::INFINITY, f32::min)
         })
         .collect()
+}
+
+/// The loaded world of a benchmark scene, built once per process and shared.
+pub fn benchmark_world(name: &str) -> Result<Arc<World>, SceneError> {
+    static WORLDS: [OnceLock<Result<Arc<World>, String>>; 5] = [const { OnceLock::new() }; 5];
+    let spec = benchmark_scene(name)?;
+    let index = BENCHMARK_SCENES
+        .iter()
+        .position(|s| s.name == spec.name)
+        .unwrap_or(0);
+    WORLDS[index]
+        .get_or_init(|| {
+            Scene::from_json(spec.json())
+                .and_then(World::build)
+                .map(Arc::new)
+                .map_err(|e| e.to_string())
+        })
+        .clone()
+        .map_err(|problem| SceneError::Field {
+            path: format!("data/scenes/{}.json", spec.name),
+            problem,
+        })
 }

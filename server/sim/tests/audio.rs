@@ -5,12 +5,12 @@
 use crona_sim::acoustic::acoustic_scene;
 use crona_sim::env::{EnvConfig, SimVecEnv, VecEnv};
 use crona_sim::policy::RandomPolicy;
-use crona_sim::scene::benchmark::benchmark_world;
 use crona_sim::sensors::TeamPreset;
 use crona_sim::sensors::audio::{
     AUDIO_LEN, AudioConfig, DEFAULT_IR_CACHE_MB, Listener, audio_world,
 };
 use crona_sim::task::runner::AgentPose;
+use crona_sim::world::benchmark_world;
 
 fn audio_bytes(threads: usize) -> Vec<u8> {
     let mut config = EnvConfig::new("studio", 6, TeamPreset::Crona.agents());

@@ -4,9 +4,10 @@
 #![allow(clippy::unwrap_used)]
 
 use crona_sim::World;
-use crona_sim::scene::benchmark::{BENCHMARK_SCENES, BenchmarkScene, benchmark_world};
+use crona_sim::scene::benchmark::{BENCHMARK_SCENES, BenchmarkScene};
 use crona_sim::scene::generate::{LAYOUTS, generate, layout};
 use crona_sim::scene::{Room, RoomKind, Scene, SceneFile, content_hash};
+use crona_sim::world::benchmark_world;
 
 fn world(name: &str) -> std::sync::Arc<World> {
     benchmark_world(name).expect("benchmark world builds")

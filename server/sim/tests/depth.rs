@@ -12,8 +12,8 @@ use std::sync::Arc;
 
 use crona_sim::World;
 use crona_sim::scene::Scene;
-use crona_sim::scene::benchmark::benchmark_world;
 use crona_sim::sensors::depth::{DepthConfig, depth_cache, render_depth};
+use crona_sim::world::benchmark_world;
 use serde_json::{Value, json};
 
 const R: usize = 16;

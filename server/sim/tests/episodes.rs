@@ -7,13 +7,14 @@
 use std::collections::HashSet;
 
 use crona_sim::World;
-use crona_sim::scene::benchmark::{BENCHMARK_SCENES, benchmark_world};
+use crona_sim::scene::benchmark::BENCHMARK_SCENES;
 use crona_sim::task::dataset::{DatasetSpec, Range};
 use crona_sim::task::episode::{self, EPISODES_FORMAT, EPISODES_VERSION};
 use crona_sim::task::{
     BENCHMARK_AGENTS, BENCHMARK_EPISODE_SEED, EpisodeError, EpisodeSet, Split, benchmark_episodes,
     benchmark_episodes_json, paper_dataset,
 };
+use crona_sim::world::benchmark_world;
 use serde_json::{Value, json};
 
 fn in_range(range: &Range, d: u16) -> bool {

@@ -5,11 +5,12 @@
 
 use std::collections::BTreeSet;
 
-use crona_sim::scene::benchmark::{benchmark_scene, benchmark_world, scene_names};
+use crona_sim::scene::benchmark::{benchmark_scene, scene_names};
 use crona_sim::sensors::depth::{DepthConfig, PAPER_RESOLUTIONS};
 use crona_sim::sensors::{SensorSet, TeamPreset};
 use crona_sim::task::{METRICS, NUM_ACTIONS, Range, RewardConfig, paper_dataset};
 use crona_sim::world::SUCCESS_DISTANCE_M;
+use crona_sim::world::benchmark_world;
 use crona_sim::{EnvConfig, SimVecEnv, VecEnv};
 use toml::Value;
 

@@ -7,12 +7,13 @@ use std::sync::Arc;
 
 use crona_lang::Targets;
 
-use crate::scene::benchmark::{benchmark_scene, benchmark_world};
+use crate::scene::benchmark::benchmark_scene;
 use crate::sensors::SensorSet;
 use crate::sensors::audio::AudioWorld;
 use crate::task::runner::{AgentPose, NUM_ACTIONS};
 use crate::task::{EpisodeRunner, EpisodeSet, ResolvedEpisode, RewardConfig, benchmark_episodes};
 use crate::world::World;
+use crate::world::benchmark_world;
 
 use super::build::{self, config_error};
 use super::checks::{check_actions, check_buffers, check_hold};

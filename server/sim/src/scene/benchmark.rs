@@ -5,10 +5,7 @@
 //! the file, `hash` its content hash. A test regenerates every scene from its seed and fails
 //! if the generator no longer reproduces the frozen file.
 
-use std::sync::{Arc, OnceLock};
-
-use crate::scene::{Scene, SceneError};
-use crate::world::World;
+use crate::scene::SceneError;
 
 /// A benchmark scene's record.
 #[derive(Clone, Copy, Debug)]
@@ -124,26 +121,4 @@ pub fn benchmark_scene(name: &str) -> Result<&'static BenchmarkScene, SceneError
 /// Names of the benchmark scenes.
 pub fn scene_names() -> Vec<&'static str> {
     BENCHMARK_SCENES.iter().map(|s| s.name).collect()
-}
-
-/// The loaded world of a benchmark scene, built once per process and shared.
-pub fn benchmark_world(name: &str) -> Result<Arc<World>, SceneError> {
-    static WORLDS: [OnceLock<Result<Arc<World>, String>>; 5] = [const { OnceLock::new() }; 5];
-    let spec = benchmark_scene(name)?;
-    let index = BENCHMARK_SCENES
-        .iter()
-        .position(|s| s.name == spec.name)
-        .unwrap_or(0);
-    WORLDS[index]
-        .get_or_init(|| {
-            Scene::from_json(spec.json)
-                .and_then(World::build)
-                .map(Arc::new)
-                .map_err(|e| e.to_string())
-        })
-        .clone()
-        .map_err(|problem| SceneError::Field {
-            path: format!("data/scenes/{}.json", spec.name),
-            problem,
-        })
 }

@@ -20,7 +20,8 @@ pub use reward::{RewardConfig, RewardDesign};
 pub use runner::{AgentPose, EpisodeRunner, NUM_ACTIONS, StepResult};
 
 use crate::scene::SceneError;
-use crate::scene::benchmark::{BENCHMARK_SCENES, benchmark_scene, benchmark_world};
+use crate::scene::benchmark::{BENCHMARK_SCENES, benchmark_scene};
+use crate::world::benchmark_world;
 
 /// Generator seed of the frozen benchmark episode files.
 pub const BENCHMARK_EPISODE_SEED: u64 = 2026;
