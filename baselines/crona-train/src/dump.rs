@@ -102,8 +102,12 @@ pub struct Timing {
     pub step_ms: Vec<f64>,
     /// CPU seconds (user, kernel) over the timed train steps.
     pub step_cpu_s: (f64, f64),
-    /// Acting per env step of each timed rollout, in ms: the rollout's wall time less the
-    /// env's, over its env steps (every agent's forward, the value, the records).
+    /// Acting per env step of each timed rollout, in ms: the policy's forward for every agent,
+    /// the value and the actions back on the host (what the PyTorch reference's
+    /// `act_rollout` times).
+    pub acting_step_ms: Vec<f64>,
+    /// Per env step of each timed rollout, in ms: the rollout's wall time less the env's
+    /// (acting, the observations as tensors, the records, the GAE).
     pub rollout_step_ms: Vec<f64>,
     /// The env's share of the timed rollouts' wall time.
     pub rollout_env_share: f64,
@@ -145,6 +149,7 @@ pub fn time_steps(
     // The rollouts act with the dump's weights (the updates above changed them).
     trainer.vs.load(dir.join("weights.safetensors"))?;
     let mut rollout_step_ms = Vec::new();
+    let mut acting_step_ms = Vec::new();
     let (mut wall_s, mut env_s) = (0.0, 0.0);
     let mut rollout_cpu_s = (0.0, 0.0);
     if rollouts > 0 {
@@ -152,11 +157,13 @@ pub fn time_steps(
         let steps = trainer.config.ppo.rollout_steps as f64;
         let cpu0 = host::cpu_times_s();
         for _ in 0..rollouts {
+            trainer.take_acting_s();
             let t = Instant::now();
             let (_, env) = trainer.collect_rollout()?;
             sync(trainer);
             let wall = t.elapsed().as_secs_f64();
             rollout_step_ms.push((wall - env) * 1e3 / steps);
+            acting_step_ms.push(trainer.take_acting_s() * 1e3 / steps);
             wall_s += wall;
             env_s += env;
         }
@@ -165,6 +172,7 @@ pub fn time_steps(
     Ok(Timing {
         step_ms,
         step_cpu_s,
+        acting_step_ms,
         rollout_step_ms,
         rollout_env_share: if wall_s > 0.0 { env_s / wall_s } else { 0.0 },
         rollout_cpu_s,

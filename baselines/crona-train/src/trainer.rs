@@ -45,6 +45,9 @@ pub struct Trainer {
     finished: Vec<[f64; 6]>,
     /// Which backend the env runs on (for the metrics).
     pub backend: String,
+    /// Seconds spent choosing actions (the policy's forward, the value, the actions back on the
+    /// host) since [`Trainer::take_acting_s`] was last called.
+    acting_s: f64,
 }
 
 impl Trainer {
@@ -105,6 +108,7 @@ impl Trainer {
             wall_s: 0.0,
             seed,
             finished: Vec::new(),
+            acting_s: 0.0,
             backend: "local".into(),
         })
     }
@@ -155,12 +159,14 @@ impl Trainer {
             self.n,
             self.agents,
         )?;
+        let acting = Instant::now();
         let Forward {
             agents,
             state,
             value,
         } = self.forward_policy()?;
         let acts = self.actor.take_actions(&agents)?;
+        self.acting_s += acting.elapsed().as_secs_f64();
         let t0 = Instant::now();
         let batch = self.env.step(&acts)?;
         let env_s = t0.elapsed().as_secs_f64();
@@ -197,6 +203,11 @@ impl Trainer {
             self.ep_return[i] = 0.0;
         }
         Ok((rec, env_s))
+    }
+
+    /// The seconds spent choosing actions since the last call (and restarts the count).
+    pub fn take_acting_s(&mut self) -> f64 {
+        std::mem::take(&mut self.acting_s)
     }
 
     /// Losses on envs `idx` of the rollout with the current weights.

@@ -166,13 +166,14 @@ def main():
         net.load_state_dict(weights)
         acts, acts_cpu = torch_rollouts(args.rollouts) if args.rollouts else ([], (0.0, 0.0))
         series["torch"].append(
-            {"timing": {"step_ms": steps, "step_cpu_s": steps_cpu, "rollout_step_ms": acts, "rollout_cpu_s": acts_cpu}}
+            {"timing": {"step_ms": steps, "step_cpu_s": steps_cpu, "acting_step_ms": acts, "rollout_cpu_s": acts_cpu}}
         )
 
     def summary(runs):
         tm = [r["timing"] for r in runs]
         steps = sorted(x for t in tm for x in t["step_ms"])
-        acts = sorted(x for t in tm for x in t["rollout_step_ms"])
+        acts = sorted(x for t in tm for x in t["acting_step_ms"])
+        rollout = sorted(x for t in tm for x in t.get("rollout_step_ms", []))
         su, sk = (sum(t["step_cpu_s"][i] for t in tm) for i in (0, 1))
         ru, rk = (sum(t["rollout_cpu_s"][i] for t in tm) for i in (0, 1))
         return {
@@ -182,8 +183,10 @@ def main():
             "update_cpu_user_s": su,
             "update_cpu_kernel_s": sk,
             "update_kernel_over_user": sk / su if su else None,
-            "rollout_step_ms_median": statistics.median(acts) if acts else None,
-            "rollout_step_ms_all": acts,
+            "acting_step_ms_median": statistics.median(acts) if acts else None,
+            "acting_step_ms_all": acts,
+            # crona-train only: the rollout less the env (acting, observations, records, GAE).
+            "rollout_step_ms_median": statistics.median(rollout) if rollout else None,
             "rollout_cpu_user_s": ru,
             "rollout_cpu_kernel_s": rk,
             "rollout_kernel_over_user": rk / ru if ru else None,
@@ -198,7 +201,7 @@ def main():
         "update_min": rust["update_ms_min"] / ref["update_ms_min"],
     }
     if args.rollouts:
-        ratios["rollout_step_median"] = rust["rollout_step_ms_median"] / ref["rollout_step_ms_median"]
+        ratios["acting_step_median"] = rust["acting_step_ms_median"] / ref["acting_step_ms_median"]
     if args.compare_system_malloc:
         ratios["update_median_system_malloc"] = (
             result["rust_system_malloc"]["update_ms_median"] / ref["update_ms_median"]
@@ -207,7 +210,8 @@ def main():
     # samples_per_step samples (the paper's 2 epochs, one mini-batch).
     epochs = p["epochs"]
     per_env_step_s = {
-        name: (r["rollout_step_ms_median"] or 0.0) / 1e3 + epochs * r["update_ms_median"] / 1e3 / (n * t)
+        name: (r["rollout_step_ms_median"] or r["acting_step_ms_median"] or 0.0) / 1e3
+        + epochs * r["update_ms_median"] / 1e3 / (n * t)
         for name, r in result.items()
     }
     print(
