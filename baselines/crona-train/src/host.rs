@@ -37,7 +37,10 @@ pub fn available_cpus() -> i32 {
 /// allocates from the one main arena (a thread's own arena cannot grow past its 64 MiB heaps
 /// without `mmap`): after the first update, an update's tensors reuse the memory of the last
 /// one. The cost: the process keeps its peak memory until it ends. Not done on a GPU, where
-/// the large blocks are CUDA's, cached by its own allocator.
+/// the large blocks are CUDA's, cached by its own allocator. Call it before other threads
+/// allocate: a thread that already has its own arena still maps blocks over 64 MiB afresh
+/// (which is also why a unit test, on the test harness's threads, cannot show the effect; the
+/// benchmark does, `tests/parity/train/bench_train_step.py --compare-system-malloc`).
 pub fn setup(run: &RunSection, device: Device) -> HostSetup {
     let intra = if run.threads > 0 {
         run.threads as i32
@@ -102,4 +105,20 @@ pub fn cpu_times_s() -> (f64, f64) {
 #[cfg(not(unix))]
 pub fn cpu_times_s() -> (f64, f64) {
     (f64::NAN, f64::NAN)
+}
+
+#[cfg(all(test, target_os = "linux", target_env = "gnu"))]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn setup_keeps_the_allocator_as_it_is_when_told_to_or_off_the_cpu() {
+        let run = RunSection {
+            reuse_freed_memory: false,
+            ..RunSection::default()
+        };
+        assert!(!setup(&run, Device::Cpu).reuse_freed_memory);
+        let cuda = setup(&RunSection::default(), Device::Cuda(0));
+        assert!(!cuda.reuse_freed_memory);
+    }
 }
