@@ -230,13 +230,10 @@ fn object_distances_m(grid: &NavGrid, footprint: &Footprint, goal_nodes: &[u32])
 
 /// The loaded world of a benchmark scene, built once per process and shared.
 pub fn benchmark_world(name: &str) -> Result<Arc<World>, SceneError> {
-    static WORLDS: [OnceLock<Result<Arc<World>, String>>; 5] = [const { OnceLock::new() }; 5];
+    static WORLDS: [OnceLock<Result<Arc<World>, String>>; BENCHMARK_SCENES.len()] =
+        [const { OnceLock::new() }; BENCHMARK_SCENES.len()];
     let spec = benchmark_scene(name)?;
-    let index = BENCHMARK_SCENES
-        .iter()
-        .position(|s| s.name == spec.name)
-        .unwrap_or(0);
-    WORLDS[index]
+    WORLDS[spec.index()]
         .get_or_init(|| {
             Scene::from_json(spec.json())
                 .and_then(World::build)

@@ -41,6 +41,14 @@ impl BenchmarkScene {
     pub fn json(&self) -> &'static str {
         self.json
     }
+
+    /// Its place in [`BENCHMARK_SCENES`], by which per-scene caches index.
+    pub fn index(&self) -> usize {
+        BENCHMARK_SCENES
+            .iter()
+            .position(|s| s.name == self.name)
+            .unwrap_or(0)
+    }
 }
 
 /// The five benchmark scenes, in the paper's order.

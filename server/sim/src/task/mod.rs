@@ -55,14 +55,11 @@ pub enum BenchmarkError {
 
 /// The frozen episodes of a benchmark scene, loaded once per process.
 pub fn benchmark_episodes(scene: &str) -> Result<Arc<EpisodeSet>, BenchmarkError> {
-    static SETS: [OnceLock<Result<Arc<EpisodeSet>, String>>; 5] = [const { OnceLock::new() }; 5];
+    static SETS: [OnceLock<Result<Arc<EpisodeSet>, String>>; BENCHMARK_SCENES.len()] =
+        [const { OnceLock::new() }; BENCHMARK_SCENES.len()];
     let spec = benchmark_scene(scene)?;
     let world = benchmark_world(spec.name)?;
-    let index = BENCHMARK_SCENES
-        .iter()
-        .position(|s| s.name == spec.name)
-        .unwrap_or(0);
-    SETS[index]
+    SETS[spec.index()]
         .get_or_init(|| {
             let json = benchmark_episodes_json(spec.name).map_err(|e| e.to_string())?;
             EpisodeSet::from_json(json, &world)
