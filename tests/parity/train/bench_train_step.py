@@ -63,24 +63,20 @@ def main():
     out = Path(args.out or tempfile.mkdtemp(prefix="crona-bench-"))
     if args.threads:
         torch.set_num_threads(args.threads)
-    if not args.reuse:
-        subprocess.run(
-            [
-                binary,
-                "dump-step",
-                "--config",
-                args.config,
-                "--out",
-                str(out),
-                "--device",
-                args.device,
-                "--warmup",
-                str(args.warmup),
-                "--iters",
-                str(args.iters),
-            ],
+
+    def crona_train(command, iters, *extra, capture=False):
+        """Runs `crona-train COMMAND` on the config and device with the warm-up; returns stdout."""
+        r = subprocess.run(
+            [binary, command, "--config", args.config, "--device", args.device]
+            + ["--warmup", str(args.warmup), "--iters", str(iters), *extra],
             check=True,
+            capture_output=capture,
+            text=True,
         )
+        return r.stdout
+
+    if not args.reuse:
+        crona_train("dump-step", args.iters, "--out", str(out))
     step = json.loads((out / "step.json").read_text())
     dev = torch.device(args.device)
     ro = {k: v.to(dev) for k, v in load_file(out / "rollout.safetensors").items()}
@@ -126,30 +122,11 @@ def main():
         return out, since(c0)
 
     def rust_steps(k, extra):
-        r = subprocess.run(
-            [
-                binary,
-                "time-steps",
-                "--config",
-                args.config,
-                "--dump",
-                str(out),
-                "--device",
-                args.device,
-                "--warmup",
-                str(args.warmup),
-                "--iters",
-                str(k),
-                "--rollouts",
-                str(args.rollouts),
-                *extra,
-                *(["--threads", str(args.threads)] if args.threads else []),
-            ],
-            check=True,
-            capture_output=True,
-            text=True,
+        threads = ["--threads", str(args.threads)] if args.threads else []
+        stdout = crona_train(
+            "time-steps", k, "--dump", str(out), "--rollouts", str(args.rollouts), *extra, *threads, capture=True
         )
-        return json.loads(r.stdout.strip().splitlines()[-1])
+        return json.loads(stdout.strip().splitlines()[-1])
 
     series = {"rust": [], "torch": []}
     if args.compare_system_malloc:

@@ -123,6 +123,43 @@ def history_mask(qpos, kpos, qep, kep, window):
     return torch.zeros(ok.shape, device=ok.device).masked_fill(~ok, float("-inf"))
 
 
+def _heads(attn):
+    """(heads, head_dim) of crona's Attention or torch's MultiheadAttention."""
+    return (attn.heads, attn.head_dim) if isinstance(attn, Attention) else (attn.num_heads, attn.head_dim)
+
+
+def keys_values(attn, x):
+    """The keys and values `[B, L, heads × head_dim]` that `attn` projects of `x [B, L, D]`."""
+    _, wk, wv = attn.in_proj_weight.chunk(3)
+    _, bk, bv = attn.in_proj_bias.chunk(3)
+    return F.linear(x, wk, bk), F.linear(x, wv, bv)
+
+
+def attend(attn, q, kv, mask):
+    """`attn` of `q [B, Q, D]` over projected keys and values, additive mask `[B, Q, K]`."""
+    heads, hd = _heads(attn)
+    b, nq, _ = q.shape
+    k, v = kv
+    wq = attn.in_proj_weight.chunk(3)[0]
+    bq = attn.in_proj_bias.chunk(3)[0]
+    split = lambda x, n: x.view(b, n, heads, hd).transpose(1, 2)
+    qh, kh, vh = split(F.linear(q, wq, bq), nq), split(k, k.shape[1]), split(v, v.shape[1])
+    scores = qh @ kh.transpose(-2, -1) / math.sqrt(hd) + mask.unsqueeze(1)
+    return attn.out_proj((scores.softmax(-1) @ vh).transpose(1, 2).reshape(b, nq, -1))
+
+
+def encoder_step(layer, q, kv, mask):
+    """A post-norm encoder layer (crona's or torch's) with queries `q` over projected keys."""
+    h = layer.norm1(q + attend(layer.self_attn, q, kv, mask))
+    return layer.norm2(h + layer.linear2(F.relu(layer.linear1(h))))
+
+
+def decoder_step(layer, q, tgt, memory, mask):
+    h = layer.norm1(q + attend(layer.self_attn, q, tgt, mask))
+    h = layer.norm2(h + attend(layer.multihead_attn, h, memory, mask))
+    return layer.norm3(h + layer.linear2(F.relu(layer.linear1(h))))
+
+
 class Attention(nn.Module):
     """Multi-head attention with torch's parameter layout on a d_model stream, projected to
     heads × ceil(E / heads) (E: the paper's embedding size) and back."""
@@ -138,15 +175,7 @@ class Attention(nn.Module):
         nn.init.xavier_uniform_(self.in_proj_weight)
 
     def forward(self, q, kv, mask):
-        b, nq, _ = q.shape
-        nk = kv.shape[1]
-        wq, wk, wv = self.in_proj_weight.chunk(3)
-        bq, bk, bv = self.in_proj_bias.chunk(3)
-        split = lambda x, n: x.view(b, n, self.heads, self.head_dim).transpose(1, 2)
-        qh, kh, vh = split(F.linear(q, wq, bq), nq), split(F.linear(kv, wk, bk), nk), split(F.linear(kv, wv, bv), nk)
-        scores = qh @ kh.transpose(-2, -1) / math.sqrt(self.head_dim) + mask.unsqueeze(1)
-        out = (scores.softmax(-1) @ vh).transpose(1, 2).reshape(b, nq, -1)
-        return self.out_proj(out)
+        return attend(self, q, keys_values(self, kv), mask)
 
 
 class EncoderLayer(nn.Module):
@@ -157,8 +186,7 @@ class EncoderLayer(nn.Module):
         self.norm1, self.norm2 = nn.LayerNorm(d), nn.LayerNorm(d)
 
     def forward(self, q, kv, mask):
-        h = self.norm1(q + self.self_attn(q, kv, mask))
-        return self.norm2(h + self.linear2(F.relu(self.linear1(h))))
+        return encoder_step(self, q, keys_values(self.self_attn, kv), mask)
 
 
 class DecoderLayer(nn.Module):
@@ -170,9 +198,8 @@ class DecoderLayer(nn.Module):
         self.norm1, self.norm2, self.norm3 = nn.LayerNorm(d), nn.LayerNorm(d), nn.LayerNorm(d)
 
     def forward(self, q, tgt, memory, mask):
-        h = self.norm1(q + self.self_attn(q, tgt, mask))
-        h = self.norm2(h + self.multihead_attn(h, memory, mask))
-        return self.norm3(h + self.linear2(F.relu(self.linear1(h))))
+        tgt = keys_values(self.self_attn, tgt)
+        return decoder_step(self, q, tgt, keys_values(self.multihead_attn, memory), mask)
 
 
 class AgentNet(nn.Module):
@@ -362,43 +389,6 @@ def losses(net, ro, m, p, window):
     return {"total": total, "policy": -j, "value": lv, "belief": bel, "entropy": ent_sum / agents}
 
 
-def _heads(attn):
-    """(heads, head_dim) of crona's Attention or torch's MultiheadAttention."""
-    return (attn.heads, attn.head_dim) if isinstance(attn, Attention) else (attn.num_heads, attn.head_dim)
-
-
-def keys_values(attn, x):
-    """The keys and values `[B, L, heads × head_dim]` that `attn` projects of `x [B, L, D]`."""
-    _, wk, wv = attn.in_proj_weight.chunk(3)
-    _, bk, bv = attn.in_proj_bias.chunk(3)
-    return F.linear(x, wk, bk), F.linear(x, wv, bv)
-
-
-def attend(attn, q, kv, mask):
-    """`attn` of `q [B, Q, D]` over projected keys and values, additive mask `[B, Q, K]`."""
-    heads, hd = _heads(attn)
-    b, nq, _ = q.shape
-    k, v = kv
-    wq = attn.in_proj_weight.chunk(3)[0]
-    bq = attn.in_proj_bias.chunk(3)[0]
-    split = lambda x, n: x.view(b, n, heads, hd).transpose(1, 2)
-    qh, kh, vh = split(F.linear(q, wq, bq), nq), split(k, k.shape[1]), split(v, v.shape[1])
-    scores = qh @ kh.transpose(-2, -1) / math.sqrt(hd) + mask.unsqueeze(1)
-    return attn.out_proj((scores.softmax(-1) @ vh).transpose(1, 2).reshape(b, nq, -1))
-
-
-def encoder_step(layer, q, kv, mask):
-    """A post-norm encoder layer (crona's or torch's) with queries `q` over projected keys."""
-    h = layer.norm1(q + attend(layer.self_attn, q, kv, mask))
-    return layer.norm2(h + layer.linear2(F.relu(layer.linear1(h))))
-
-
-def decoder_step(layer, q, tgt, memory, mask):
-    h = layer.norm1(q + attend(layer.self_attn, q, tgt, mask))
-    h = layer.norm2(h + attend(layer.multihead_attn, h, memory, mask))
-    return layer.norm3(h + layer.linear2(F.relu(layer.linear1(h))))
-
-
 class _KvCache:
     """Keys and values of one attention, `[N, capacity, width]` each, written in place."""
 
@@ -431,7 +421,8 @@ def act_rollout(net, ro, m, window):
     caches, beliefs = [], [None] * agents
     for a in range(agents):
         an = net.agent(a)
-        width = _heads(an.encoder.self_attn)[0] * _heads(an.encoder.self_attn)[1]
+        heads, head_dim = _heads(an.encoder.self_attn)
+        width = heads * head_dim
         c = [_KvCache(n, cap, width) for _ in range(3)]  # encoder self, decoder self, memory
         if prefix > 0:
             pos = torch.arange(prefix)
